@@ -1,0 +1,1 @@
+"""Autopilot: cascaded sliding-mode fault-tolerant controller and its MAVLink surfaces."""

@@ -1,0 +1,1 @@
+"""Scenario runner: offline (in-process) and SITL (two processes over MAVLink) flights."""

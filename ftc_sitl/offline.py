@@ -1,0 +1,55 @@
+"""Offline flight: simulator and controller in one process, no MAVLink, analytic helix."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ftc_autopilot.config import build_config
+from ftc_autopilot.control.cascade import CHANNELS, CascadeConfig, CascadeController
+from ftc_sitl.flightlog import FlightLog
+from ftc_sitl.scenario import Scenario
+from sim_vehicle.params import load_profile
+from sim_vehicle.simulator import Simulator
+
+
+def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConfig | None = None,
+                shapes: str = "tuned", duration_s: float | None = None,
+                physics_hz: float = 1000.0) -> FlightLog:
+    """Fly a scenario in-process at 250 Hz control / physics_hz RK4; returns the log.
+
+    The controller gets the profile's nominal parameters; the simulator applies the events.
+    """
+    p = load_profile(sc.vehicle)
+    if cfg is None:
+        cfg = build_config(controller or sc.controller, p.name, shapes=shapes)
+    dt = cfg.dt_s
+    sim = Simulator(p, np.random.default_rng(sc.seed), sc.initial, physics_hz=physics_hz)
+    ctl = CascadeController(p, cfg)
+    n = int(round((duration_s or sc.duration_s) / dt))
+    log = FlightLog.allocate(n)
+    log.meta = {"scenario": sc.name, "controller": cfg.controller, "vehicle": p.name}
+    events = list(sc.events)
+    channels = [ctl.ch[c] for c in CHANNELS]
+    k = 0
+    for k in range(n):
+        t = k * dt
+        while events and events[0].t_s <= t + 1e-9:
+            sim.set_faults(events.pop(0).apply(sim.faults, p))
+        x = sim.x[:12]
+        sp = sc.helix.setpoint(t)
+        alloc = ctl.update(x, sp)
+        log.t_s[k] = t
+        log.x[k] = x
+        log.ref_pos[k] = sp.pos_enu_m
+        log.ref_yaw[k] = sp.yaw_rad
+        log.wrench_cmd[k] = ctl.wrench_cmd
+        log.rotor_frac[k] = alloc.rotor_frac
+        log.saturated[k] = any(alloc.saturated)
+        log.chan[k] = [(c.e, c.ed, c.u, c.f_nom, c.g_nom) for c in channels]
+        log.wrench_true[k] = sim.wrench
+        sim.step(alloc.rotor_frac, dt)
+        if sim.crash is not None:
+            log.crash, log.crash_t_s = sim.crash, sim.t_s
+            log.truncate(k + 1)
+            break
+    return log

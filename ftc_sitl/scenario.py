@@ -1,0 +1,74 @@
+"""Mission/scenario YAML: trajectory, vehicle, controller, initial state, events, pass criteria."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ftc_autopilot.reference import Helix
+from sim_vehicle.faults import Event, FaultError, parse_event
+from sim_vehicle.simulator import InitialState
+
+
+class ScenarioError(ValueError):
+    """A mission file cannot be used; the message says which key and why."""
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    name: str
+    vehicle: str
+    controller: str
+    helix: Helix
+    duration_s: float
+    initial: InitialState
+    events: tuple[Event, ...] = ()
+    seed: int = 0
+    onset_s: float | None = None
+    criteria: dict[str, Any] = field(default_factory=dict)
+    expect_crash: bool = False
+    description: str = ""
+    source: str = ""
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc})") from exc
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: expected a mapping")
+    try:
+        tr = raw["trajectory"]
+        if tr.get("type", "helix") != "helix":
+            raise ScenarioError(f"{path}: trajectory type {tr.get('type')!r} (only 'helix')")
+        duration = float(raw["duration_s"])
+        helix = Helix(
+            radius_m=float(tr["radius_m"]), omega_rad_s=float(tr["omega_rad_s"]),
+            z0_m=float(tr["z0_m"]), climb_m_s=float(tr["climb_m_s"]),
+            yaw_rad=float(tr.get("yaw_rad", 0.0)), duration_s=duration,
+            centre_m=tuple(float(v) for v in tr.get("centre_m", (0.0, 0.0))),  # type: ignore[arg-type]
+        )
+        ini = raw.get("initial", {})
+        initial = InitialState(
+            pos_enu_m=tuple(float(v) for v in ini.get("pos_enu_m", (0.15, 0.15, 0.1))),  # type: ignore[arg-type]
+            yaw_rad=float(ini.get("yaw_rad", 0.0)), airborne=bool(ini.get("airborne", True)))
+        events = tuple(sorted((parse_event(e) for e in raw.get("events", [])), key=lambda e: e.t_s))
+    except (KeyError, TypeError, ValueError, FaultError) as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+    if not (duration > 0.0 and math.isfinite(duration)):
+        raise ScenarioError(f"{path}: duration_s must be positive")
+    onset = raw.get("onset_s", events[0].t_s if events else None)
+    return Scenario(
+        name=str(raw.get("name", path.stem)), vehicle=str(raw.get("vehicle", "quad_tw5")),
+        controller=str(raw.get("controller", "mpso_rbf")), helix=helix, duration_s=duration,
+        initial=initial, events=events, seed=int(raw.get("seed", 0)),
+        onset_s=None if onset is None else float(onset), criteria=dict(raw.get("pass", {})),
+        expect_crash=bool(raw.get("expect_crash", False)),
+        description=str(raw.get("description", "")), source=str(path),
+    )

@@ -1,0 +1,12 @@
+name: yaw_bias
+description: Helix B; additive yaw-torque fault f4 = 64 % of hover yaw authority at 20 s (paper Fig. 11).
+vehicle: quad_tw5
+controller: mpso_rbf
+duration_s: 60
+seed: 1
+trajectory: {type: helix, radius_m: 2.0, omega_rad_s: 0.3, z0_m: 1.0, climb_m_s: 0.05, yaw_rad: 0.13}
+initial: {pos_enu_m: [0.15, 0.15, 0.1], yaw_rad: 0.0}
+events:
+  - {t_s: 20, kind: channel, channel: 4, bias_fraction: 0.64}
+pass: {recovery_yaw_s: 5.0}
+

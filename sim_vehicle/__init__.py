@@ -1,0 +1,1 @@
+"""Simulated quadrotor: the paper's nonlinear model, rotors, faults, disturbances, HIL link."""

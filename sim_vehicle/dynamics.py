@@ -1,0 +1,142 @@
+"""The paper's quadrotor model (Eq. 29) as pure functions, and a fixed-step RK4.
+
+Frame: world x, y horizontal, z up (ENU); body forward-left-up; Z-Y-X Euler angles.
+The extended state has 16 entries (plain floats, for speed):
+
+    X = [x, xd, y, yd, z, zd, phi, phid, theta, thetad, psi, psid, W1, W2, W3, W4]
+
+W_i are rotor speeds in rad/s; with a motor lag tau_m they follow the command as a
+first-order system, otherwise they equal it. Everything here is pure: no clock, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from sim_vehicle.params import VehicleParams
+
+N_STATE = 16
+Wrench = tuple[float, float, float, float]
+Disturbance = tuple[float, float, float, float, float, float]
+NO_DISTURBANCE: Disturbance = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class TrueConditions:
+    """What the simulator knows and the controller does not: the faulted plant.
+
+    rotor_eff scales each rotor's thrust and drag torque (motor degradation, 0 = off);
+    rotor_stuck marks rotors whose speed is frozen; ch_eff and ch_bias are the paper's
+    channel faults on [U1..U4] (Eq. 2: U_f = diag(rho) U + f); mass_kg is the true mass.
+    """
+
+    mass_kg: float
+    rotor_eff: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    rotor_stuck: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    ch_eff: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    ch_bias: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+
+def mixer(w_sq: Sequence[float], p: VehicleParams) -> Wrench:
+    """Rotor speeds squared (rad^2/s^2, shape (4,)) -> [U1 N, U2 N m, U3 N m, U4 N m]."""
+    w1, w2, w3, w4 = w_sq
+    return (
+        p.b * (w1 + w2 + w3 + w4),
+        p.arm_m * p.b * (w4 - w2),
+        p.arm_m * p.b * (w3 - w1),
+        p.d_m * (w2 + w4 - w1 - w3),
+    )
+
+
+def inverse_mixer(wrench: Sequence[float], p: VehicleParams) -> tuple[float, float, float, float]:
+    """[U1..U4] -> rotor speeds squared, unclipped (the exact inverse of :func:`mixer`)."""
+    u1, u2, u3, u4 = wrench
+    a = u1 / (4.0 * p.b)
+    r = u2 / (2.0 * p.arm_m * p.b)
+    q = u3 / (2.0 * p.arm_m * p.b)
+    y = u4 / (4.0 * p.d_m)
+    return (a - q - y, a - r + y, a + q - y, a + r + y)
+
+
+def applied_wrench(w: Sequence[float], p: VehicleParams, cond: TrueConditions) -> Wrench:
+    """The wrench the airframe feels from rotor speeds w (rad/s) under the true conditions."""
+    e = cond.rotor_eff
+    u1, u2, u3, u4 = mixer((e[0] * w[0] ** 2, e[1] * w[1] ** 2, e[2] * w[2] ** 2, e[3] * w[3] ** 2), p)
+    rho, f = cond.ch_eff, cond.ch_bias
+    return (rho[0] * u1 + f[0], rho[1] * u2 + f[1], rho[2] * u3 + f[2], rho[3] * u4 + f[3])
+
+
+def derivatives(
+    x: Sequence[float],
+    w_cmd: Sequence[float],
+    p: VehicleParams,
+    cond: TrueConditions,
+    d: Disturbance,
+) -> list[float]:
+    """dX/dt of the 16-entry state for rotor speed commands w_cmd (rad/s, shape (4,)).
+
+    d = (d1..d6) are disturbance accelerations (m/s^2, rad/s^2) added as in Eq. 29.
+    """
+    _, xd, _, yd, _, zd, phi, phid, th, thd, psi, psid = x[:12]
+    w = x[12:16]
+    u1, u2, u3, u4 = applied_wrench(w, p, cond)
+    wr = w[1] + w[3] - w[0] - w[2]
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(th), math.sin(th)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    m = cond.mass_kg
+    if p.tau_m > 0.0:
+        inv_tau = 1.0 / p.tau_m
+        stuck = cond.rotor_stuck
+        dw = [0.0 if stuck[i] else (w_cmd[i] - w[i]) * inv_tau for i in range(4)]
+    else:
+        dw = [0.0, 0.0, 0.0, 0.0]
+    return [
+        xd,
+        (cphi * sth * cpsi + sphi * spsi) * u1 / m - p.kx * xd / m + d[0],
+        yd,
+        (cphi * sth * spsi - sphi * cpsi) * u1 / m - p.ky * yd / m + d[1],
+        zd,
+        cphi * cth * u1 / m - p.g - p.kz * zd / m + d[2],
+        phid,
+        ((p.iyy - p.izz) * thd * psid - p.kphi * phid * abs(phid) - p.ir * wr * thd + u2) / p.ixx
+        + d[3],
+        thd,
+        ((p.izz - p.ixx) * phid * psid - p.ktheta * thd * abs(thd) + p.ir * wr * phid + u3) / p.iyy
+        + d[4],
+        psid,
+        ((p.ixx - p.iyy) * phid * thd - p.kpsi * psid * abs(psid) + u4) / p.izz + d[5],
+        *dw,
+    ]
+
+
+def rk4_step(
+    f: Callable[[list[float]], list[float]], x: list[float], dt: float
+) -> list[float]:
+    """One classical Runge-Kutta step of an autonomous f over dt."""
+    k1 = f(x)
+    k2 = f([xi + 0.5 * dt * ki for xi, ki in zip(x, k1)])
+    k3 = f([xi + 0.5 * dt * ki for xi, ki in zip(x, k2)])
+    k4 = f([xi + dt * ki for xi, ki in zip(x, k3)])
+    h6 = dt / 6.0
+    return [xi + h6 * (a + 2.0 * b + 2.0 * c + e) for xi, a, b, c, e in zip(x, k1, k2, k3, k4)]
+
+
+def specific_force_body(x: Sequence[float], w: Sequence[float], p: VehicleParams,
+                        cond: TrueConditions) -> tuple[float, float, float]:
+    """What an accelerometer reads (m/s^2, body FLU): thrust and drag over mass, no gravity."""
+    u1 = applied_wrench(w, p, cond)[0]
+    m = cond.mass_kg
+    phi, th, psi = x[6], x[8], x[10]
+    # world drag force rotated into the body frame (R^T f)
+    fx, fy, fz = -p.kx * x[1] / m, -p.ky * x[3] / m, -p.kz * x[5] / m
+    cphi, sphi, cth, sth, cpsi, spsi = (
+        math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi))
+    bx = cth * cpsi * fx + cth * spsi * fy - sth * fz
+    by = ((sphi * sth * cpsi - cphi * spsi) * fx + (sphi * sth * spsi + cphi * cpsi) * fy
+          + sphi * cth * fz)
+    bz = ((cphi * sth * cpsi + sphi * spsi) * fx + (cphi * sth * spsi - sphi * cpsi) * fy
+          + cphi * cth * fz)
+    return (bx, by, bz + u1 / m)

@@ -1,0 +1,160 @@
+"""Faults and parameter changes the simulator applies, and the events that switch them on.
+
+Two fault models live side by side:
+- the paper's channel faults (Eq. 2) on the wrench: U_f = diag(rho) U + f;
+- realistic motor faults per rotor: effectiveness e_i in [0, 1] on thrust and drag torque,
+  OFF (e_i = 0) and STUCK (speed frozen at its value at onset).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from sim_vehicle.dynamics import TrueConditions
+from sim_vehicle.params import VehicleParams
+
+Quad = tuple[float, float, float, float]
+
+
+class FaultError(ValueError):
+    """A fault command or event is out of range or malformed."""
+
+
+@dataclass(frozen=True, slots=True)
+class FaultState:
+    """Everything about the plant that differs from its profile. Defaults: healthy."""
+
+    rotor_eff: Quad = (1.0, 1.0, 1.0, 1.0)
+    rotor_stuck: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    ch_eff: Quad = (1.0, 1.0, 1.0, 1.0)
+    ch_bias: Quad = (0.0, 0.0, 0.0, 0.0)
+    mass_scale: float = 1.0
+    gust: bool = False
+
+    def conditions(self, p: VehicleParams) -> TrueConditions:
+        return TrueConditions(
+            mass_kg=p.mass_kg * self.mass_scale,
+            rotor_eff=self.rotor_eff,
+            rotor_stuck=self.rotor_stuck,
+            ch_eff=self.ch_eff,
+            ch_bias=self.ch_bias,
+        )
+
+    @property
+    def healthy(self) -> bool:
+        return self == FaultState()
+
+
+def _rotors(rotor: int) -> range:
+    """Rotor instance as MAVLink's INJECT_FAILURE numbers it: 1..4, 0 = all."""
+    if rotor == 0:
+        return range(4)
+    if 1 <= rotor <= 4:
+        return range(rotor - 1, rotor)
+    raise FaultError(f"rotor {rotor} does not exist (1..4, or 0 for all)")
+
+
+def _set(values: tuple, idx: range, value: Any) -> tuple:
+    out = list(values)
+    for i in idx:
+        out[i] = value
+    return tuple(out)
+
+
+def set_motor(fs: FaultState, rotor: int, state: str, effectiveness: float = 1.0) -> FaultState:
+    """Motor fault: state 'ok', 'off', 'stuck' or 'degraded' (with effectiveness in [0, 1])."""
+    idx = _rotors(rotor)
+    if state == "ok":
+        return replace(fs, rotor_eff=_set(fs.rotor_eff, idx, 1.0),
+                       rotor_stuck=_set(fs.rotor_stuck, idx, False))
+    if state == "off":
+        return replace(fs, rotor_eff=_set(fs.rotor_eff, idx, 0.0))
+    if state == "stuck":
+        return replace(fs, rotor_stuck=_set(fs.rotor_stuck, idx, True))
+    if state == "degraded":
+        if not 0.0 <= effectiveness <= 1.0:
+            raise FaultError(f"motor effectiveness {effectiveness} outside [0, 1]")
+        return replace(fs, rotor_eff=_set(fs.rotor_eff, idx, float(effectiveness)))
+    raise FaultError(f"unknown motor state {state!r} (ok, off, stuck, degraded)")
+
+
+def set_channel(fs: FaultState, channel: int, effectiveness: float | None = None,
+                bias: float | None = None) -> FaultState:
+    """Channel fault on U_channel (1 thrust, 2 roll, 3 pitch, 4 yaw)."""
+    if not 1 <= channel <= 4:
+        raise FaultError(f"channel {channel} does not exist (1 thrust, 2 roll, 3 pitch, 4 yaw)")
+    idx = range(channel - 1, channel)
+    if effectiveness is not None:
+        if not 0.0 <= effectiveness <= 1.0:
+            raise FaultError(f"channel effectiveness {effectiveness} outside [0, 1]")
+        fs = replace(fs, ch_eff=_set(fs.ch_eff, idx, float(effectiveness)))
+    if bias is not None:
+        fs = replace(fs, ch_bias=_set(fs.ch_bias, idx, float(bias)))
+    return fs
+
+
+def set_mass(fs: FaultState, scale: float) -> FaultState:
+    if not 0.2 <= scale <= 5.0:
+        raise FaultError(f"mass scale {scale} outside [0.2, 5]")
+    return replace(fs, mass_scale=float(scale))
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One scheduled change, as a mission's event list writes it (t_s in simulated seconds)."""
+
+    t_s: float
+    kind: str  # motor | channel | mass | gust
+    rotor: int = 0
+    channel: int = 0
+    state: str = "degraded"
+    value: float = 1.0
+    bias: float | None = None
+    bias_fraction: float | None = None
+    enabled: bool = True
+
+    def apply(self, fs: FaultState, p: VehicleParams) -> FaultState:
+        if self.kind == "motor":
+            return set_motor(fs, self.rotor, self.state, self.value)
+        if self.kind == "channel":
+            bias = self.bias
+            if self.bias_fraction is not None:
+                if self.channel != 4:
+                    raise FaultError("bias_fraction is defined for the yaw channel (4) only")
+                bias = self.bias_fraction * p.hover_yaw_authority_n_m
+            eff = None if self.bias is not None or self.bias_fraction is not None else self.value
+            return set_channel(fs, self.channel, eff, bias)
+        if self.kind == "mass":
+            return set_mass(fs, self.value)
+        if self.kind == "gust":
+            return replace(fs, gust=self.enabled)
+        raise FaultError(f"unknown event kind {self.kind!r}")
+
+
+def parse_event(raw: dict[str, Any]) -> Event:
+    """An event from a mission YAML mapping; raises FaultError naming what is wrong."""
+    try:
+        kind = str(raw["kind"])
+        t_s = float(raw["t_s"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FaultError(f"event {raw!r}: needs 'kind' and numeric 't_s'") from exc
+    known = {"t_s", "kind", "rotor", "channel", "state", "effectiveness", "scale", "bias",
+             "bias_fraction", "enabled"}
+    extra = set(raw) - known
+    if extra:
+        raise FaultError(f"event {raw!r}: unknown keys {sorted(extra)}")
+    value = float(raw.get("effectiveness", raw.get("scale", 1.0)))
+    ev = Event(
+        t_s=t_s, kind=kind, rotor=int(raw.get("rotor", 0)), channel=int(raw.get("channel", 0)),
+        state=str(raw.get("state", "degraded")), value=value,
+        bias=None if raw.get("bias") is None else float(raw["bias"]),
+        bias_fraction=None if raw.get("bias_fraction") is None else float(raw["bias_fraction"]),
+        enabled=bool(raw.get("enabled", True)),
+    )
+    ev.apply(FaultState(), _PROBE)  # validate now, not at onset
+    return ev
+
+
+_PROBE = VehicleParams("probe", 1.5, 0.225, 0.02, 0.02, 0.04, 0.01, 0.01, 0.01, 0.01, 0.01,
+                       0.01, 1.5e-5, 3e-7, 6e-5, 1100.0, 0.02, 9.81)
