@@ -56,9 +56,12 @@ def tuned_path(profile: str) -> Path:
 def load_shapes(path: str | Path) -> dict[str, RbfShape]:
     raw = _read_yaml(path, "")
     try:
-        return {c: RbfShape(tuple(tuple(map(float, mu)) for mu in raw["channels"][c]["centres"]),
-                            tuple(map(float, raw["channels"][c]["widths"])))
-                for c in CHANNELS}
+        out = {}
+        for c in CHANNELS:
+            row = raw["channels"][c]
+            out[c] = RbfShape(tuple(tuple(map(float, mu)) for mu in row["centres"]),
+                              tuple(map(float, row["widths"])))
+        return out
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"tuned network file {path}: {exc}") from exc
 

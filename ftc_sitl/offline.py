@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ftc_autopilot.config import build_config
@@ -10,6 +12,9 @@ from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.scenario import Scenario
 from sim_vehicle.params import load_profile
 from sim_vehicle.simulator import Simulator
+
+
+FLY_AWAY_M = 20.0  # further than this from the reference is a lost vehicle, not a flight
 
 
 def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConfig | None = None,
@@ -48,6 +53,9 @@ def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConf
         log.chan[k] = [(c.e, c.ed, c.u, c.f_nom, c.g_nom) for c in channels]
         log.wrench_true[k] = sim.wrench
         sim.step(alloc.rotor_frac, dt)
+        away = math.dist((x[0], x[2], x[4]), sp.pos_enu_m)
+        if sim.crash is None and away > FLY_AWAY_M:
+            sim.crash = f"fly-away: {away:.0f} m from the reference at t={sim.t_s:.3f} s"
         if sim.crash is not None:
             log.crash, log.crash_t_s = sim.crash, sim.t_s
             log.truncate(k + 1)

@@ -15,7 +15,13 @@ The sign of those laws follows from L = s^2/2 + W~^T W~/(2 gamma1) + V~^T V~/(2 
 with e = q - q_d (the "-gamma s h" of textbooks uses e = q_d - q and diverges here).
 Robustness switches, each on by default: projection keeping g_hat >= g_min_frac * g_nom,
 sigma-modification, a bound on ||W|| and ||V||, and no adaptation while the channel's
-actuator saturates. ``prior='none'`` drops f_nom and g_nom (the paper's literal form: the
+actuator saturates.
+
+Adaptation rates are normalised by the network's peak excitation over the adaptation
+domain, max ||h||^2: f_hat moves at gamma1 s ||h||^2, so without this a tuned shape with
+wider neurons silently multiplies the adaptation gain (MPSO-tuned shapes roughly doubled it,
+which flipped the vehicle after a motor fault). With it, gamma1 bounds the rate of f_hat per
+unit s whatever the shape; the gains table is in these units. ``prior='none'`` drops f_nom and g_nom (the paper's literal form: the
 networks learn all of f and g; V starts so that g_hat equals g_nom at zero error).
 """
 
@@ -38,12 +44,15 @@ class ChannelGains:
     varpi: float = 0.1
     gamma1: float = 0.0  # f-network adaptation rate
     gamma2: float = 0.0  # g-network adaptation rate
-    sigma: float = 1e-3  # sigma-modification leakage
+    sigma: float = 1e-3  # sigma-modification leakage of W
+    sigma_v: float = 1e-3  # ... and of V (pulls g_hat back to the nominal prior)
     w_bound: float = 1e3  # ||W|| limit
     v_bound_frac: float = 2.0  # ||V|| limit, as a multiple of |g_nom| at hover
     g_min_frac: float = 0.1  # projection floor g_hat >= g_min_frac * g_nom
     eta_rate: float = 1.0  # ASMC: eta_hat_dot = eta_rate |s|
     eta_max: float = 50.0  # ASMC bound on eta_hat
+    domain_e: float = math.inf  # adaptation domain |e| <= domain_e ...
+    domain_ed: float = math.inf  # ... and |ed| <= domain_ed
 
     def __post_init__(self) -> None:
         if not (self.c > 0.0 and self.eta >= 0.0 and self.varpi > 0.0):
@@ -58,6 +67,14 @@ class Robustness:
     sigma_mod: bool = True
     weight_bound: bool = True
     freeze_on_saturation: bool = True
+    # Smooth switch between neural and robust control (Ge and Wang's scheme): the network's
+    # output and its learning are weighted by 1 inside the adaptation domain
+    # (ChannelGains.domain_e, domain_ed), ramping to 0 at twice it. RBF approximation holds
+    # only on a compact set; far outside it (the metre-sized convergence from the initial
+    # offset) the g-law drove g_hat to its floor within 40 ms and flipped the vehicle, and a
+    # plain freeze locked in weights learnt on the way out. Outside, the nominal-model
+    # sliding-mode law acts alone.
+    domain_limit: bool = True
 
 
 def sat(v: float) -> float:
@@ -80,6 +97,9 @@ class SlidingModeChannel:
         self.shape = shape
         self.g_nom_ref = abs(g_nom_ref)  # |g_nom| at hover: scale for the V bound and floor
         self.saturated = False
+        self.h0_sq = 1.0
+        if shape is not None:
+            self.h0_sq = peak_excitation(shape, gains)
         self.reset()
 
     def reset(self) -> None:
@@ -92,6 +112,7 @@ class SlidingModeChannel:
             self.v = [self.g_nom_ref * x / hh for x in h0]
         self.eta_hat = self.gains.eta
         self.s = self.e = self.ed = 0.0
+        self.blend = 1.0
         self.f_nom = self.g_nom = 0.0
         self.f_hat = 0.0
         self.g_hat = 0.0
@@ -117,6 +138,10 @@ class SlidingModeChannel:
         if self.kind == "rbf":
             assert self.shape is not None
             h = activations(self.shape, e, ed)
+            blend = self._domain_weight(e, ed)
+            self.blend = blend
+            if blend < 1.0:  # the network only speaks, and learns, where it was meant to
+                h = [blend * hj for hj in h]
             f_hat += sum(wj * hj for wj, hj in zip(self.w, h))
             g_hat += sum(vj * hj for vj, hj in zip(self.v, h))
         g_floor = gn.g_min_frac * (abs(g_nom) if self.prior == "nominal" else self.g_nom_ref)
@@ -137,11 +162,19 @@ class SlidingModeChannel:
             self._adapt(h, s, u, dt, projected)
         return u
 
+    def _domain_weight(self, e: float, ed: float) -> float:
+        """1 inside the adaptation domain, ramping to 0 at twice its size (smooth switch)."""
+        if not self.robust.domain_limit:
+            return 1.0
+        r = max(abs(e) / self.gains.domain_e, abs(ed) / self.gains.domain_ed)
+        return 1.0 if r <= 1.0 else max(0.0, 2.0 - r)
+
     def _adapt(self, h: list[float], s: float, u: float, dt: float, projected: bool) -> None:
         gn, rb = self.gains, self.robust
-        sig = gn.sigma if rb.sigma_mod else 0.0
-        w = [wj + dt * gn.gamma1 * (s * hj - sig * wj) for wj, hj in zip(self.w, h)]
-        dv = [dt * gn.gamma2 * (s * hj * u - sig * vj) for vj, hj in zip(self.v, h)]
+        sig, sig_v = (gn.sigma, gn.sigma_v) if rb.sigma_mod else (0.0, 0.0)
+        k1, k2 = dt * gn.gamma1 / self.h0_sq, dt * gn.gamma2 / self.h0_sq
+        w = [wj + k1 * (s * hj - sig * wj) for wj, hj in zip(self.w, h)]
+        dv = [k2 * (s * hj * u - sig_v * vj) for vj, hj in zip(self.v, h)]
         # projection: never push g_hat further below its floor
         if not (projected and sum(d * hj for d, hj in zip(dv, h)) < 0.0):
             self.v = [vj + d for vj, d in zip(self.v, dv)]
@@ -149,6 +182,24 @@ class SlidingModeChannel:
         if rb.weight_bound:
             self.w = _clip_norm(self.w, gn.w_bound)
             self.v = _clip_norm(self.v, gn.v_bound_frac * self.g_nom_ref)
+
+
+def peak_excitation(shape: RbfShape, gains: ChannelGains, n: int = 21) -> float:
+    """max ||h||^2 over the adaptation domain (|e| <= 1 and |ed| <= 1 where unbounded).
+
+    The adaptation speed is gamma s ||h||^2; dividing gamma by its peak over the domain
+    bounds the speed by gamma whatever the shape (a ||h(0)||^2 normalisation instead let a
+    shape with centres off the origin blow the gain up).
+    """
+    e_max = gains.domain_e if math.isfinite(gains.domain_e) else 1.0
+    ed_max = gains.domain_ed if math.isfinite(gains.domain_ed) else 1.0
+    best = 0.0
+    for i in range(n):
+        for j in range(n):
+            h = activations(shape, e_max * (2.0 * i / (n - 1) - 1.0),
+                            ed_max * (2.0 * j / (n - 1) - 1.0))
+            best = max(best, sum(x * x for x in h))
+    return max(best, 1e-6)
 
 
 def _clip_norm(vec: list[float], bound: float) -> list[float]:

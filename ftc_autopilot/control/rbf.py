@@ -68,6 +68,12 @@ def activations_batch(centres: np.ndarray, widths: np.ndarray, x_in: np.ndarray)
 
     centres (P, m, 2), widths (P, m), x_in (M, 2) -> (P, M, m). P is the swarm size.
     """
-    diff = x_in[None, :, None, :] - centres[:, None, :, :]
-    sq = np.einsum("pkmd,pkmd->pkm", diff, diff)
-    return np.exp(-sq / (2.0 * widths[:, None, :] ** 2))
+    centres = np.ascontiguousarray(centres)
+    sq = (np.sum(x_in**2, axis=1)[None, :, None]
+          - 2.0 * np.matmul(x_in, centres.transpose(0, 2, 1))
+          + np.sum(centres**2, axis=2)[:, None, :])
+    np.maximum(sq, 0.0, out=sq)
+    arg = sq * (-0.5 / widths[:, None, :] ** 2)
+    # exp's underflow to denormals is slow; below -60 the neuron is silent anyway (1e-26)
+    np.maximum(arg, -60.0, out=arg)
+    return np.exp(arg, out=arg)

@@ -1,0 +1,177 @@
+"""ftc-tune: tune the RBF centres and widths of every channel from logged flights.
+
+    ftc-tune train --profile quad_tw5            # writes ftc_autopilot/tuned/quad_tw5.yaml
+    ftc-tune train --profile quad_tw2 --method pso --out /tmp/pso.yaml
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ftc_autopilot.config import load_gains, tuned_path
+from ftc_autopilot.control.cascade import CHANNELS
+from ftc_autopilot.control.rbf import RbfShape
+from ftc_autopilot.tuning.mpso import PLAIN_PSO, MpsoOptions, gradient_descent, minimise
+from ftc_autopilot.tuning.rbf_fit import FitTask, subsample
+from ftc_autopilot.tuning.training import collect
+from ftc_sitl.scenario import load_scenario
+
+TRAIN_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
+
+
+def default_missions_dir() -> Path:
+    here = Path(__file__).resolve().parents[2] / "missions"
+    return here if here.is_dir() else Path("missions")
+
+
+def tune_channel(task: FitTask, method: str, rng: np.random.Generator, opts: MpsoOptions,
+                 x0: np.ndarray | None = None):
+    lb, ub = task.bounds()
+    if method == "mpso":
+        return minimise(task.fitness, lb, ub, rng, opts, x0=x0)
+    if method == "pso":
+        return minimise(task.fitness, lb, ub, rng,
+                        MpsoOptions(swarm=opts.swarm, iters=opts.iters,
+                                    diversity_trigger=False, stagnation_trigger=False), x0=x0)
+    if method == "gd":
+        start = x0 if x0 is not None else 0.5 * (lb + ub)
+        return gradient_descent(task.fitness, lb, ub, start, budget=opts.swarm * (opts.iters + 1))
+    raise ValueError(f"unknown tuning method {method!r} (mpso, pso, gd)")
+
+
+def tune_all(samples: dict[str, tuple[np.ndarray, np.ndarray]], method: str, seed: int,
+             opts: MpsoOptions, n_samples: int = 1000) -> tuple[dict[str, RbfShape], dict]:
+    """Tune every channel; returns the shapes and per-channel fitness figures."""
+    rng = np.random.default_rng(seed)
+    _, _, spans = load_gains()
+    shapes, report = {}, {}
+    for c in CHANNELS:
+        x_in, y = subsample(*samples[c], n_samples, rng)
+        grid_shape = RbfShape.uniform_grid(*spans[c])
+        task = FitTask(x_in, y, width_ref=grid_shape.widths[0])
+        grid = task.encode(grid_shape)
+        lb, ub = task.bounds()
+        grid_f = float(task.fitness(np.clip(grid, lb, ub))[0])
+        res = tune_channel(task, method, rng, opts)
+        shapes[c] = task.shape(res.best_x)
+        report[c] = {"rmse": float(res.best_f), "grid_rmse": grid_f,
+                     "target_std": float(np.std(y)), "samples": int(len(y))}
+    return shapes, report
+
+
+def closed_loop_costs(shapes: dict[str, RbfShape], scenarios: list, profile: str
+                      ) -> list[float]:
+    """Per scenario: post-onset position RMSE (m) + 0.1 x max yaw error (rad); crash = inf.
+
+    This is the figure the networks exist to lower.
+    """
+    from dataclasses import replace as dc_replace
+
+    from ftc_autopilot.config import build_config
+    from ftc_sitl.metrics import score
+    from ftc_sitl.offline import run_offline
+
+    cfg = dc_replace(build_config("mpso_rbf", profile, shapes="grid"), shapes=shapes)
+    out = []
+    for sc in scenarios:
+        m = score(run_offline(dc_replace(sc, vehicle=profile), cfg=cfg), sc.onset_s)
+        out.append(float("inf") if m.crashed else m.rmse_pos_after + 0.1 * m.max_yaw_err_after)
+    return out
+
+
+def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
+                    ) -> tuple[dict[str, RbfShape], dict[str, dict[str, float | bool]]]:
+    """Keep each channel's tuned shape only if it flies at least as well as the grid.
+
+    MPSO minimises a static fit of the lumped uncertainty; that fit does not predict how
+    the adaptive loop behaves (tuned shapes with better fits flew worse, see README). So
+    each tuned channel is flown in place of the grid's, one at a time, on the training
+    scenarios the grid survives (a physically unrecoverable one says nothing), and kept only
+    if it survives them too and their summed cost does not rise.
+    """
+    _, _, spans = load_gains()
+    grid = {c: RbfShape.uniform_grid(*spans[c]) for c in CHANNELS}
+    base_each = closed_loop_costs(grid, scenarios, profile)
+    valid = [i for i, v in enumerate(base_each) if v != float("inf")]
+    base = sum(base_each[i] for i in valid)
+    final, report = dict(grid), {}
+    for c in CHANNELS:
+        each = closed_loop_costs({**grid, c: tuned[c]}, [scenarios[i] for i in valid], profile)
+        cost = sum(each)
+        keep = bool(valid) and cost <= base
+        if keep:
+            final[c] = tuned[c]
+        report[c] = {"grid_cost": base, "tuned_cost": cost, "kept": keep}
+    return final, report
+
+
+def write_shapes(path: Path, shapes: dict[str, RbfShape], meta: dict) -> None:
+    doc = {"meta": meta, "channels": {
+        c: {"centres": [[float(a), float(b)] for a, b in s.centres],
+            "widths": [float(w) for w in s.widths]} for c, s in shapes.items()}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+
+def _train(args: argparse.Namespace) -> int:
+    mdir = Path(args.missions)
+    scenarios = [load_scenario(mdir / f"{n}.yaml") for n in args.scenarios.split(",")]
+    t0 = time.perf_counter()
+    samples = collect(scenarios, vehicle=args.profile)
+    t1 = time.perf_counter()
+    opts = MpsoOptions(swarm=args.swarm, iters=args.iters)
+    shapes, report = tune_all(samples, args.method, args.seed, opts, args.samples)
+    t2 = time.perf_counter()
+    gate: dict = {}
+    if args.gate:
+        shapes, gate = acceptance_gate(shapes, scenarios, args.profile)
+        for c in CHANNELS:
+            report[c].update(gate[c])  # type: ignore[arg-type]
+    out = Path(args.out) if args.out else tuned_path(args.profile)
+    cmd = (f"ftc-tune train --profile {args.profile} --method {args.method} --seed {args.seed} "
+           f"--swarm {args.swarm} --iters {args.iters} --samples {args.samples} "
+           f"--scenarios {args.scenarios}" + ("" if args.gate else " --no-gate"))
+    write_shapes(out, shapes, {"profile": args.profile, "method": args.method, "command": cmd,
+                               "fit": report})
+    print(f"collected samples from {len(scenarios)} flights in {t1 - t0:.1f} s; "
+          f"tuned 6 channels in {t2 - t1:.2f} s")
+    print(f"{'channel':8s} {'fit rmse':>10s} {'grid fit':>10s} {'target std':>10s}"
+          + ("  closed-loop cost tuned / grid -> kept" if gate else ""))
+    for c in CHANNELS:
+        r = report[c]
+        line = f"{c:8s} {r['rmse']:10.4g} {r['grid_rmse']:10.4g} {r['target_std']:10.4g}"
+        if gate:
+            line += f"  {r['tuned_cost']:.4f} / {r['grid_cost']:.4f} -> {'MPSO' if r['kept'] else 'grid'}"
+        print(line)
+    print(f"wrote {out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ftc-tune", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    tr = sub.add_parser("train", help="collect flight samples, tune all channels, write YAML")
+    tr.add_argument("--profile", default="quad_tw5")
+    tr.add_argument("--method", choices=("mpso", "pso", "gd"), default="mpso")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--swarm", type=int, default=40)
+    tr.add_argument("--iters", type=int, default=80)
+    tr.add_argument("--samples", type=int, default=1000, help="samples per channel fit")
+    tr.add_argument("--scenarios", default=",".join(TRAIN_SCENARIOS))
+    tr.add_argument("--missions", default=str(default_missions_dir()))
+    tr.add_argument("--out", default=None, help="default: the shipped file for the profile")
+    tr.add_argument("--no-gate", dest="gate", action="store_false",
+                    help="skip the closed-loop acceptance flights (keep every tuned shape)")
+    args = ap.parse_args(argv)
+    return _train(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

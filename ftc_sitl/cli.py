@@ -1,0 +1,134 @@
+"""ftc-sitl: fly a mission and score it, offline (in-process) or through SITL (two processes).
+
+    ftc-sitl run missions/motor_degraded.yaml              # SITL over MAVLink
+    ftc-sitl run missions/motor_degraded.yaml --offline    # in-process, analytic helix
+    ftc-sitl compare missions/gust.yaml --offline          # SMC, ASMC, MPSO-RBF side by side
+
+Exit status: 0 when every flight met its mission's pass criteria, 1 when one did not,
+2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from ftc_autopilot.control.cascade import CONTROLLERS
+from ftc_sitl.flightlog import FlightLog
+from ftc_sitl.metrics import Metrics, format_table, score
+from ftc_sitl.plot import plot_flight
+from ftc_sitl.scenario import Scenario, ScenarioError, load_scenario
+
+
+def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
+    """Failures against the mission's pass criteria (an empty list is a pass).
+
+    A mission that expects a crash (physically unrecoverable) passes only if the flight is
+    reported as a crash; any other mission fails on a crash.
+    """
+    if sc.expect_crash:
+        return [] if m.crashed else ["expected a crash (physically unrecoverable) but none reported"]
+    if m.crashed:
+        return [f"CRASH at {m.crash_t_s:.2f} s: {m.crash_cause}"]
+    fails = []
+    for key, limit in sc.criteria.items():
+        v = getattr(m, key, None)
+        if v is None:
+            fails.append(f"unknown pass criterion {key!r}")
+        elif isinstance(v, float) and math.isnan(v):
+            fails.append(f"{key}: not reached (limit {limit})")
+        elif v > float(limit):
+            fails.append(f"{key} = {v:.4g} > {limit}")
+    return fails
+
+
+def fly(sc: Scenario, controller: str, offline: bool, workdir: Path,
+        args: argparse.Namespace) -> FlightLog:
+    if offline:
+        from ftc_sitl.offline import run_offline
+
+        return run_offline(sc, controller, shapes=args.shapes)
+    from ftc_sitl.sitl import run_sitl
+
+    return run_sitl(sc, controller, workdir, realtime=args.realtime, verbose=args.verbose)
+
+
+def _outputs(args: argparse.Namespace, sc: Scenario, tag: str) -> Path:
+    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_{tag}"
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _report(rows: list[Metrics], scs: list[Scenario], json_path: Path) -> int:
+    print(format_table(rows))
+    status = 0
+    results: list[dict[str, Any]] = []
+    for m, sc in zip(rows, scs):
+        fails = check_criteria(m, sc)
+        verdict = "PASS" if not fails else "FAIL"
+        print(f"{verdict} {m.controller}/{m.scenario}" + ("" if not fails else ": " + "; ".join(fails)))
+        status |= 1 if fails else 0
+        results.append({**m.to_dict(), "pass": not fails, "failures": fails})
+    json_path.write_text(json.dumps(results if len(results) > 1 else results[0], indent=2))
+    print(f"metrics: {json_path}")
+    return status
+
+
+def _run(args: argparse.Namespace, controllers: list[str]) -> int:
+    sc = load_scenario(args.mission)
+    if args.duration is not None:
+        sc = replace(sc, duration_s=args.duration)
+    mode = "offline" if args.offline else "sitl"
+    out = _outputs(args, sc, mode if len(controllers) > 1 else f"{controllers[0]}_{mode}")
+    logs, rows = {}, []
+    for c in controllers:
+        log = fly(sc, c, args.offline, out, args)
+        log.save(out / f"series_{c}.npz")
+        logs[c] = log
+        rows.append(score(log, sc.onset_s, planned_duration_s=sc.duration_s))
+    plot_path = Path(args.plot) if args.plot else out / "flight.png"
+    plot_flight(logs, plot_path, f"{sc.name} ({mode}, {sc.vehicle})", sc.onset_s)
+    print(f"plot: {plot_path}   series: {out}/series_*.npz")
+    json_path = Path(args.json) if args.json else out / "metrics.json"
+    return _report(rows, [sc] * len(rows), json_path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ftc-sitl", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    for name in ("run", "compare"):
+        p = sub.add_parser(name)
+        p.add_argument("mission", help="mission YAML (see missions/)")
+        p.add_argument("--offline", action="store_true", help="fly in-process, no MAVLink")
+        if name == "run":
+            p.add_argument("--controller", choices=CONTROLLERS, default=None,
+                           help="default: the mission's controller")
+        p.add_argument("--shapes", default="tuned",
+                       help="MPSO-RBF networks: tuned (shipped file), grid, or a YAML path")
+        p.add_argument("--json", default=None, help="write the metrics JSON here")
+        p.add_argument("--plot", default=None, help="write the plot PNG here")
+        p.add_argument("--out", default=None, help="output folder (default out/<mission>_...)")
+        p.add_argument("--duration", type=float, default=None, help="override duration_s")
+        p.add_argument("--realtime", action="store_true", help="SITL: pace to the wall clock")
+        p.add_argument("--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "run":
+            sc_ctl = args.controller or load_scenario(args.mission).controller
+            if sc_ctl not in CONTROLLERS:
+                raise ScenarioError(f"controller {sc_ctl!r} not in {CONTROLLERS}")
+            return _run(args, [sc_ctl])
+        return _run(args, list(CONTROLLERS))
+    except ScenarioError as exc:
+        print(f"ftc-sitl: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

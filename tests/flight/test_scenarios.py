@@ -1,0 +1,94 @@
+"""Closed-loop offline flights of every SPEC 6 scenario, asserting the issue's figures.
+
+Each flight is flown once per session (cached) and scored from the simulator's truth.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import pytest
+
+from ftc_sitl.cli import check_criteria
+from ftc_sitl.metrics import Metrics, score
+from ftc_sitl.offline import run_offline
+from ftc_sitl.scenario import load_scenario
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+FAULTS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
+
+
+@functools.cache
+def flight(name: str, controller: str, shapes: str = "tuned") -> Metrics:
+    sc = load_scenario(MISSIONS / f"{name}.yaml")
+    return score(run_offline(sc, controller, shapes=shapes), sc.onset_s)
+
+
+def test_nominal_sub_centimetre_tracking():
+    """Helix A, no fault: RMSE over [5, 40] s <= 1 cm, yaw error <= 0.005 rad after 5 s."""
+    m = flight("nominal", "mpso_rbf")
+    assert not m.crashed
+    assert m.rmse_settled <= 0.01
+    assert m.yaw_err_settled_max <= 0.005
+
+
+def test_mass_step_transient_below_two_centimetres():
+    m = flight("mass", "mpso_rbf")
+    assert not m.crashed and m.max_pos_err_after <= 0.02
+
+
+def test_thrust_loss_altitude_held_and_recovered():
+    """rho1 = 0.25 at 20 s on quad_tw5: drop <= 20 cm, back within 5 cm in <= 5 s."""
+    m = flight("thrust_loss", "mpso_rbf")
+    assert not m.crashed
+    assert m.max_alt_err_after <= 0.20
+    assert m.recovery_alt_s <= 5.0
+
+
+def test_yaw_bias_recovered_within_five_seconds():
+    m = flight("yaw_bias", "mpso_rbf")
+    assert not m.crashed and m.recovery_yaw_s <= 5.0
+
+
+def test_motor_degraded_recovers():
+    m = flight("motor_degraded", "mpso_rbf")
+    assert not m.crashed and m.recovery_pos_s <= 5.0
+
+
+def test_unrecoverable_thrust_loss_is_reported_as_crash():
+    """25 % of a thrust-to-weight of 2 cannot carry the weight: a crash, not a success."""
+    m = flight("thrust_loss_tw2", "mpso_rbf")
+    assert m.crashed and m.crash_t_s > 20.0
+    sc = load_scenario(MISSIONS / "thrust_loss_tw2.yaml")
+    assert check_criteria(m, sc) == []  # the mission expects exactly this
+
+
+# The figure each scenario is about. For yaw_bias that is the yaw error: on position RMSE
+# after the onset SMC is marginally lower there (both sub-millimetre) while it loses yaw
+# entirely; the README reports that figure too.
+PRIMARY = {"gust": "rmse_pos_after", "mass": "rmse_pos_after", "thrust_loss": "rmse_pos_after",
+           "yaw_bias": "max_yaw_err_after", "motor_degraded": "rmse_pos_after"}
+
+
+@pytest.mark.parametrize("name", FAULTS)
+def test_mpso_rbf_beats_both_baselines_after_onset(name):
+    rbf = flight(name, "mpso_rbf")
+    assert not rbf.crashed
+    key = PRIMARY[name]
+    for base in ("smc", "asmc"):
+        b = flight(name, base)
+        assert b.crashed or getattr(rbf, key) < getattr(b, key), (base, key, getattr(b, key))
+
+
+@pytest.mark.parametrize("name", FAULTS)
+def test_shipped_networks_at_least_as_good_as_the_hand_grid(name):
+    tuned, grid = flight(name, "mpso_rbf", "tuned"), flight(name, "mpso_rbf", "grid")
+    assert not tuned.crashed
+    assert tuned.rmse_pos_after <= grid.rmse_pos_after * (1.0 + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["nominal", *FAULTS])
+def test_mission_pass_criteria(name):
+    sc = load_scenario(MISSIONS / f"{name}.yaml")
+    assert check_criteria(flight(name, "mpso_rbf"), sc) == []

@@ -1,0 +1,160 @@
+"""Channel law, adaptive-law sign, robustness switches, command filter, allocation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from ftc_autopilot.control.allocation import allocate
+from ftc_autopilot.control.channel import ChannelGains, Robustness, SlidingModeChannel
+from ftc_autopilot.control.filters import CommandFilter
+from ftc_autopilot.control.rbf import RbfShape, activations, activations_batch
+from sim_vehicle.dynamics import mixer
+from sim_vehicle.params import load_profile
+
+GRID = RbfShape.uniform_grid(0.2, 0.5)
+DT = 0.004
+
+
+def fly_channel(ch: SlidingModeChannel, d: float, g_true: float = 1.0, t_end: float = 10.0,
+                g_nom: float = 1.0) -> tuple[float, float]:
+    """Double integrator qdd = g_true u + d regulated to 0; returns (final |e|, max |e|)."""
+    q, qd, worst = 0.0, 0.0, 0.0
+    for _ in range(int(t_end / DT)):
+        u = ch.step(q, qd, 0.0, 0.0, 0.0, 0.0, g_nom, DT)
+        for _ in range(4):  # plant at 1 kHz, u held
+            qd += (g_true * u + d) * DT / 4
+            q += qd * DT / 4
+        worst = max(worst, abs(q))
+        if not math.isfinite(q) or abs(q) > 1e3:
+            return math.inf, math.inf
+    return abs(q), worst
+
+
+def test_smc_on_exact_model_converges_exponentially():
+    ch = SlidingModeChannel("q", "smc", ChannelGains(c=2.0, eta=1.0))
+    q, qd = 1.0, 0.0
+    for _ in range(int(5.0 / DT)):
+        u = ch.step(q, qd, 0.0, 0.0, 0.0, 0.0, 1.0, DT)
+        qd += u * DT
+        q += qd * DT
+    assert abs(q) < 1e-3
+
+
+def test_adaptive_law_sign_learns_the_disturbance():
+    """Regression: with e = q - q_d the law is W_dot = +gamma1 s h. Flipping it diverges."""
+    gains = ChannelGains(c=5.0, eta=0.5, gamma1=50.0)
+    ch = SlidingModeChannel("q", "rbf", gains, GRID)
+    final, _ = fly_channel(ch, d=3.0)
+    # f_hat - f_nom converges onto the unknown +3 the plant adds
+    assert ch.f_hat == pytest.approx(3.0, abs=0.1)
+    assert final < 1e-3
+    flipped = ChannelGains(c=5.0, eta=0.5, gamma1=-50.0) if False else None  # noqa: F841
+    # the flipped law, written out: learn with the opposite sign
+    ch_bad = SlidingModeChannel("q", "rbf", gains, GRID)
+    ch_bad._adapt = lambda h, s, u, dt, proj: SlidingModeChannel._adapt(  # type: ignore[method-assign]
+        ch_bad, h, -s, u, dt, proj)
+    final_bad, _ = fly_channel(ch_bad, d=3.0)
+    assert final_bad > 0.05  # eta alone cannot hold d = 3 and the network pushes the wrong way
+
+
+def test_rbf_beats_smc_on_unknown_disturbance():
+    g = ChannelGains(c=5.0, eta=0.5, gamma1=50.0)
+    smc = fly_channel(SlidingModeChannel("q", "smc", g), d=3.0)[0]
+    rbf = fly_channel(SlidingModeChannel("q", "rbf", g, GRID), d=3.0)[0]
+    assert rbf < 0.1 * smc
+
+
+def test_g_projection_keeps_g_hat_above_floor():
+    g = ChannelGains(c=5.0, eta=0.5, gamma1=10.0, gamma2=50.0, g_min_frac=0.2)
+    ch = SlidingModeChannel("q", "rbf", g, GRID)
+    fly_channel(ch, d=0.0, g_true=0.05, t_end=3.0)
+    assert ch.g_hat >= 0.2 - 1e-12
+
+
+def test_freeze_on_saturation_stops_learning():
+    g = ChannelGains(c=5.0, eta=0.5, gamma1=50.0)
+    ch = SlidingModeChannel("q", "rbf", g, GRID)
+    ch.report_saturation(True)
+    for _ in range(100):
+        ch.step(0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, DT)
+    assert ch.w == [0.0] * 5
+    off = SlidingModeChannel("q", "rbf", g, GRID, Robustness(freeze_on_saturation=False))
+    off.report_saturation(True)
+    off.step(0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, DT)
+    assert any(w != 0.0 for w in off.w)
+
+
+def test_weight_bound_and_sigma_modification():
+    g = ChannelGains(c=5.0, eta=0.0, gamma1=1e4, w_bound=2.0, sigma=0.0)
+    ch = SlidingModeChannel("q", "rbf", g, GRID)
+    for _ in range(200):
+        ch.step(0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, DT)
+    assert math.sqrt(sum(w * w for w in ch.w)) <= 2.0 + 1e-9
+    leak = SlidingModeChannel("q", "rbf", ChannelGains(c=1.0, eta=0.0, gamma1=10.0, sigma=5.0),
+                              GRID)
+    leak.w = [1.0] * 5
+    for _ in range(500):
+        leak.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, DT)  # s = 0: only the leakage acts
+    assert max(leak.w) < 0.5
+
+
+def test_asmc_gain_grows_with_s_and_is_bounded():
+    ch = SlidingModeChannel("q", "asmc", ChannelGains(c=1.0, eta=1.0, eta_rate=10.0, eta_max=3.0))
+    for _ in range(1000):
+        ch.step(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, DT)
+    assert ch.eta_hat == pytest.approx(3.0)
+
+
+def test_prior_none_starts_at_nominal_gain():
+    ch = SlidingModeChannel("q", "rbf", ChannelGains(c=1.0, eta=1.0), GRID, prior="none",
+                            g_nom_ref=2.0)
+    ch.step(0.0, 0.0, 0.0, 0.0, 0.0, -9.81, 2.0, DT)
+    assert ch.g_hat == pytest.approx(2.0)
+    assert ch.f_hat == pytest.approx(0.0)  # literal form: f is learnt, not given
+
+
+def test_activations_batch_matches_scalar():
+    rng = np.random.default_rng(1)
+    c = rng.normal(size=(3, 5, 2))
+    w = rng.uniform(0.1, 1.0, (3, 5))
+    x = rng.normal(size=(7, 2))
+    batch = activations_batch(c, w, x)
+    for p in range(3):
+        shape = RbfShape.from_arrays(c[p], w[p])
+        for k in range(7):
+            assert_allclose(batch[p, k], activations(shape, *x[k]), rtol=1e-10, atol=1e-14)
+
+
+def test_command_filter_tracks_step_with_consistent_derivatives():
+    f = CommandFilter(40.0, 1.0, DT)
+    ys, yds, ydds = [], [], []
+    for _ in range(500):
+        y, yd, ydd = f.step(0.3)
+        ys.append(y), yds.append(yd), ydds.append(ydd)
+    assert ys[-1] == pytest.approx(0.3, abs=1e-9)
+    # derivatives agree with finite differences of the output
+    assert_allclose(np.gradient(ys, DT)[5:-5], yds[5:-5], atol=0.03)
+    assert_allclose(np.gradient(yds, DT)[5:-5], ydds[5:-5], atol=2.0)
+
+
+def test_allocation_unsaturated_is_exact():
+    p = load_profile("quad_tw5")
+    wrench = (15.0, 0.05, -0.03, 0.01)
+    a = allocate(wrench, p)
+    assert a.saturated == (False, False, False, False)
+    assert_allclose(mixer([(f * p.w_max) ** 2 for f in a.rotor_frac], p), wrench, rtol=1e-9)
+
+
+def test_allocation_gives_up_yaw_first_then_thrust():
+    p = load_profile("quad_tw5")
+    a = allocate((15.0, 0.0, 0.0, 1.0), p)  # absurd yaw demand
+    assert a.saturated[3] and not any(a.saturated[:3])
+    assert a.achieved[0] == pytest.approx(15.0) and 0.0 < a.achieved[3] < 1.0
+    b = allocate((80.0, 0.3, 0.0, 0.0), p)  # more thrust than the rotors have
+    assert b.saturated[0] and not b.saturated[1]
+    assert b.achieved[1] == pytest.approx(0.3, rel=1e-6)
+    assert all(0.0 <= f <= 1.0 for f in b.rotor_frac)

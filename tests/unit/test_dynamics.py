@@ -1,0 +1,155 @@
+"""Analytic checks of the vehicle model: equilibria, mixer, free fall, RK4 order, symmetry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from sim_vehicle.dynamics import (NO_DISTURBANCE, TrueConditions, derivatives, inverse_mixer,
+                                  mixer, rk4_step)
+from sim_vehicle.faults import FaultState, set_channel, set_motor
+from sim_vehicle.params import ProfileError, builtin_profiles, load_profile
+from sim_vehicle.simulator import InitialState, Simulator
+
+
+@pytest.fixture(params=["quad_tw5", "quad_tw2", "paper_liu"])
+def p(request):
+    return load_profile(request.param)
+
+
+def hover_state(p, z=1.0, psi=0.0):
+    w = p.hover_speed_rad_s
+    x = [0.0] * 16
+    x[4], x[10] = z, psi
+    x[12:16] = [w] * 4
+    return x
+
+
+def test_profiles_match_spec_table():
+    assert set(builtin_profiles()) >= {"quad_tw5", "quad_tw2", "paper_liu"}
+    assert load_profile("quad_tw5").thrust_to_weight == pytest.approx(4.93, abs=0.01)
+    assert load_profile("quad_tw2").thrust_to_weight == pytest.approx(2.0, abs=0.01)
+    # SPEC 6: 0.3 N m is 64 % of paper_liu's hover yaw authority, ~0.19 N m on quad_tw5
+    assert 0.3 / load_profile("paper_liu").hover_yaw_authority_n_m == pytest.approx(0.64, abs=0.005)
+    assert 0.64 * load_profile("quad_tw5").hover_yaw_authority_n_m == pytest.approx(0.19, abs=0.005)
+
+
+def test_unknown_profile_is_a_clear_error():
+    with pytest.raises(ProfileError, match="built-in"):
+        load_profile("no_such_quad")
+
+
+def test_hover_is_an_equilibrium(p):
+    x = hover_state(p)
+    xd = derivatives(x, x[12:16], p, TrueConditions(p.mass_kg), NO_DISTURBANCE)
+    assert_allclose(xd, 0.0, atol=1e-12)
+
+
+def test_mixer_round_trip(p):
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        w_sq = rng.uniform(0.0, p.w_max**2, 4)
+        assert_allclose(inverse_mixer(mixer(w_sq, p), p), w_sq, rtol=1e-9, atol=1e-6)
+
+
+def test_mixer_signs():
+    p = load_profile("quad_tw5")
+    h = p.hover_speed_rad_s**2
+    assert mixer([h, h, h, h * 1.1], p)[1] > 0  # rotor 4 faster -> positive roll torque
+    assert mixer([h, h, h * 1.1, h], p)[2] > 0  # rotor 3 faster -> positive pitch torque
+    assert mixer([h, h * 1.1, h, h], p)[3] > 0  # rotor 2 faster -> positive yaw torque
+
+
+def test_free_fall_is_exact_parabola():
+    p = load_profile("paper_liu")
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 100.0), 0.0, True))
+    sim.set_faults(set_motor(FaultState(), 0, "off"))
+    sim.step([0, 0, 0, 0], 0.5)
+    # drag Kz zd/m slows it slightly: integrate dv/dt = -g - k v/m analytically
+    k = p.kz / p.mass_kg
+    t = 0.5
+    v = -p.g / k * (1 - math.exp(-k * t))
+    z = 100.0 - p.g / k * t + p.g / k**2 * (1 - math.exp(-k * t))
+    assert sim.x[5] == pytest.approx(v, rel=1e-9)
+    assert sim.x[4] == pytest.approx(z, rel=1e-9)
+
+
+def test_rk4_is_fourth_order():
+    p = load_profile("quad_tw5")
+    x0 = hover_state(p)
+    x0[7], x0[9], x0[11], x0[1] = 1.0, -0.7, 0.5, 0.3  # spinning and moving: nonlinear terms on
+    w = [p.hover_speed_rad_s * f for f in (1.05, 0.97, 1.02, 0.99)]
+    cond = TrueConditions(p.mass_kg)
+
+    def run(n):
+        x = list(x0)
+        for _ in range(n):
+            x = rk4_step(lambda s: derivatives(s, w, p, cond, NO_DISTURBANCE), x, 0.2 / n)
+        return np.array(x[:12])
+
+    ref = run(1024)
+    errs = [np.linalg.norm(run(n) - ref) for n in (8, 16, 32)]
+    orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert min(orders) > 3.7, orders
+
+
+def test_yaw_rotation_invariance():
+    """Turning the whole problem about the vertical changes nothing but the heading."""
+    p = load_profile("quad_tw5")
+    w = [p.hover_speed_rad_s * f for f in (1.1, 0.9, 1.05, 0.95)]
+    cond = TrueConditions(p.mass_kg)
+    x = hover_state(p)
+    x[6], x[8], x[1], x[3] = 0.1, -0.2, 0.4, -0.3
+    rot = 0.7
+    xr = list(x)
+    xr[10] += rot
+    c, s = math.cos(rot), math.sin(rot)
+    xr[1], xr[3] = c * x[1] - s * x[3], s * x[1] + c * x[3]
+    d = derivatives(x, w, p, cond, NO_DISTURBANCE)
+    dr = derivatives(xr, w, p, cond, NO_DISTURBANCE)
+    assert_allclose([dr[1], dr[3]], [c * d[1] - s * d[3], s * d[1] + c * d[3]], atol=1e-12)
+    assert_allclose(dr[5:], d[5:], atol=1e-12)
+
+
+def test_channel_fault_scales_thrust():
+    p = load_profile("quad_tw5")
+    x = hover_state(p)
+    fs = set_channel(FaultState(), 1, effectiveness=0.25)
+    xd = derivatives(x, x[12:16], p, fs.conditions(p), NO_DISTURBANCE)
+    assert xd[5] == pytest.approx(-0.75 * p.g)
+
+
+def test_motor_lag_time_constant():
+    p = load_profile("quad_tw5")
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 50.0), 0.0, True))
+    w0 = p.hover_speed_rad_s
+    target = 0.6
+    sim.step([target] * 4, p.tau_m)
+    expect = target * p.w_max + (w0 - target * p.w_max) * math.exp(-1.0)
+    assert sim.x[12] == pytest.approx(expect, rel=1e-6)
+
+
+def test_crash_is_detected_and_reported():
+    p = load_profile("quad_tw5")
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 2.0), 0.0, True))
+    sim.step([0, 0, 0, 0], 2.0)
+    assert sim.crash is not None and "ground impact" in sim.crash
+
+
+def test_gust_noise_is_reproducible_from_seed():
+    p = load_profile("quad_tw5")
+
+    def trace(seed):
+        sim = Simulator(p, np.random.default_rng(seed))
+        sim.set_faults(FaultState(gust=True))
+        out = []
+        for _ in range(50):
+            sim.step([0.45] * 4, 0.004)
+            out.append(sim.disturbance)
+        return np.array(out)
+
+    assert_allclose(trace(5), trace(5))
+    assert not np.allclose(trace(5), trace(6))

@@ -1,0 +1,66 @@
+"""Benchmark the flight core: offline real-time factor, controller update cost, MPSO time.
+
+    python tools/bench_offline.py [--repeat 3]
+
+Prints figures; asserts nothing (this machine is shared and noisy: take the best of N).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ftc_autopilot.config import build_config
+    from ftc_autopilot.control.cascade import CascadeController
+    from ftc_autopilot.tuning.cli import tune_all
+    from ftc_autopilot.tuning.mpso import MpsoOptions
+    from ftc_sitl.offline import run_offline
+    from ftc_sitl.scenario import load_scenario
+    from sim_vehicle.params import load_profile
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--mission", default=str(Path(__file__).resolve().parents[1]
+                                             / "missions" / "motor_degraded.yaml"))
+    args = ap.parse_args(argv)
+    sc = load_scenario(args.mission)
+    dur = 40.0
+    print(f"offline flight: {sc.name}, {dur:g} s simulated, RK4 1 kHz, control 250 Hz")
+    for ctl in ("smc", "asmc", "mpso_rbf"):
+        best = min(_timed(lambda: run_offline(sc, ctl, duration_s=dur)) for _ in range(args.repeat))
+        print(f"  {ctl:9s} wall {best:6.2f} s   real-time factor {dur / best:6.1f}x")
+
+    p = load_profile(sc.vehicle)
+    x = [0.1, 0.2, -0.1, 0.05, 1.0, 0.1, 0.02, 0.1, -0.03, 0.05, 0.1, 0.02]
+    sp = sc.helix.setpoint(3.0)
+    print("controller update (one tick, all six channels + allocation):")
+    for ctl in ("smc", "asmc", "mpso_rbf"):
+        c = CascadeController(p, build_config(ctl, p.name))
+        n = 5000
+        best = min(_timed(lambda: [c.update(x, sp) for _ in range(n)]) for _ in range(args.repeat))
+        print(f"  {ctl:9s} {best / n * 1e6:7.1f} us per update")
+
+    rng = np.random.default_rng(0)
+    samples = {ch: (rng.normal(size=(5000, 2)) * [0.01, 0.05], rng.normal(size=5000))
+               for ch in ("z", "x", "y", "phi", "theta", "psi")}
+    best = min(_timed(lambda: tune_all(samples, "mpso", 0, MpsoOptions(swarm=40, iters=80)))
+               for _ in range(args.repeat))
+    print(f"MPSO tuning, six channels, S=40, t_max=80, 1000 samples each: {best:.2f} s "
+          f"({best / 6 * 1e3:.0f} ms per channel)")
+    return 0
+
+
+def _timed(fn) -> float:  # type: ignore[no-untyped-def]
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
