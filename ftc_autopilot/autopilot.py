@@ -1,0 +1,909 @@
+"""ftc-autopilot: HIL client, controller host, mode machine and GCS link, in one loop.
+
+Clocks. Simulated time (from the simulator's time_usec) drives the control loop, telemetry
+rates, mission legs and failsafe delays. Three timers run on the wall clock instead, because
+their peer lives on it: the ground station's heartbeat loss (a GCS sends 1 Hz wall-clock
+heartbeats; under lockstep at 15x a simulated-time timer would fire between two of them),
+the mission protocol's retries (same peer), and the simulator link loss (when the simulator
+stops, simulated time stops with it).
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from ftc_autopilot.config import build_config
+from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeController
+from ftc_autopilot.mission import MAX_ITEMS, MissionItem, MissionStore, UploadSession
+from ftc_autopilot.modes import PX4_MAIN_AUTO, Mode, custom_mode, decode_custom_mode
+from ftc_autopilot.navigator import Navigator
+from ftc_autopilot.params import ParamRefused, ParamTable, definitions
+from ftc_autopilot.state import StateError, x12_from_hil_state, x12_from_odometry
+from ftc_autopilot.config import load_gains
+from sim_vehicle import frames as fr
+from sim_vehicle import simparams
+from sim_vehicle.mavio import Codec, mavlink
+from sim_vehicle.params import VehicleParams
+
+M = mavlink
+IDLE_FRAC = 0.1  # rotor command while armed on the ground (props spinning, no lift)
+CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+DEFAULT_INTERVALS_S = {
+    "ATTITUDE": 0.02, "LOCAL_POSITION_NED": 0.02, "POSITION_TARGET_LOCAL_NED": 0.02,
+    "GLOBAL_POSITION_INT": 0.1, "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0,
+    "MISSION_CURRENT": 1.0, "NAMED_VALUE_FLOAT": 0.1, "SYSTEM_TIME": 1.0,
+}
+MSG_IDS = {name: getattr(M, f"MAVLINK_MSG_ID_{name}") for name in
+           [*DEFAULT_INTERVALS_S, "HEARTBEAT", "AUTOPILOT_VERSION", "HOME_POSITION"]}
+ID_TO_NAME = {v: k for k, v in MSG_IDS.items()}
+CTRL_NAMES = {0: "smc", 1: "asmc", 2: "mpso_rbf"}
+
+
+@dataclass
+class AutopilotOptions:
+    hil: tuple[str, int] = ("127.0.0.1", 4560)
+    gcs_target: tuple[str, int] = ("127.0.0.1", 14550)
+    gcs_bind: tuple[str, int] = ("127.0.0.1", 0)
+    sysid: int = 1
+    compid: int = 1
+    home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    state_source: str = "odometry"  # odometry | hil_state
+    controller: str = "mpso_rbf"
+    shapes: str = "tuned"
+    verbose: bool = False
+    exit_on_hil_close: bool = False
+
+
+@dataclass
+class Pending:
+    """A request forwarded to the simulator, waiting for its answer (wall-clock deadline)."""
+
+    reply_to: tuple[str, int]
+    deadline: float
+    old: float = 0.0
+    command: int = 0
+    src: tuple[int, int] = (0, 0)
+
+
+@dataclass
+class Counters:
+    ignored: dict[str, int] = field(default_factory=dict)
+
+    def bump(self, key: str) -> None:
+        self.ignored[key] = self.ignored.get(key, 0) + 1
+
+
+class Autopilot:
+    def __init__(self, params: VehicleParams, opts: AutopilotOptions) -> None:
+        self.p, self.o = params, opts
+        gains, _, _ = load_gains()
+        self.params = ParamTable(definitions(gains))
+        self.params.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
+        self.sim_values = simparams.defaults()
+        self.hil_codec = Codec(opts.sysid, opts.compid)
+        self.gcs_codec = Codec(opts.sysid, opts.compid)
+        self.nav = Navigator()
+        self.mission = MissionStore()
+        self.upload: UploadSession | None = None
+        self.upload_peer: tuple[str, int] | None = None
+        self.ctl = self._build_controller()
+        self.armed = False
+        self.x: list[float] | None = None
+        self.t_sim = 0.0
+        self.t_boot_wall = time.monotonic()
+        self.last_state_wall: float | None = None
+        self.hil_lost = False
+        self.gcs_peers: dict[tuple[str, int], float] = {}
+        self.last_gcs_hb_wall: float | None = None
+        self.gcs_lost = False
+        self.gcs_lost_t: float | None = None
+        self.intervals = dict(DEFAULT_INTERVALS_S)
+        self.next_due: dict[str, float] = {k: 0.0 for k in self.intervals}
+        self.next_hb_sim = 0.0
+        self.next_hb_wall = 0.0
+        self.pending_params: dict[str, Pending] = {}
+        self.pending_cmds: list[Pending] = []
+        self.counters = Counters()
+        self.hil: socket.socket | None = None
+        self.hil_buf_ok = False
+        self.gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.gcs.bind(opts.gcs_bind)
+        self.gcs.setblocking(False)
+        self.stop = False
+        self.status_emergency = False
+        self.last_rotor = (0.0, 0.0, 0.0, 0.0)
+
+    # -- controller -------------------------------------------------------------------------
+    def _build_controller(self) -> CascadeController:
+        name = CTRL_NAMES[int(self.params.values["FTC_CTRL"])]
+        cfg = build_config(name, self.p.name, shapes=self.o.shapes)
+        ov = self.params.gain_overrides()
+        gains = {c: replace(cfg.gains[c], **ov[c]) for c in CHANNELS}
+        return CascadeController(self.p, replace(cfg, gains=gains))
+
+    # -- sending ------------------------------------------------------------------------------
+    def send_gcs(self, msg: mavlink.MAVLink_message, to: tuple[str, int] | None = None) -> None:
+        data = self.gcs_codec.pack(msg)
+        targets = [to] if to is not None else (list(self.gcs_peers) or [self.o.gcs_target])
+        for addr in targets:
+            try:
+                self.gcs.sendto(data, addr)
+            except OSError:
+                pass  # a ground station that is not there yet is not an error
+
+    def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        if self.o.verbose:
+            print(f"[ap] t={self.t_sim:.2f} {text}", flush=True)
+        self.send_gcs(M.MAVLink_statustext_message(severity, text[:50].encode()))
+
+    def send_hil(self, msg: mavlink.MAVLink_message) -> None:
+        if self.hil is not None:
+            try:
+                self.hil.sendall(self.hil_codec.pack(msg))
+            except OSError:
+                self._hil_closed()
+
+    @property
+    def time_boot_ms(self) -> int:
+        return int(self.t_sim * 1000) & 0xFFFFFFFF
+
+    # -- HIL side -------------------------------------------------------------------------------
+    def connect_hil(self, timeout_s: float = 30.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and not self.stop:
+            try:
+                s = socket.create_connection(self.o.hil, timeout=1.0)
+            except OSError:
+                time.sleep(0.1)
+                continue
+            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            s.setblocking(False)
+            self.hil = s
+            self.send_hil(M.MAVLink_param_request_list_message(0, 0))
+            return True
+        return False
+
+    def _hil_closed(self) -> None:
+        if self.hil is not None:
+            self.hil.close()
+        self.hil = None
+        self._hil_failsafe("simulator link closed")
+
+    def _hil_failsafe(self, why: str) -> None:
+        if not self.hil_lost:
+            self.hil_lost = True
+            self.status_emergency = self.armed
+            if self.armed:
+                self.text(f"EMERGENCY: {why}: motors cut", M.MAV_SEVERITY_EMERGENCY)
+            self.armed = False
+            self.nav = Navigator(self.nav.home)
+            self.nav.cfg.update(self._nav_cfg())
+
+    def on_hil(self, msg: mavlink.MAVLink_message) -> None:
+        t = msg.get_type()
+        src = self.o.state_source
+        if (t == "ODOMETRY" and src == "odometry") or (t == "HIL_STATE_QUATERNION" and src == "hil_state"):
+            try:
+                x = (x12_from_odometry(msg) if t == "ODOMETRY"
+                     else x12_from_hil_state(msg, self.o.home))
+            except StateError:
+                self.counters.bump("bad_state")
+                x = self.x  # reply with the last good state's command: lockstep must not stall
+            if x is None:
+                return
+            self.x = x
+            self.tick(msg.time_usec * 1e-6)
+        elif t == "PARAM_VALUE":
+            name = msg.param_id.rstrip("\x00")
+            if name in self.sim_values:
+                self.sim_values[name] = float(msg.param_value)
+                pend = self.pending_params.pop(name, None)
+                if pend is not None:
+                    self.send_gcs(self._param_value_msg(name), pend.reply_to)
+                    if pend.old != float(msg.param_value) or True:
+                        pass
+        elif t == "COMMAND_ACK":
+            for pend in list(self.pending_cmds):
+                if pend.command == msg.command:
+                    self.pending_cmds.remove(pend)
+                    self.send_gcs(M.MAVLink_command_ack_message(
+                        msg.command, msg.result, 0, 0, pend.src[0], pend.src[1]), pend.reply_to)
+                    break
+        elif t == "STATUSTEXT":
+            self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
+        elif t in ("HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION", "ODOMETRY"):
+            pass
+        else:
+            self.counters.bump(f"hil:{t}")
+
+    # -- the control tick ----------------------------------------------------------------------
+    def tick(self, t: float) -> None:
+        self.t_sim = t
+        self.last_state_wall = time.monotonic()
+        if self.hil_lost and self.hil is not None:
+            self.hil_lost = False
+            self.text("Simulator link back: disarmed, ready", M.MAV_SEVERITY_NOTICE)
+        x = self.x
+        assert x is not None
+        pos, vel = (x[0], x[2], x[4]), (x[1], x[3], x[5])
+        sp = self.nav.step(t, pos, vel, x[10], self.armed)
+        if sp is None:
+            rotors = (IDLE_FRAC,) * 4 if self.armed else (0.0,) * 4
+            if self.armed:
+                self.ctl.reset()
+        else:
+            rotors = self.ctl.update(x, sp).rotor_frac
+        self.last_rotor = rotors
+        controls = list(rotors) + [0.0] * 12
+        mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        self.send_hil(M.MAVLink_hil_actuator_controls_message(int(round(t * 1e6)), controls, mode, 1))
+        self._nav_events()
+        self._telemetry(t)
+        self._gcs_loss_check(t)
+
+    def _nav_events(self) -> None:
+        for ev in self.nav.events:
+            if ev.kind == "reached":
+                self.send_gcs(M.MAVLink_mission_item_reached_message(ev.seq))
+            elif ev.kind == "current":
+                self.mission.current = ev.seq
+                self._send_mission_current()
+            elif ev.kind == "text":
+                self.text(ev.text, ev.severity)
+            elif ev.kind == "landed":
+                self.armed = False
+                self.text("Landed: disarmed")
+        self.nav.events.clear()
+
+    # -- failsafes ---------------------------------------------------------------------------------
+    def _gcs_loss_check(self, t: float) -> None:
+        act = int(self.params.values["FTC_GCS_ACT"])
+        if self.last_gcs_hb_wall is None or act == 0:
+            return
+        lost = time.monotonic() - self.last_gcs_hb_wall > self.params.values["FTC_GCS_TO"]
+        if lost and not self.gcs_lost and self.armed and self.nav.flying:
+            self.gcs_lost, self.gcs_lost_t = True, t
+            if act == 2:
+                self.nav.rtl(t, self._pos(), self.x[10])  # type: ignore[index]
+            else:
+                self.nav.hold(t, self._pos(), self.x[10])  # type: ignore[index]
+            self.text("Failsafe: GCS link lost, " + ("returning" if act == 2 else "holding"),
+                      M.MAV_SEVERITY_CRITICAL)
+        if (self.gcs_lost and act == 1 and self.nav.mode == Mode.LOITER and self.gcs_lost_t is not None
+                and t - self.gcs_lost_t >= self.params.values["FTC_GCS_HOLD"]):
+            self.gcs_lost_t = None
+            self.nav.land(t, self._pos(), self.x[10])  # type: ignore[index]
+            self.text("Failsafe: GCS still lost, landing", M.MAV_SEVERITY_CRITICAL)
+
+    def _pos(self) -> tuple[float, float, float]:
+        x = self.x or [0.0] * 12
+        return (x[0], x[2], x[4])
+
+    def wall_checks(self) -> None:
+        now = time.monotonic()
+        to = self.params.values["FTC_HIL_TO"]
+        if self.last_state_wall is not None and now - self.last_state_wall > to and not self.hil_lost:
+            self._hil_failsafe(f"no simulator state for {to:g} s")
+        if self.hil_lost or self.hil is None:  # keep the ground station informed
+            if now >= self.next_hb_wall:
+                self.next_hb_wall = now + 1.0
+                self._heartbeat()
+                self._send_sys_status()
+        for name, pend in list(self.pending_params.items()):
+            if now > pend.deadline:
+                del self.pending_params[name]
+                self.text(f"{name}: simulator did not confirm; kept", M.MAV_SEVERITY_WARNING)
+                self.send_gcs(self._param_value_msg(name), pend.reply_to)
+        for pend in list(self.pending_cmds):
+            if now > pend.deadline:
+                self.pending_cmds.remove(pend)
+                self.send_gcs(M.MAVLink_command_ack_message(pend.command, M.MAV_RESULT_FAILED, 0, 0,
+                                                            pend.src[0], pend.src[1]), pend.reply_to)
+        if self.upload is not None and self.upload_peer is not None:
+            what = self.upload.on_timer(now)
+            if what == "request":
+                self.send_gcs(self.upload.request(now), self.upload_peer)
+            elif what == "cancel":
+                self.send_gcs(M.MAVLink_mission_ack_message(
+                    self.upload.peer[0], self.upload.peer[1], M.MAV_MISSION_OPERATION_CANCELLED,
+                    M.MAV_MISSION_TYPE_MISSION), self.upload_peer)
+                self.text("Mission upload timed out; previous mission kept", M.MAV_SEVERITY_WARNING)
+                self.upload = None
+        for addr, seen in list(self.gcs_peers.items()):
+            if now - seen > 30.0:
+                del self.gcs_peers[addr]
+
+    # -- telemetry ---------------------------------------------------------------------------------
+    def _heartbeat(self) -> None:
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_AUTO_ENABLED \
+            | M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.armed:
+            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        if self.status_emergency:
+            status = M.MAV_STATE_EMERGENCY
+        else:
+            status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+        self.send_gcs(M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_GENERIC,
+                                                  base, custom_mode(self.nav.mode), status, 3))
+
+    def _send_sys_status(self) -> None:
+        sensors = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                   | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+        health = 0 if self.hil_lost or self.hil is None else sensors
+        self.send_gcs(M.MAVLink_sys_status_message(sensors, sensors, health, 100, 16000, -1, -1,
+                                                   0, sum(self.counters.ignored.values()) & 0xFFFF,
+                                                   0, 0, 0, 0))
+
+    def _send_mission_current(self) -> None:
+        n = len(self.mission.items)
+        state = M.MISSION_STATE_ACTIVE if self.nav.mode == Mode.MISSION else (
+            M.MISSION_STATE_NOT_STARTED if n else M.MISSION_STATE_NO_MISSION)
+        self.send_gcs(M.MAVLink_mission_current_message(self.mission.current, n, state, 0))
+
+    def _telemetry(self, t: float) -> None:
+        if t >= self.next_hb_sim or time.monotonic() >= self.next_hb_wall:
+            self.next_hb_sim = t + 1.0
+            self.next_hb_wall = time.monotonic() + 1.0
+            self._heartbeat()
+        x = self.x
+        if x is None:
+            return
+        for name, interval in self.intervals.items():
+            if interval <= 0.0 or t + 1e-9 < self.next_due[name]:
+                continue
+            self.next_due[name] = max(self.next_due[name] + interval, t) if t - self.next_due[name] < interval else t + interval
+            self._stream(name, x)
+
+    def _stream(self, name: str, x: list[float]) -> None:
+        ms = self.time_boot_ms
+        if name == "ATTITUDE":
+            r, pch, y = fr.euler_ned_of_enu(x[6], x[8], x[10])
+            pqr = fr.flu_to_frd(fr.body_rates_flu(x[6], x[8], x[7], x[9], x[11]))
+            self.send_gcs(M.MAVLink_attitude_message(ms, r, pch, y, *pqr))
+        elif name == "LOCAL_POSITION_NED":
+            pn = fr.enu_to_ned((x[0], x[2], x[4]))
+            vn = fr.enu_to_ned((x[1], x[3], x[5]))
+            self.send_gcs(M.MAVLink_local_position_ned_message(ms, *pn, *vn))
+        elif name == "POSITION_TARGET_LOCAL_NED":
+            sp = self.nav.last_sp
+            if sp is not None:
+                self.send_gcs(M.MAVLink_position_target_local_ned_message(
+                    ms, M.MAV_FRAME_LOCAL_NED, 0b100000000000 ^ 0b110000000000,
+                    *fr.enu_to_ned(sp.pos_enu_m), *fr.enu_to_ned(sp.vel_enu_m_s),
+                    *fr.enu_to_ned(sp.acc_enu_m_s2), fr.yaw_enu_to_ned(sp.yaw_rad), 0.0))
+        elif name == "GLOBAL_POSITION_INT":
+            lat, lon, alt = fr.enu_to_geodetic((x[0], x[2], x[4]), self.o.home)
+            vn = fr.enu_to_ned((x[1], x[3], x[5]))
+            hdg = int(math.degrees(fr.yaw_enu_to_ned(x[10])) % 360 * 100)
+            self.send_gcs(M.MAVLink_global_position_int_message(
+                ms, round(lat * 1e7), round(lon * 1e7), round(alt * 1000), round(x[4] * 1000),
+                *(max(-32767, min(32767, round(v * 100))) for v in vn), hdg))
+        elif name == "SYS_STATUS":
+            self._send_sys_status()
+        elif name == "EXTENDED_SYS_STATE":
+            landed = (M.MAV_LANDED_STATE_ON_GROUND if not self.nav.flying else
+                      M.MAV_LANDED_STATE_TAKEOFF if self.nav.mode == Mode.TAKEOFF else
+                      M.MAV_LANDED_STATE_LANDING if self.nav.mode == Mode.LAND else
+                      M.MAV_LANDED_STATE_IN_AIR)
+            self.send_gcs(M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed))
+        elif name == "MISSION_CURRENT":
+            self._send_mission_current()
+        elif name == "SYSTEM_TIME":
+            self.send_gcs(M.MAVLink_system_time_message(0, ms))
+        elif name == "NAMED_VALUE_FLOAT":
+            for cname, ch in self.ctl.ch.items():
+                tag = {"z": "z", "x": "x", "y": "y", "phi": "r", "theta": "p", "psi": "w"}[cname]
+                eff = ch.g_hat / ch.g_nom if ch.g_nom else 1.0
+                for key, val in ((f"s_{tag}", ch.s), (f"fhat_{tag}", ch.f_hat - ch.f_nom),
+                                 (f"eff_{tag}", eff)):
+                    self.send_gcs(M.MAVLink_named_value_float_message(ms, key.encode(), float(val)))
+
+    # -- GCS side -------------------------------------------------------------------------------------
+    def on_gcs(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
+        self.gcs_peers[addr] = time.monotonic()
+        t = msg.get_type()
+        if t == "HEARTBEAT":
+            if msg.type == M.MAV_TYPE_GCS or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
+                self.last_gcs_hb_wall = time.monotonic()
+                if self.gcs_lost:
+                    self.gcs_lost = False
+                    self.text("GCS link back", M.MAV_SEVERITY_NOTICE)
+                    self._heartbeat()
+            return
+        tsys = getattr(msg, "target_system", None)
+        if tsys is not None and tsys not in (0, self.o.sysid):
+            self.counters.bump("other_system")
+            return
+        tcomp = getattr(msg, "target_component", None)
+        if tcomp is not None and tcomp not in (0, self.o.compid) and t != "COMMAND_INT":
+            self.counters.bump("other_component")
+            return
+        handler: Callable | None = getattr(self, f"_gcs_{t.lower()}", None)
+        if handler is None:
+            self.counters.bump(f"gcs:{t}")
+            return
+        handler(msg, addr)
+
+    # commands
+    def _gcs_command_long(self, msg, addr) -> None:  # noqa: ANN001
+        self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5,
+                                    msg.param6, msg.param7], msg, addr)
+
+    def _gcs_command_int(self, msg, addr) -> None:  # noqa: ANN001
+        if msg.target_component not in (0, self.o.compid):
+            return
+        self._command(msg.command, [msg.param1, msg.param2, msg.param3, msg.param4,
+                                    float(msg.x), float(msg.y), msg.z], msg, addr)
+
+    def _ack(self, cmd: int, result: int, msg, addr, why: str = "") -> None:  # noqa: ANN001
+        if why:
+            sev = M.MAV_SEVERITY_WARNING if result != M.MAV_RESULT_ACCEPTED else M.MAV_SEVERITY_INFO
+            self.text(why, sev)
+        self.send_gcs(M.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(),
+                                                    msg.get_srcComponent()), addr)
+
+    def _command(self, cmd: int, p: list[float], msg, addr) -> None:  # noqa: ANN001
+        handler = COMMANDS.get(cmd)
+        if handler is None:
+            self._ack(cmd, M.MAV_RESULT_UNSUPPORTED, msg, addr)
+            return
+        if any(math.isnan(v) for v in p[:handler[1]]):
+            self._ack(cmd, M.MAV_RESULT_DENIED, msg, addr, "command refused: NaN parameter")
+            return
+        result = handler[0](self, p, msg, addr)
+        if result is not None:
+            res, why = result
+            self._ack(cmd, res, msg, addr, why)
+
+    def _ready(self) -> str:
+        if self.hil is None or self.hil_lost or self.x is None:
+            return "no simulator state"
+        return ""
+
+    def cmd_arm(self, p, msg, addr):  # noqa: ANN001, ANN201
+        arm = p[0] >= 0.5
+        if p[0] not in (0.0, 1.0):
+            return M.MAV_RESULT_DENIED, f"arm: param1 must be 0 or 1, got {p[0]:g}"
+        if arm:
+            if self.armed:
+                return M.MAV_RESULT_ACCEPTED, ""
+            why = self._ready()
+            if why:
+                return M.MAV_RESULT_DENIED, f"Arming denied: {why}"
+            self.armed = True
+            self.status_emergency = False
+            self.ctl = self._build_controller()
+            self.text("Armed")
+            if self.nav.mode == Mode.MISSION:  # PX4: arming in mission mode starts it
+                err = self._start_mission()
+                if err:
+                    self.armed = False
+                    return M.MAV_RESULT_DENIED, f"Arming denied: {err}"
+            return M.MAV_RESULT_ACCEPTED, ""
+        if not self.armed:
+            return M.MAV_RESULT_ACCEPTED, ""
+        if self.nav.flying and int(p[1]) != 21196:
+            return M.MAV_RESULT_DENIED, "Disarm denied: flying (force with 21196)"
+        self.armed = False
+        self.nav.flying = False
+        self.nav.mode = Mode.READY if self.nav.mode != Mode.MISSION else Mode.MISSION
+        self.text("Disarmed")
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def _nav_cfg(self) -> dict[str, float]:
+        v = self.params.values
+        return {"tko_alt": v["FTC_TKO_ALT"], "tko_spd": v["FTC_TKO_SPD"],
+                "lnd_spd": v["FTC_LND_SPD"], "xy_spd": v["FTC_XY_SPD"], "rtl_alt": v["FTC_RTL_ALT"]}
+
+    def cmd_takeoff(self, p, msg, addr):  # noqa: ANN001, ANN201
+        if not self.armed:
+            return M.MAV_RESULT_DENIED, "Takeoff denied: disarmed"
+        if self.nav.flying:
+            return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
+        alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else None
+        if alt is not None and not 0.3 <= alt <= 100.0:
+            return M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]"
+        self.ctl = self._build_controller()
+        self.nav.cfg.update(self._nav_cfg())
+        self.nav.takeoff(self.t_sim, self._pos(), self.x[10], alt)  # type: ignore[index]
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def _start_mission(self) -> str:
+        if not self.mission.items:
+            return "no mission"
+        self.nav.cfg.update(self._nav_cfg())
+        if not self.nav.flying:
+            self.ctl = self._build_controller()
+        err = self.nav.start_mission(self.t_sim, self.mission.items, self.mission.current,
+                                     self._pos(), self.x[10], self.o.home,  # type: ignore[index]
+                                     on_ground=not self.nav.flying)
+        return err or ""
+
+    def cmd_mission_start(self, p, msg, addr):  # noqa: ANN001, ANN201
+        if not self.mission.items:
+            return M.MAV_RESULT_DENIED, "Mission start denied: no mission"
+        first = int(p[0]) if p[0] > 0 else 0
+        if not 0 <= first < len(self.mission.items):
+            return M.MAV_RESULT_DENIED, f"Mission start denied: item {first} does not exist"
+        self.mission.current = first
+        if not self.armed:
+            self.nav.mode = Mode.MISSION
+            return M.MAV_RESULT_ACCEPTED, "Mission mode: arm to start"
+        err = self._start_mission()
+        if err:
+            return M.MAV_RESULT_FAILED, f"Mission start failed: {err}"
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def cmd_set_mode(self, p, msg, addr):  # noqa: ANN001, ANN201
+        if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return M.MAV_RESULT_DENIED, "Mode denied: only custom (PX4) modes"
+        mode = decode_custom_mode(int(p[1]), int(p[2]))
+        if mode is None:
+            return M.MAV_RESULT_DENIED, f"Mode denied: PX4 mode {int(p[1])}.{int(p[2])} not flown here"
+        return self._switch(mode)
+
+    def _switch(self, mode: Mode):  # noqa: ANN202
+        t, pos = self.t_sim, self._pos()
+        yaw = self.x[10] if self.x else 0.0
+        if mode == Mode.MISSION:
+            if not self.mission.items:
+                return M.MAV_RESULT_DENIED, "Mission mode denied: no mission"
+            if not self.armed:
+                self.nav.mode = Mode.MISSION
+                return M.MAV_RESULT_ACCEPTED, ""
+            err = self._start_mission()
+            return (M.MAV_RESULT_FAILED, f"Mission failed: {err}") if err else (M.MAV_RESULT_ACCEPTED, "")
+        if mode == Mode.TAKEOFF:
+            return self.cmd_takeoff([0.0] * 7, None, None)
+        if not self.nav.flying:
+            if mode in (Mode.LOITER, Mode.READY):
+                self.nav.mode = Mode.READY if not self.armed else mode
+                return M.MAV_RESULT_ACCEPTED, ""
+            return M.MAV_RESULT_DENIED, f"{mode.name} denied: not flying"
+        self.nav.cfg.update(self._nav_cfg())
+        if mode == Mode.LOITER:
+            self.nav.hold(t, pos, yaw)
+        elif mode == Mode.LAND:
+            self.nav.land(t, pos, yaw)
+        elif mode == Mode.RTL:
+            self.nav.rtl(t, pos, yaw)
+        else:
+            return M.MAV_RESULT_DENIED, f"{mode.name} denied while flying"
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def cmd_land(self, p, msg, addr):  # noqa: ANN001, ANN201
+        return self._switch(Mode.LAND)
+
+    def cmd_rtl(self, p, msg, addr):  # noqa: ANN001, ANN201
+        return self._switch(Mode.RTL)
+
+    def cmd_inject_failure(self, p, msg, addr):  # noqa: ANN001, ANN201
+        unit, ftype, inst = p[0], p[1], p[2]
+        if unit != M.FAILURE_UNIT_SYSTEM_MOTOR:
+            return M.MAV_RESULT_UNSUPPORTED, f"failure unit {unit:g} not simulated (motors: 101)"
+        if ftype not in (0, 1, 2):
+            return M.MAV_RESULT_UNSUPPORTED, f"failure type {ftype:g} not simulated (0 OK, 1 OFF, 2 STUCK)"
+        if inst != int(inst) or not 0 <= inst <= 4:
+            return M.MAV_RESULT_DENIED, f"motor instance {inst:g} does not exist (1..4, 0 all)"
+        if self.hil is None:
+            return M.MAV_RESULT_FAILED, "no simulator link"
+        self.send_hil(M.MAVLink_command_long_message(0, 0, M.MAV_CMD_INJECT_FAILURE, 0,
+                                                     unit, ftype, inst, 0, 0, 0, 0))
+        self.pending_cmds.append(Pending(addr, time.monotonic() + 1.0, command=M.MAV_CMD_INJECT_FAILURE,
+                                         src=(msg.get_srcSystem(), msg.get_srcComponent())))
+        return None  # the simulator's ACK is relayed
+
+    def cmd_request_message(self, p, msg, addr):  # noqa: ANN001, ANN201
+        mid = int(p[0])
+        if not self._send_requested(mid, addr):
+            return M.MAV_RESULT_DENIED, f"message {mid} cannot be requested"
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def cmd_capabilities(self, p, msg, addr):  # noqa: ANN001, ANN201
+        self._send_requested(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr)
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def cmd_home(self, p, msg, addr):  # noqa: ANN001, ANN201
+        self._send_requested(M.MAVLINK_MSG_ID_HOME_POSITION, addr)
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def cmd_set_interval(self, p, msg, addr):  # noqa: ANN001, ANN201
+        name = ID_TO_NAME.get(int(p[0]))
+        if name is None or name not in self.intervals:
+            return M.MAV_RESULT_DENIED, f"message {int(p[0])} has no stream here"
+        us = p[1]
+        if us == -1:
+            self.intervals[name] = 0.0
+        elif us == 0:
+            self.intervals[name] = DEFAULT_INTERVALS_S[name]
+        elif us < 0 or us < 1000:
+            return M.MAV_RESULT_DENIED, f"interval {us:g} us invalid (>= 1000, 0 default, -1 off)"
+        else:
+            self.intervals[name] = us * 1e-6
+        self.next_due[name] = self.t_sim
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def cmd_set_current(self, p, msg, addr):  # noqa: ANN001, ANN201
+        seq = int(p[0])
+        if not 0 <= seq < len(self.mission.items):
+            return M.MAV_RESULT_DENIED, f"mission item {seq} does not exist"
+        self._set_current(seq)
+        return M.MAV_RESULT_ACCEPTED, ""
+
+    def _set_current(self, seq: int) -> None:
+        self.mission.current = seq
+        if self.nav.mode == Mode.MISSION and self.armed and self.nav.flying:
+            self._start_mission()
+        self._send_mission_current()
+
+    def _send_requested(self, mid: int, addr) -> bool:  # noqa: ANN001
+        if mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self.send_gcs(M.MAVLink_autopilot_version_message(
+                CAPABILITIES, 0x01000000, 0, 0, 0, b"\x00" * 8, b"\x00" * 8, b"\x00" * 8,
+                0, 0, 0x4654430001, b"\x00" * 18), addr)
+        elif mid == M.MAVLINK_MSG_ID_HOME_POSITION:
+            lat, lon, alt = self.o.home
+            q = list(fr.euler_enu_to_quat_ned(0.0, 0.0, 0.0))
+            self.send_gcs(M.MAVLink_home_position_message(
+                round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0.0, 0.0, 0.0, q,
+                0.0, 0.0, 0.0, int(self.t_sim * 1e6)), addr)
+        elif mid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            self._heartbeat()
+        elif mid in ID_TO_NAME and ID_TO_NAME[mid] in DEFAULT_INTERVALS_S and self.x is not None:
+            self._stream(ID_TO_NAME[mid], self.x)
+        else:
+            return False
+        return True
+
+    # parameters
+    def _all_param_names(self) -> list[str]:
+        return self.params.order + list(simparams.BY_NAME)
+
+    def _param_value_msg(self, name: str) -> mavlink.MAVLink_message:
+        names = self._all_param_names()
+        if name in self.params:
+            value, is_int = self.params.values[name], self.params.defs[name].is_int
+        else:
+            value, is_int = self.sim_values[name], simparams.BY_NAME[name].is_int
+        ptype = M.MAV_PARAM_TYPE_INT32 if is_int else M.MAV_PARAM_TYPE_REAL32
+        return M.MAVLink_param_value_message(name.encode(), float(value), ptype, len(names),
+                                             names.index(name))
+
+    def _gcs_param_request_list(self, msg, addr) -> None:  # noqa: ANN001
+        for name in self._all_param_names():
+            self.send_gcs(self._param_value_msg(name), addr)
+
+    def _gcs_param_request_read(self, msg, addr) -> None:  # noqa: ANN001
+        names = self._all_param_names()
+        name = _param_name(msg.param_id)
+        if msg.param_index >= 0:
+            if msg.param_index < len(names):
+                self.send_gcs(self._param_value_msg(names[msg.param_index]), addr)
+            else:
+                self.text(f"parameter index {msg.param_index} does not exist")
+        elif name in names:
+            self.send_gcs(self._param_value_msg(name), addr)
+        else:
+            self.text(f"unknown parameter {name!r}"[:50], M.MAV_SEVERITY_WARNING)
+
+    def _gcs_param_set(self, msg, addr) -> None:  # noqa: ANN001
+        name = _param_name(msg.param_id)
+        value = float(msg.param_value)
+        if name in simparams.BY_NAME:
+            try:
+                simparams.validate(name, value)
+            except simparams.ParamError as exc:
+                self.text(f"refused: {exc}"[:50], M.MAV_SEVERITY_WARNING)
+                self.send_gcs(self._param_value_msg(name), addr)
+                return
+            if self.hil is None:
+                self.text(f"{name}: no simulator link; kept", M.MAV_SEVERITY_WARNING)
+                self.send_gcs(self._param_value_msg(name), addr)
+                return
+            self.pending_params[name] = Pending(addr, time.monotonic() + 1.0, self.sim_values[name])
+            self.send_hil(M.MAVLink_param_set_message(0, 0, name.encode(), value, msg.param_type))
+            return
+        if name not in self.params:
+            self.text(f"unknown parameter {name!r}"[:50], M.MAV_SEVERITY_WARNING)
+            return
+        try:
+            value = self.params.check(name, value, self.armed)
+        except ParamRefused as exc:
+            self.text(f"refused: {exc}"[:50], M.MAV_SEVERITY_WARNING)
+            self.send_gcs(self._param_value_msg(name), addr)
+            return
+        old = self.params.values[name]
+        self.params.values[name] = value
+        if name == "FTC_CTRL" or name.endswith(("_C", "_ETA", "_G1", "_G2")):
+            try:
+                self.ctl = self._build_controller()
+            except ValueError as exc:
+                self.params.values[name] = old
+                self.ctl = self._build_controller()
+                self.text(f"refused: {exc}"[:50], M.MAV_SEVERITY_WARNING)
+        self.nav.cfg.update(self._nav_cfg())
+        self.send_gcs(self._param_value_msg(name), addr)
+
+    # missions
+    def _mission_ack(self, addr, msg, result: int) -> None:  # noqa: ANN001
+        self.send_gcs(M.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                    result, M.MAV_MISSION_TYPE_MISSION), addr)
+
+    def _gcs_mission_count(self, msg, addr) -> None:  # noqa: ANN001
+        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
+            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
+            return
+        if msg.count == 0:
+            self.mission.replace([])
+            self._mission_ack(addr, msg, M.MAV_MISSION_ACCEPTED)
+            return
+        if msg.count > MAX_ITEMS:
+            self._mission_ack(addr, msg, M.MAV_MISSION_NO_SPACE)
+            self.text(f"Mission of {msg.count} items refused (max {MAX_ITEMS})", M.MAV_SEVERITY_WARNING)
+            return
+        now = time.monotonic()
+        self.upload = UploadSession(msg.count, (msg.get_srcSystem(), msg.get_srcComponent()), now)
+        self.upload_peer = addr
+        self.send_gcs(self.upload.request(now), addr)
+
+    def _gcs_mission_item_int(self, msg, addr) -> None:  # noqa: ANN001
+        self._on_item(MissionItem.from_msg(msg), msg, addr)
+
+    def _gcs_mission_item(self, msg, addr) -> None:  # noqa: ANN001
+        from ftc_autopilot.mission import GLOBAL_FRAMES
+
+        scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1e4
+        if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
+            it = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
+                             msg.param1, msg.param2, msg.param3, msg.param4, 2**31 - 1, 2**31 - 1,
+                             float("inf"))
+        else:
+            it = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
+                             msg.param1, msg.param2, msg.param3, msg.param4,
+                             int(round(msg.x * scale)), int(round(msg.y * scale)), msg.z)
+        self._on_item(it, msg, addr)
+
+    def _on_item(self, it: MissionItem, msg, addr) -> None:  # noqa: ANN001
+        up = self.upload
+        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
+            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
+            return
+        if up is None or addr != self.upload_peer:
+            self.counters.bump("mission_item_unexpected")
+            return
+        what, result = up.on_item(it, time.monotonic())
+        if what == "request":
+            self.send_gcs(up.request(time.monotonic()), addr)
+        elif what == "ack":
+            self._mission_ack(addr, msg, result)  # type: ignore[arg-type]
+            if result == M.MAV_MISSION_ACCEPTED:
+                self.mission.replace(up.items)
+                self.text(f"Mission of {len(up.items)} items accepted")
+            else:
+                self.text(f"Mission item {it.seq} refused (result {result}); previous kept",
+                          M.MAV_SEVERITY_WARNING)
+            self.upload = None
+
+    def _gcs_mission_request_list(self, msg, addr) -> None:  # noqa: ANN001
+        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
+            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
+            return
+        self.send_gcs(M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                      len(self.mission.items),
+                                                      M.MAV_MISSION_TYPE_MISSION, 0), addr)
+
+    def _gcs_mission_request_int(self, msg, addr) -> None:  # noqa: ANN001
+        if not 0 <= msg.seq < len(self.mission.items):
+            self._mission_ack(addr, msg, M.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        self.send_gcs(self.mission.items[msg.seq].to_msg(msg.get_srcSystem(), msg.get_srcComponent()),
+                      addr)
+
+    def _gcs_mission_request(self, msg, addr) -> None:  # noqa: ANN001
+        from ftc_autopilot.mission import GLOBAL_FRAMES
+
+        if not 0 <= msg.seq < len(self.mission.items):
+            self._mission_ack(addr, msg, M.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        it = self.mission.items[msg.seq]
+        scale = 1e-7 if it.frame in GLOBAL_FRAMES else 1e-4
+        self.send_gcs(M.MAVLink_mission_item_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command, it.current,
+            it.autocontinue, it.param1, it.param2, it.param3, it.param4, it.x * scale,
+            it.y * scale, it.z, M.MAV_MISSION_TYPE_MISSION), addr)
+
+    def _gcs_mission_ack(self, msg, addr) -> None:  # noqa: ANN001
+        pass  # the end of a download: nothing to do
+
+    def _gcs_mission_clear_all(self, msg, addr) -> None:  # noqa: ANN001
+        if getattr(msg, "mission_type", 0) not in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_ALL):
+            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
+            return
+        if self.nav.mode == Mode.MISSION and self.nav.flying:
+            self._mission_ack(addr, msg, M.MAV_MISSION_DENIED)
+            self.text("Mission clear denied: flying it", M.MAV_SEVERITY_WARNING)
+            return
+        self.mission.replace([])
+        self._mission_ack(addr, msg, M.MAV_MISSION_ACCEPTED)
+
+    def _gcs_mission_set_current(self, msg, addr) -> None:  # noqa: ANN001
+        if not 0 <= msg.seq < len(self.mission.items):
+            self.text(f"mission item {msg.seq} does not exist", M.MAV_SEVERITY_WARNING)
+            self._send_mission_current()
+            return
+        self._set_current(msg.seq)
+
+    def _gcs_request_data_stream(self, msg, addr) -> None:  # noqa: ANN001
+        pass  # legacy; streams run anyway
+
+    # -- the loop ------------------------------------------------------------------------------------
+    def run(self, max_wall_s: float | None = None) -> int:
+        print(f"ftc-autopilot: connecting to simulator tcp:{self.o.hil[0]}:{self.o.hil[1]}; GCS "
+              f"udpout {self.o.gcs_target[0]}:{self.o.gcs_target[1]} from port "
+              f"{self.gcs.getsockname()[1]}", flush=True)
+        if not self.connect_hil():
+            print("ftc-autopilot: simulator not reachable", flush=True)
+            return 1
+        end = None if max_wall_s is None else time.monotonic() + max_wall_s
+        while not self.stop and (end is None or time.monotonic() < end):
+            socks = [self.gcs] + ([self.hil] if self.hil is not None else [])
+            r, _, _ = select.select(socks, [], [], 0.05)
+            if self.hil is not None and self.hil in r:
+                try:
+                    data = self.hil.recv(65536)
+                except (BlockingIOError, InterruptedError):
+                    data = None
+                except OSError:
+                    data = b""
+                if data == b"":
+                    self._hil_closed()
+                    if self.o.exit_on_hil_close:
+                        return 0
+                elif data:
+                    for m in self.hil_codec.feed(data):
+                        self.on_hil(m)
+            if self.gcs in r:
+                for _ in range(64):
+                    try:
+                        data, addr = self.gcs.recvfrom(65536)
+                    except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                        break
+                    except OSError:
+                        break
+                    for m in self.gcs_codec.feed(data):
+                        self.on_gcs(m, addr)
+            self.wall_checks()
+            if self.hil is None and not self.stop:
+                if self.connect_hil(timeout_s=0.2):
+                    self.text("Simulator reconnected", M.MAV_SEVERITY_NOTICE)
+        return 0
+
+
+def _param_name(raw) -> str:  # noqa: ANN001
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+COMMANDS: dict[int, tuple[Callable, int]] = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: (Autopilot.cmd_arm, 2),
+    M.MAV_CMD_NAV_TAKEOFF: (Autopilot.cmd_takeoff, 0),
+    M.MAV_CMD_MISSION_START: (Autopilot.cmd_mission_start, 1),
+    M.MAV_CMD_DO_SET_MODE: (Autopilot.cmd_set_mode, 3),
+    M.MAV_CMD_NAV_LAND: (Autopilot.cmd_land, 0),
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: (Autopilot.cmd_rtl, 0),
+    M.MAV_CMD_INJECT_FAILURE: (Autopilot.cmd_inject_failure, 3),
+    M.MAV_CMD_REQUEST_MESSAGE: (Autopilot.cmd_request_message, 1),
+    M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: (Autopilot.cmd_capabilities, 0),
+    M.MAV_CMD_GET_HOME_POSITION: (Autopilot.cmd_home, 0),
+    M.MAV_CMD_SET_MESSAGE_INTERVAL: (Autopilot.cmd_set_interval, 2),
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: (Autopilot.cmd_set_current, 1),
+}

@@ -1,0 +1,274 @@
+"""Mode behaviour: which reference the controller follows, and mission execution.
+
+The navigator turns the mode and the mission into a chain of smooth trajectory pieces
+(quintic takeoffs, transits, brakes and descents; the C2 spline for runs of waypoints) and
+plays them on simulated time. It reports what a ground station needs to hear about as
+events: item reached, current item, status text, landed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from ftc_autopilot.mission import MissionItem, item_position_enu, item_yaw_enu
+from ftc_autopilot.modes import Mode
+from ftc_autopilot.reference import Hold, Quintic, Setpoint, SplinePath, Trajectory
+from sim_vehicle.mavio import mavlink
+
+M = mavlink
+LAND_BELOW_M = 0.3  # land by aiming this far below the ground: contact, then detect it
+
+
+@dataclass(slots=True)
+class Piece:
+    traj: Trajectory
+    marks: list[tuple[float, int]] = field(default_factory=list)  # (time in piece, seq reached)
+    kind: str = "fly"  # fly | land
+
+
+@dataclass(slots=True)
+class Event:
+    kind: str  # reached | current | text | landed
+    seq: int = -1
+    text: str = ""
+    severity: int = M.MAV_SEVERITY_INFO
+
+
+class Navigator:
+    def __init__(self, home_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.home = home_enu
+        self.mode = Mode.READY
+        self.pieces: list[Piece] = []
+        self.piece_t0 = 0.0
+        self.plan: list[tuple[str, list[int], dict]] = []
+        self.flying = False
+        self.last_sp: Setpoint | None = None
+        self.events: list[Event] = []
+        self.landed_since: float | None = None
+        self.current_seq = 0
+        self.cfg = {"tko_alt": 2.5, "tko_spd": 0.8, "lnd_spd": 0.4, "xy_spd": 1.0,
+                    "rtl_alt": 3.0}
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        self.events.append(Event("text", text=text, severity=severity))
+
+    def _start(self, pieces: list[Piece], t: float) -> None:
+        self.pieces, self.piece_t0 = pieces, t
+
+    def _anchor(self, pos: Sequence[float]) -> tuple[tuple, tuple, tuple, float]:
+        """Where the next piece starts: the last setpoint if close to the vehicle, else it."""
+        sp = self.last_sp
+        if sp is not None and math.dist(sp.pos_enu_m, pos) < 0.5:
+            return sp.pos_enu_m, sp.vel_enu_m_s, sp.acc_enu_m_s2, sp.yaw_rad
+        return tuple(pos), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (sp.yaw_rad if sp else 0.0)
+
+    def _brake(self, pos: Sequence[float], yaw: float) -> Piece:
+        p0, v0, a0, yaw0 = self._anchor(pos)
+        speed = math.hypot(*v0)
+        dur = max(1.0, 2.0 * speed / 1.0)
+        p1 = tuple(p + v * dur / 2.0 for p, v in zip(p0, v0))
+        return Piece(Quintic(tuple(p0), tuple(v0), tuple(a0), p1, dur, yaw0))  # type: ignore[arg-type]
+
+    def _land_pieces(self, start: Sequence[float], yaw: float, target_xy=None) -> list[Piece]:
+        pieces = []
+        p = tuple(start)
+        if target_xy is not None and math.dist(p[:2], target_xy) > 0.05:
+            above = (target_xy[0], target_xy[1], p[2])
+            pieces.append(Piece(Quintic.rest_to_rest(p, above, yaw, self.cfg["xy_spd"])))
+            p = above
+        ground = (p[0], p[1], -LAND_BELOW_M)
+        pieces.append(Piece(Quintic.rest_to_rest(p, ground, yaw, self.cfg["lnd_spd"]), kind="land"))
+        return pieces
+
+    # -- mode changes ----------------------------------------------------------------------
+    def takeoff(self, t: float, pos: Sequence[float], yaw: float, alt: float | None = None) -> None:
+        alt = self.cfg["tko_alt"] if alt is None else alt
+        self.mode = Mode.TAKEOFF
+        self.flying = True
+        top = (pos[0], pos[1], max(alt, pos[2]))
+        self._start([Piece(Quintic.rest_to_rest(tuple(pos), top, yaw, self.cfg["tko_spd"], 2.0))], t)
+        self._text(f"Takeoff to {top[2]:.1f} m")
+
+    def hold(self, t: float, pos: Sequence[float], yaw: float) -> None:
+        self.mode = Mode.LOITER
+        if self.flying:
+            self._start([self._brake(pos, yaw)], t)
+
+    def land(self, t: float, pos: Sequence[float], yaw: float) -> None:
+        self.mode = Mode.LAND
+        p0 = self._brake(pos, yaw)
+        end = p0.traj.setpoint(math.inf).pos_enu_m
+        self._start([p0] + self._land_pieces(end, yaw), t)
+        self._text("Landing")
+
+    def rtl(self, t: float, pos: Sequence[float], yaw: float) -> None:
+        self.mode = Mode.RTL
+        brake = self._brake(pos, yaw)
+        p = brake.traj.setpoint(math.inf).pos_enu_m
+        up = (p[0], p[1], max(p[2], self.home[2] + self.cfg["rtl_alt"]))
+        pieces = [brake, Piece(Quintic.rest_to_rest(p, up, yaw, self.cfg["tko_spd"]))]
+        pieces += self._land_pieces(up, yaw, self.home[:2])
+        self._start(pieces, t)
+        self._text("Returning to launch")
+
+    def start_mission(self, t: float, items: Sequence[MissionItem], start_seq: int,
+                      pos: Sequence[float], yaw: float, home_geo: tuple[float, float, float],
+                      on_ground: bool) -> str | None:
+        """Plan and start the mission from item start_seq; returns an error text or None."""
+        plan: list[tuple[str, list[int], dict]] = []
+        speed = self.cfg["xy_spd"]
+        run: list[tuple[int, tuple[float, float, float], float | None]] = []
+
+        def flush() -> None:
+            if run:
+                plan.append(("path", [r[0] for r in run], {
+                    "points": [r[1] for r in run], "speed": speed,
+                    "yaw": next((r[2] for r in run if r[2] is not None), None)}))
+                run.clear()
+
+        for it in items[start_seq:]:
+            p = item_position_enu(it, home_geo) if it.command != M.MAV_CMD_DO_CHANGE_SPEED else None
+            if it.command == M.MAV_CMD_NAV_WAYPOINT:
+                if p is None:
+                    return f"waypoint {it.seq} has no position"
+                run.append((it.seq, p, item_yaw_enu(it)))
+                continue
+            flush()
+            if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
+                speed = float(it.param2)
+                plan.append(("speed", [it.seq], {"speed": speed}))
+            elif it.command == M.MAV_CMD_NAV_TAKEOFF:
+                alt = it.z if p is None else p[2]
+                if it.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT) and p is None:
+                    alt = it.z - home_geo[2]
+                plan.append(("takeoff", [it.seq], {"alt": alt}))
+            elif it.command == M.MAV_CMD_NAV_LAND:
+                plan.append(("land", [it.seq], {"xy": None if p is None else p[:2]}))
+            elif it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                plan.append(("rtl", [it.seq], {}))
+        flush()
+        if not plan:
+            return "mission is empty"
+        if on_ground and plan[0][0] != "takeoff":
+            plan.insert(0, ("takeoff", [], {"alt": self.cfg["tko_alt"]}))
+        self.mode = Mode.MISSION
+        self.plan = plan
+        self._next_leg(t, pos, yaw)
+        return None
+
+    def _next_leg(self, t: float, pos: Sequence[float], yaw: float) -> None:
+        while self.plan:
+            kind, seqs, args = self.plan.pop(0)
+            if seqs:
+                self.current_seq = seqs[0]
+                self.events.append(Event("current", seqs[0]))
+            if kind == "speed":
+                self.cfg_speed = args["speed"]
+                self.events.append(Event("reached", seqs[0]))
+                continue
+            p0, v0, a0, yaw0 = self._anchor(pos)
+            if kind == "takeoff":
+                if p0[2] >= args["alt"] - 0.05 and self.flying:
+                    for s in seqs:
+                        self.events.append(Event("reached", s))
+                    continue
+                self.flying = True
+                top = (p0[0], p0[1], args["alt"])
+                self._start([Piece(Quintic.rest_to_rest(p0, top, yaw0, self.cfg["tko_spd"], 2.0),
+                                   [(math.inf, s) for s in seqs])], t)
+                return
+            if kind == "path":
+                pts, speed = args["points"], args["speed"]
+                yaw_p = args["yaw"] if args["yaw"] is not None else yaw0
+                pieces = []
+                if math.dist(p0, pts[0]) > 0.02:
+                    pieces.append(Piece(Quintic(p0, v0, a0, tuple(pts[0]),  # type: ignore[arg-type]
+                                                max(1.5, 1.875 * math.dist(p0, pts[0]) / speed),
+                                                yaw_p), [(math.inf, seqs[0])]))
+                else:
+                    self.events.append(Event("reached", seqs[0]))
+                if len(pts) >= 2:
+                    path = SplinePath(pts, speed, yaw_p)
+                    marks = []
+                    for s_arc, seq in zip(path.waypoint_s[1:], seqs[1:]):
+                        marks.append((_time_at_arc(path, float(s_arc)), seq))
+                    pieces.append(Piece(path, marks))
+                self._start(pieces, t)
+                return
+            if kind == "land":
+                xy = args["xy"]
+                pieces = self._land_pieces(p0, yaw0, xy)
+                pieces[-1].marks.append((math.inf, seqs[0]))
+                self._start(pieces, t)
+                return
+            if kind == "rtl":
+                self.plan = []
+                self.rtl(t, pos, yaw)
+                return
+        # plan finished without landing: hold where we are
+        self.mode = Mode.LOITER
+        self._text("Mission complete: holding")
+        self._start([Piece(Hold(self.last_sp.pos_enu_m if self.last_sp else tuple(pos), yaw))], t)
+
+    # -- the tick ----------------------------------------------------------------------------
+    def step(self, t: float, pos: Sequence[float], vel: Sequence[float], yaw: float,
+             armed: bool) -> Setpoint | None:
+        """The setpoint for this tick (None: on the ground, no flight)."""
+        if not armed or not self.flying:
+            self.last_sp = None
+            return None
+        while self.pieces:
+            piece = self.pieces[0]
+            local = t - self.piece_t0
+            for mark in list(piece.marks):
+                if local >= mark[0] or (mark[0] == math.inf and local >= piece.traj.duration_s):
+                    self.events.append(Event("reached", mark[1]))
+                    piece.marks.remove(mark)
+            if local < piece.traj.duration_s or piece.kind == "land":
+                break
+            self.pieces.pop(0)
+            self.piece_t0 += piece.traj.duration_s
+            if not self.pieces and self.mode == Mode.MISSION:
+                self._next_leg(t, pos, yaw)
+            elif not self.pieces and self.mode == Mode.TAKEOFF:
+                self.hold(t, pos, yaw)
+        if not self.pieces:
+            self.pieces = [Piece(Hold(tuple(pos), yaw))]
+            self.piece_t0 = t
+        piece = self.pieces[0]
+        sp = piece.traj.setpoint(t - self.piece_t0)
+        self.last_sp = sp
+        if piece.kind == "land":
+            self._detect_landing(t, pos, vel, piece)
+        return sp
+
+    def _detect_landing(self, t: float, pos: Sequence[float], vel: Sequence[float],
+                        piece: Piece) -> None:
+        on_ground = pos[2] < 0.08 and abs(vel[2]) < 0.15
+        if on_ground and t - self.piece_t0 > 0.5 * piece.traj.duration_s:
+            self.landed_since = t if self.landed_since is None else self.landed_since
+            if t - self.landed_since >= 0.5:
+                for _, seq in piece.marks:
+                    self.events.append(Event("reached", seq))
+                self.events.append(Event("landed"))
+                self.flying = False
+                self.pieces, self.plan = [], []
+                self.mode = Mode.READY
+                self.landed_since = None
+        else:
+            self.landed_since = None
+
+
+def _time_at_arc(path: SplinePath, s: float) -> float:
+    """Time at which the path's traversal passes arc length s (bisection on arc_at)."""
+    lo, hi = 0.0, path.duration_s
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if path.arc_at(mid)[0] < s:
+            lo = mid
+        else:
+            hi = mid
+    return hi

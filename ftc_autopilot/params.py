@@ -1,0 +1,84 @@
+"""The autopilot's own parameters (FTC_*): definitions, ranges and the rules for setting them.
+
+SIM_* parameters are not stored here: the autopilot proxies them to the simulator and shows
+the values the simulator confirms (see autopilot.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ftc_autopilot.control.cascade import CHANNELS
+from ftc_autopilot.control.channel import ChannelGains
+
+CHANNEL_TAG = {"z": "Z", "x": "X", "y": "Y", "phi": "ROLL", "theta": "PTCH", "psi": "YAW"}
+GAIN_TAG = {"c": "C", "eta": "ETA", "gamma1": "G1", "gamma2": "G2"}
+GAIN_RANGE = {"c": (0.1, 50.0), "eta": (0.0, 500.0), "gamma1": (0.0, 5000.0),
+              "gamma2": (0.0, 5000.0)}
+
+
+@dataclass(frozen=True, slots=True)
+class ParamDef:
+    name: str
+    default: float
+    lo: float
+    hi: float
+    is_int: bool = False
+    in_flight: bool = True  # False: only while disarmed (it rebuilds the controller)
+    doc: str = ""
+
+
+def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
+    out = [
+        ParamDef("FTC_CTRL", 2, 0, 2, True, False, "controller: 0 SMC, 1 ASMC, 2 MPSO-RBF"),
+        ParamDef("FTC_TKO_ALT", 2.5, 0.3, 100.0, doc="takeoff altitude above home, m"),
+        ParamDef("FTC_TKO_SPD", 0.8, 0.1, 5.0, doc="average climb speed on takeoff, m/s"),
+        ParamDef("FTC_LND_SPD", 0.4, 0.1, 1.0, doc="average descent speed when landing, m/s"),
+        ParamDef("FTC_XY_SPD", 1.0, 0.1, 10.0, doc="transit speed between legs, m/s"),
+        ParamDef("FTC_RTL_ALT", 3.0, 0.5, 100.0, doc="return altitude above home, m"),
+        ParamDef("FTC_GCS_TO", 5.0, 1.0, 60.0, doc="GCS heartbeat loss timeout, s (wall)"),
+        ParamDef("FTC_GCS_ACT", 1, 0, 2, True, doc="GCS loss: 0 none, 1 hold then land, 2 RTL"),
+        ParamDef("FTC_GCS_HOLD", 10.0, 0.0, 600.0, doc="hold this long before landing, s"),
+        ParamDef("FTC_HIL_TO", 0.5, 0.05, 5.0, doc="simulator state timeout, s"),
+    ]
+    for ch in CHANNELS:
+        for field, tag in GAIN_TAG.items():
+            lo, hi = GAIN_RANGE[field]
+            out.append(ParamDef(f"FTC_{CHANNEL_TAG[ch]}_{tag}", float(getattr(gains[ch], field)),
+                                lo, hi, False, False, f"{ch} channel {field}"))
+    return out
+
+
+class ParamRefused(ValueError):
+    """A set that is refused; the message says why and the old value stays."""
+
+
+class ParamTable:
+    def __init__(self, defs: list[ParamDef]) -> None:
+        self.defs = {d.name: d for d in defs}
+        self.order = [d.name for d in defs]
+        self.values = {d.name: float(d.default) for d in defs}
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.defs
+
+    def check(self, name: str, value: float, armed: bool) -> float:
+        d = self.defs.get(name)
+        if d is None:
+            raise ParamRefused(f"unknown parameter {name!r}")
+        if not math.isfinite(value):
+            raise ParamRefused(f"{name}: value must be finite")
+        if d.is_int:
+            if value != round(value):
+                raise ParamRefused(f"{name}: integer expected, got {value:g}")
+            value = float(round(value))
+        if not d.lo <= value <= d.hi:
+            raise ParamRefused(f"{name}: {value:g} outside [{d.lo:g}, {d.hi:g}]")
+        if armed and not d.in_flight:
+            raise ParamRefused(f"{name}: only while disarmed (it rebuilds the controller)")
+        return value
+
+    def gain_overrides(self) -> dict[str, dict[str, float]]:
+        return {ch: {f: self.values[f"FTC_{CHANNEL_TAG[ch]}_{t}"] for f, t in GAIN_TAG.items()}
+                for ch in CHANNELS}

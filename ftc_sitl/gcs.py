@@ -1,0 +1,253 @@
+"""A small standard-MAVLink ground station client (pymavlink), used by ftc-gcs and ftc-sitl.
+
+It speaks only what any ground station speaks: heartbeats, COMMAND_LONG, the mission and
+parameter protocols. Nothing private passes between it and the autopilot.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from ftc_autopilot.mission import GLOBAL_FRAMES, MissionItem  # noqa: E402
+from ftc_autopilot.modes import PX4_MAIN_AUTO, Mode  # noqa: E402
+from ftc_autopilot.reference import helix_waypoints  # noqa: E402
+from ftc_sitl.scenario import Scenario  # noqa: E402
+from sim_vehicle import frames as fr  # noqa: E402
+
+M = mavutil.mavlink
+
+
+class GcsError(RuntimeError):
+    """The vehicle did not answer, or answered with a refusal; the message says which."""
+
+
+@dataclass
+class Gcs:
+    conn: mavutil.mavfile
+    target: tuple[int, int] = (1, 1)
+    t_sim: float = 0.0
+    last_hb_sent: float = 0.0
+    on_message: Callable | None = None
+
+    @classmethod
+    def open(cls, url: str, source_system: int = 255, source_component: int = 190,
+             tlog: str | None = None, signing_key: bytes | None = None) -> Gcs:
+        conn = mavutil.mavlink_connection(url, source_system=source_system,
+                                          source_component=source_component, dialect="common")
+        if tlog:
+            conn.setup_logfile(tlog, mode="wb")
+        if signing_key is not None:
+            conn.setup_signing(signing_key, sign_outgoing=True)
+        return cls(conn)
+
+    @property
+    def local_port(self) -> int:
+        return int(self.conn.port.getsockname()[1])
+
+    def close(self) -> None:
+        self.conn.close()
+
+    # -- receive ------------------------------------------------------------------------------
+    def heartbeat(self) -> None:
+        self.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
+        self.last_hb_sent = time.monotonic()
+
+    def recv(self, types: str | Sequence[str] | None = None, timeout: float = 5.0,
+             cond: Callable | None = None):  # noqa: ANN201
+        """Next message of the given type(s) passing cond; None on (wall) timeout."""
+        if isinstance(types, str):
+            types = [types]
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if time.monotonic() - self.last_hb_sent >= 1.0:
+                self.heartbeat()
+            m = self.conn.recv_match(blocking=True, timeout=min(0.1, max(0.0, end - time.monotonic())))
+            if m is None:
+                continue
+            self._track(m)
+            if types is not None and m.get_type() not in types:
+                continue
+            if cond is not None and not cond(m):
+                continue
+            return m
+        return None
+
+    def _track(self, m) -> None:  # noqa: ANN001
+        if m.get_srcSystem() == self.target[0] and hasattr(m, "time_boot_ms"):
+            self.t_sim = max(self.t_sim, m.time_boot_ms * 1e-3)
+        if self.on_message is not None:
+            self.on_message(m, self)
+
+    def wait_heartbeat(self, timeout: float = 20.0):  # noqa: ANN201
+        self.heartbeat()
+        m = self.recv("HEARTBEAT", timeout, lambda m: m.autopilot != M.MAV_AUTOPILOT_INVALID)
+        if m is None:
+            raise GcsError("no heartbeat from the autopilot")
+        self.target = (m.get_srcSystem(), m.get_srcComponent())
+        self.conn.target_system, self.conn.target_component = self.target
+        return m
+
+    def wait_sim_time(self, t_s: float, timeout: float = 120.0) -> None:
+        end = time.monotonic() + timeout
+        while self.t_sim < t_s:
+            if time.monotonic() > end:
+                raise GcsError(f"simulated time did not reach {t_s:.1f} s")
+            self.recv(None, 0.2)
+
+    # -- commands -------------------------------------------------------------------------------
+    def command(self, cmd: int, *params: float, timeout: float = 5.0, retries: int = 2) -> int:
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(retries + 1):
+            self.conn.mav.command_long_send(*self.target, cmd, attempt, *p)
+            ack = self.recv("COMMAND_ACK", timeout, lambda m: m.command == cmd)
+            if ack is not None:
+                return int(ack.result)
+        raise GcsError(f"command {cmd} not acknowledged")
+
+    def expect(self, cmd: int, *params: float, ok: Iterable[int] = (M.MAV_RESULT_ACCEPTED,)) -> None:
+        res = self.command(cmd, *params)
+        if res not in tuple(ok):
+            raise GcsError(f"command {cmd} refused: {mavutil.mavlink.enums['MAV_RESULT'][res].name}")
+
+    def arm(self, arm: bool = True, force: bool = False) -> None:
+        self.expect(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0, 21196.0 if force else 0.0)
+
+    def set_mode(self, mode: Mode) -> None:
+        self.expect(M.MAV_CMD_DO_SET_MODE, float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                    float(PX4_MAIN_AUTO), float(mode.value))
+
+    def inject_motor(self, rotor: int, state: str) -> None:
+        ftype = {"ok": M.FAILURE_TYPE_OK, "off": M.FAILURE_TYPE_OFF, "stuck": M.FAILURE_TYPE_STUCK}[state]
+        self.expect(M.MAV_CMD_INJECT_FAILURE, float(M.FAILURE_UNIT_SYSTEM_MOTOR), float(ftype), float(rotor))
+
+    # -- parameters ------------------------------------------------------------------------------
+    def param_set(self, name: str, value: float, timeout: float = 3.0) -> float:
+        """Set and return the value the vehicle reports back (equal to value when accepted)."""
+        is_int = float(value).is_integer() and name in ("FTC_CTRL", "FTC_GCS_ACT", "SIM_ENGINE_FAIL",
+                                                         "SIM_GUST_ENA")
+        ptype = M.MAV_PARAM_TYPE_INT32 if is_int else M.MAV_PARAM_TYPE_REAL32
+        self.conn.mav.param_set_send(*self.target, name.encode(), float(value), ptype)
+        m = self.recv("PARAM_VALUE", timeout, lambda m: m.param_id == name)
+        if m is None:
+            raise GcsError(f"no PARAM_VALUE for {name}")
+        return float(m.param_value)
+
+    def param_get(self, name: str, timeout: float = 3.0) -> float:
+        self.conn.mav.param_request_read_send(*self.target, name.encode(), -1)
+        m = self.recv("PARAM_VALUE", timeout, lambda m: m.param_id == name)
+        if m is None:
+            raise GcsError(f"parameter {name} not answered")
+        return float(m.param_value)
+
+    def param_list(self, timeout: float = 5.0) -> dict[str, float]:
+        self.conn.mav.param_request_list_send(*self.target)
+        out: dict[str, float] = {}
+        count = None
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and (count is None or len(out) < count):
+            m = self.recv("PARAM_VALUE", 1.0)
+            if m is not None:
+                out[m.param_id] = float(m.param_value)
+                count = m.param_count
+        return out
+
+    # -- missions ---------------------------------------------------------------------------------
+    def upload(self, items: Sequence[MissionItem], timeout: float = 5.0) -> int:
+        """Upload with the standard handshake; returns the MISSION_ACK result."""
+        self.conn.mav.mission_count_send(*self.target, len(items), M.MAV_MISSION_TYPE_MISSION)
+        while True:
+            m = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout)
+            if m is None:
+                raise GcsError("mission upload: the vehicle stopped answering")
+            if m.get_type() == "MISSION_ACK":
+                return int(m.type)
+            it = items[m.seq]
+            self.conn.mav.send(it.to_msg(*self.target))
+
+    def download(self, timeout: float = 5.0) -> list[MissionItem]:
+        self.conn.mav.mission_request_list_send(*self.target, M.MAV_MISSION_TYPE_MISSION)
+        m = self.recv("MISSION_COUNT", timeout)
+        if m is None:
+            raise GcsError("mission download: no MISSION_COUNT")
+        out = []
+        for seq in range(m.count):
+            for _ in range(3):
+                self.conn.mav.mission_request_int_send(*self.target, seq, M.MAV_MISSION_TYPE_MISSION)
+                it = self.recv("MISSION_ITEM_INT", timeout / 3, lambda x, s=seq: x.seq == s)
+                if it is not None:
+                    out.append(MissionItem.from_msg(it))
+                    break
+            else:
+                raise GcsError(f"mission download: item {seq} not received")
+        self.conn.mav.mission_ack_send(*self.target, M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION)
+        return out
+
+    def clear(self, timeout: float = 5.0) -> int:
+        self.conn.mav.mission_clear_all_send(*self.target, M.MAV_MISSION_TYPE_MISSION)
+        m = self.recv("MISSION_ACK", timeout)
+        if m is None:
+            raise GcsError("mission clear: no MISSION_ACK")
+        return int(m.type)
+
+
+def helix_mission(sc: Scenario, per_turn: int = 24, frame: str = "local_enu",
+                  home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+                  ) -> list[MissionItem]:
+    """The scenario's helix as mission items: TAKEOFF, DO_CHANGE_SPEED, WAYPOINTs, LAND.
+
+    frame 'local_enu' (MAV_FRAME_LOCAL_ENU, x/y in 0.1 mm) or 'global' (relative-altitude
+    degE7, about 1.1 cm).
+    """
+    pts = helix_waypoints(sc.helix, per_turn)
+    yaw_deg = math.degrees(fr.yaw_enu_to_ned(sc.helix.yaw_rad))
+    items = [MissionItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0,
+                         0, yaw_deg, 0, 0, float(pts[0][2])),
+             MissionItem(1, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0,
+                         float(sc.helix.speed_m_s), -1.0, 0, 0, 0, 0.0)]
+    for p in pts:
+        if frame == "global":
+            lat, lon, _ = fr.enu_to_geodetic(p, home)
+            x, y, f = round(lat * 1e7), round(lon * 1e7), M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        else:
+            x, y, f = round(p[0] * 1e4), round(p[1] * 1e4), M.MAV_FRAME_LOCAL_ENU
+        items.append(MissionItem(len(items), f, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, yaw_deg,
+                                 x, y, float(p[2])))
+    items.append(MissionItem(len(items), M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_LAND,
+                             0, 1, 0, 0, 0, float("nan"), 0, 0, 0.0))
+    return items
+
+
+def read_wpl(path: str) -> list[MissionItem]:
+    """QGroundControl / MAVProxy plain-text 'QGC WPL 110' mission file."""
+    lines = [ln.strip() for ln in open(path, encoding="utf-8") if ln.strip()]
+    if not lines or not lines[0].startswith("QGC WPL 110"):
+        raise GcsError(f"{path}: not a 'QGC WPL 110' file")
+    out = []
+    for ln in lines[1:]:
+        f = ln.split("\t") if "\t" in ln else ln.split()
+        if len(f) != 12:
+            raise GcsError(f"{path}: line {ln!r} has {len(f)} fields, expected 12")
+        seq, cur, frame, cmd = int(f[0]), int(f[1]), int(f[2]), int(f[3])
+        p1, p2, p3, p4, x, y, z = (float(v) for v in f[4:11])
+        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        out.append(MissionItem(seq, frame, cmd, cur, int(f[11]), p1, p2, p3, p4,
+                               int(round(x * scale)), int(round(y * scale)), z))
+    return out
+
+
+def write_wpl(items: Sequence[MissionItem], path: str) -> None:
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("QGC WPL 110\n")
+        for it in items:
+            scale = 1e-7 if it.frame in GLOBAL_FRAMES else 1e-4
+            vals = [it.seq, it.current, it.frame, it.command, it.param1, it.param2, it.param3,
+                    it.param4, f"{it.x * scale:.8f}", f"{it.y * scale:.8f}", f"{it.z:.6f}",
+                    it.autocontinue]
+            fh.write("\t".join(str(v) for v in vals) + "\n")

@@ -1,0 +1,242 @@
+"""SITL flight: sim-vehicle and ftc-autopilot as child processes, flown over MAVLink.
+
+The runner is a plain ground station: it uploads the mission, sets mission mode, arms,
+applies the mission's fault events over MAVLink (SIM_* parameters, INJECT_FAILURE) at their
+simulated times, waits for the landing, stops both processes and scores the flight from the
+simulator's truth log against the setpoints the autopilot published
+(POSITION_TARGET_LOCAL_NED). Event times count from the moment the vehicle reaches the first
+helix waypoint, as offline runs count from the helix start.
+
+GCS-timed events land on the tick at which the autopilot handles the command, which depends
+on the ground station's latency: the onset used for scoring is the one the simulator logged.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ftc_autopilot.modes import Mode
+from ftc_sitl.flightlog import FlightLog
+from ftc_sitl.gcs import Gcs, GcsError, helix_mission
+from ftc_sitl.scenario import Scenario
+from sim_vehicle import frames as fr
+from sim_vehicle.dynamics import mixer
+from sim_vehicle.faults import Event
+from sim_vehicle.mavio import mavlink
+from sim_vehicle.params import load_profile
+
+M = mavlink
+HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
+
+
+class SitlError(RuntimeError):
+    """The SITL flight could not be run (a process died, a link never came up)."""
+
+
+@dataclass
+class Processes:
+    """The two children, started on free loopback ports and always ended by their PID."""
+
+    workdir: Path
+    vehicle: str
+    controller: str
+    seed: int = 0
+    realtime: bool = False
+    verbose: bool = False
+    sim: subprocess.Popen | None = None
+    ap: subprocess.Popen | None = None
+    sim_port: int = 0
+    extra_ap_args: list[str] = field(default_factory=list)
+    extra_sim_args: list[str] = field(default_factory=list)
+
+    @property
+    def truth_path(self) -> Path:
+        return self.workdir / "truth.npz"
+
+    def start(self, gcs_port: int) -> None:
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        sim_cmd = [sys.executable, "-m", "sim_vehicle", "--port", "0", "--profile", self.vehicle,
+                   "--seed", str(self.seed), "--truth-log", str(self.truth_path),
+                   "--exit-on-disconnect", *self.extra_sim_args]
+        if self.realtime:
+            sim_cmd.append("--realtime")
+        if self.verbose:
+            sim_cmd.append("--verbose")
+        self.sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=None, env=env, text=True)
+        self.sim_port = self._read_port(self.sim)
+        ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{self.sim_port}",
+                  "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--profile", self.vehicle,
+                  "--controller", self.controller, "--exit-on-sim-close", *self.extra_ap_args]
+        if self.verbose:
+            ap_cmd.append("--verbose")
+        self.ap = subprocess.Popen(ap_cmd, stdout=None if self.verbose else subprocess.DEVNULL,
+                                   env=env)
+
+    @staticmethod
+    def _read_port(proc: subprocess.Popen, timeout: float = 20.0) -> int:
+        assert proc.stdout is not None
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            r, _, _ = select.select([proc.stdout], [], [], 0.2)
+            if r:
+                line = proc.stdout.readline()
+                if not line:
+                    break
+                if "serving HIL on tcp:" in line:
+                    return int(line.split("tcp:")[1].split()[0].rsplit(":", 1)[1])
+            if proc.poll() is not None:
+                break
+        raise SitlError("sim-vehicle did not start (no 'serving HIL' line)")
+
+    def stop(self) -> None:
+        """Autopilot first (the simulator then sees the disconnect and writes its log)."""
+        for proc in (self.ap, self.sim):
+            if proc is None or proc.poll() is not None:
+                continue
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+        if self.sim is not None and self.sim.stdout is not None:
+            self.sim.stdout.close()
+
+
+def apply_event(gcs: Gcs, ev: Event, vehicle: str) -> None:
+    """One mission event as a ground station would command it."""
+    if ev.kind == "motor":
+        if ev.state in ("off", "stuck", "ok"):
+            gcs.inject_motor(ev.rotor, ev.state)
+            return
+        mask = 15 if ev.rotor == 0 else 1 << (ev.rotor - 1)
+        _set(gcs, "SIM_ENGINE_MUL", ev.value)
+        _set(gcs, "SIM_ENGINE_FAIL", mask)
+    elif ev.kind == "channel":
+        if ev.bias is not None or ev.bias_fraction is not None:
+            bias = ev.bias if ev.bias is not None else (
+                ev.bias_fraction * load_profile(vehicle).hover_yaw_authority_n_m)  # type: ignore[operator]
+            _set(gcs, f"SIM_CH_BIAS{ev.channel}", bias)
+        else:
+            _set(gcs, f"SIM_CH_EFF{ev.channel}", ev.value)
+    elif ev.kind == "mass":
+        _set(gcs, "SIM_MASS_MUL", ev.value)
+    elif ev.kind == "gust":
+        _set(gcs, "SIM_GUST_ENA", 1.0 if ev.enabled else 0.0)
+
+
+def _set(gcs: Gcs, name: str, value: float) -> None:
+    got = gcs.param_set(name, value)
+    if not math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-6):
+        raise GcsError(f"{name} = {value:g} refused (vehicle reports {got:g})")
+
+
+@dataclass
+class FlightRecord:
+    setpoints: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    texts: list[tuple[float, str]] = field(default_factory=list)
+    t0: float | None = None
+    landed: bool = False
+    crash: str | None = None
+
+    def on_message(self, m, gcs: Gcs) -> None:  # noqa: ANN001
+        t = m.get_type()
+        if t == "POSITION_TARGET_LOCAL_NED":
+            self.setpoints.append((m.time_boot_ms * 1e-3, m.x, m.y, m.z, m.yaw))
+        elif t == "STATUSTEXT":
+            self.texts.append((gcs.t_sim, m.text))
+            if "CRASH" in m.text:
+                self.crash = m.text
+            if m.text.startswith("Landed"):
+                self.landed = True
+        elif t == "MISSION_ITEM_REACHED" and m.seq == HELIX_FIRST_SEQ and self.t0 is None:
+            self.t0 = gcs.t_sim
+
+
+def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
+                timeout_wall_s: float = 600.0) -> None:
+    """Upload, arm in mission mode, apply events at T0 + t_s, wait for the landing."""
+    items = helix_mission(sc, per_turn)
+    res = gcs.upload(items)
+    if res != M.MAV_MISSION_ACCEPTED:
+        raise GcsError(f"mission upload refused (result {res})")
+    gcs.set_mode(Mode.MISSION)
+    gcs.arm()
+    events = list(sc.events)
+    end = time.monotonic() + timeout_wall_s
+    while not rec.landed and rec.crash is None:
+        if time.monotonic() > end:
+            raise GcsError("mission did not complete in time")
+        gcs.recv(None, 0.2)
+        if rec.t0 is not None:
+            while events and gcs.t_sim >= rec.t0 + events[0].t_s:
+                apply_event(gcs, events.pop(0), sc.vehicle)
+            if gcs.t_sim > rec.t0 + sc.duration_s + 120.0:
+                raise GcsError("the vehicle did not land within 120 s of the helix's end")
+
+
+def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
+                 ) -> tuple[FlightLog, float | None]:
+    """Score-ready FlightLog over [T0, T0 + duration] and the onset the simulator logged."""
+    p = load_profile(sc.vehicle)
+    with np.load(truth) as z:
+        t, x16 = z["t_s"], z["x"]
+        controls, wrench = z["controls"], z["wrench"]
+        ev_t, ev_text = z["event_t"], z["event_text"]
+        crash = str(z["crash"]) or None
+    if rec.t0 is None:
+        raise SitlError("the vehicle never reached the helix: nothing to score")
+    sel = (t >= rec.t0) & (t <= rec.t0 + sc.duration_s)
+    sp = np.array(rec.setpoints)
+    n = int(sel.sum())
+    log = FlightLog.allocate(n)
+    log.t_s = t[sel] - rec.t0
+    log.x = x16[sel, :12]
+    sp_t = sp[:, 0]
+    enu = np.column_stack([sp[:, 2], sp[:, 1], -sp[:, 3]])  # NED -> ENU
+    for i in range(3):
+        log.ref_pos[:, i] = np.interp(t[sel], sp_t, enu[:, i])
+    log.ref_yaw = np.array([fr.yaw_ned_to_enu(float(v)) for v in np.interp(t[sel], sp_t, sp[:, 4])])
+    log.rotor_frac = controls[sel]
+    log.wrench_true = wrench[sel]
+    log.wrench_cmd = np.array([mixer((c * p.w_max) ** 2, p) for c in controls[sel]]).reshape(-1, 4)
+    log.saturated = np.any((controls[sel] >= 0.999) | (controls[sel] <= 0.001), axis=1)
+    log.meta = {"scenario": sc.name, "controller": controller, "vehicle": p.name}
+    if crash or rec.crash:
+        log.crash = crash or rec.crash
+        log.crash_t_s = float(t[-1] - rec.t0)
+    fault_t = [float(a) for a, txt in zip(ev_t, ev_text) if str(txt).startswith(("SIM_", "INJECT"))
+               and a >= rec.t0]
+    onset = fault_t[0] - rec.t0 if fault_t else None
+    return log, onset
+
+
+def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = False,
+             verbose: bool = False) -> FlightLog:
+    """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set)."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))
+    rec = FlightRecord()
+    gcs.on_message = rec.on_message
+    procs = Processes(workdir, sc.vehicle, controller, seed=sc.seed, realtime=realtime,
+                      verbose=verbose)
+    try:
+        procs.start(gcs.local_port)
+        gcs.wait_heartbeat()
+        fly_mission(gcs, sc, rec)
+    finally:
+        procs.stop()
+        gcs.close()
+    log, onset = truth_to_log(procs.truth_path, rec, sc, controller)
+    log.meta["onset_s"] = "" if onset is None else repr(onset)
+    return log

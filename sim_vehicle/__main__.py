@@ -1,0 +1,61 @@
+"""sim-vehicle: the simulated quadrotor, serving PX4-style HIL MAVLink on TCP 4560."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from sim_vehicle.params import ProfileError, load_profile
+from sim_vehicle.server import ServerOptions, SimServer
+from sim_vehicle.simulator import InitialState
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="sim-vehicle", description=__doc__)
+    ap.add_argument("--profile", default="quad_tw5", help="vehicle profile name or YAML path")
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--port", type=int, default=4560, help="TCP port (0: pick a free one)")
+    ap.add_argument("--realtime", action="store_true", help="pace to the wall clock")
+    ap.add_argument("--speed", type=float, default=1.0, help="real-time mode speed factor")
+    ap.add_argument("--no-idle-pacing", action="store_true",
+                    help="lockstep: run at full speed even while disarmed")
+    ap.add_argument("--rate", type=float, default=250.0, help="control/HIL rate, Hz")
+    ap.add_argument("--physics-hz", type=float, default=1000.0)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the gust noise")
+    ap.add_argument("--home", default="47.397742,8.545594,488.0", help="lat,lon,alt_amsl")
+    ap.add_argument("--start", default="0,0,0,0", help="start x,y,z (ENU m), yaw (rad)")
+    ap.add_argument("--truth-log", default=None, help="write every tick's truth here (npz)")
+    ap.add_argument("--max-sim-s", type=float, default=None, help="stop after this long")
+    ap.add_argument("--exit-on-disconnect", action="store_true")
+    ap.add_argument("--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        params = load_profile(args.profile)
+        home = tuple(float(v) for v in args.home.split(","))
+        sx, sy, sz, syaw = (float(v) for v in args.start.split(","))
+        if len(home) != 3:
+            raise ValueError("--home needs lat,lon,alt")
+    except (ProfileError, ValueError) as exc:
+        print(f"sim-vehicle: {exc}", file=sys.stderr)
+        return 2
+    opts = ServerOptions(
+        host=args.host, port=args.port, lockstep=not args.realtime, speed=args.speed,
+        idle_pacing=not args.no_idle_pacing, ctrl_hz=args.rate, physics_hz=args.physics_hz,
+        seed=args.seed, home=home,  # type: ignore[arg-type]
+        truth_log=Path(args.truth_log) if args.truth_log else None,
+        init=InitialState((sx, sy, sz), syaw, airborne=sz > 0.0), max_sim_s=args.max_sim_s,
+        exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose)
+    server = SimServer(params, opts)
+
+    def _stop(signum, frame):  # type: ignore[no-untyped-def]
+        server.stop = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    return server.serve()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Vehicle truth -> the HIL messages PX4's simulators send (SPEC 1)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from sim_vehicle import frames as fr
+from sim_vehicle.mavio import mavlink
+
+# HIL_SENSOR.fields_updated bits (HIL_SENSOR_UPDATED_FLAGS)
+ACCEL_BITS = 0b111
+GYRO_BITS = 0b111 << 3
+MAG_BITS = 0b111 << 6
+BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)  # abs pressure, pressure alt, temperature
+EARTH_FIELD_NED_GAUSS = (0.21523, 0.00771, 0.42741)  # Zurich, the PX4 default home
+NAN21 = [float("nan")] * 21
+
+
+def isa_pressure_hpa(alt_amsl_m: float) -> float:
+    return 1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
+
+
+def isa_temperature_c(alt_amsl_m: float) -> float:
+    return 15.0 - 6.5e-3 * alt_amsl_m
+
+
+def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
+                   home: Sequence[float], tick: int, ctrl_hz: float, with_gps: bool
+                   ) -> list[mavlink.MAVLink_message]:
+    """One tick's bundle: HIL_SENSOR, [HIL_GPS], HIL_STATE_QUATERNION, ODOMETRY (last).
+
+    x is the 12-state (ENU, Euler); accel_flu the accelerometer's specific force (FLU).
+    """
+    phi, theta, psi = x[6], x[8], x[10]
+    q = fr.euler_enu_to_quat_ned(phi, theta, psi)
+    gyro = fr.flu_to_frd(fr.body_rates_flu(phi, theta, x[7], x[9], x[11]))
+    acc = fr.flu_to_frd(accel_flu)
+    pos_ned = fr.enu_to_ned((x[0], x[2], x[4]))
+    vel_ned = fr.enu_to_ned((x[1], x[3], x[5]))
+    lat, lon, alt = fr.enu_to_geodetic((x[0], x[2], x[4]), home)
+    fields = ACCEL_BITS | GYRO_BITS
+    every = max(1, round(ctrl_hz / 100.0))
+    if tick % every == 0:
+        fields |= MAG_BITS
+    if tick % max(1, round(ctrl_hz / 50.0)) == 0:
+        fields |= BARO_BITS
+    mag = fr.world_ned_to_body(q, EARTH_FIELD_NED_GAUSS)
+    out = [mavlink.MAVLink_hil_sensor_message(
+        t_us, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2],
+        isa_pressure_hpa(alt), 0.0, alt, isa_temperature_c(alt), fields, 0)]
+    if with_gps:
+        ground = math.hypot(vel_ned[0], vel_ned[1])
+        cog = (math.degrees(math.atan2(vel_ned[1], vel_ned[0])) % 360.0) if ground > 0.05 else 0.0
+        out.append(mavlink.MAVLink_hil_gps_message(
+            t_us, 3, round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 50, 80,
+            min(65534, round(ground * 100)), round(vel_ned[0] * 100), round(vel_ned[1] * 100),
+            round(vel_ned[2] * 100), min(35999, round(cog * 100)), 14, 0, 0))
+    acc_mg = [max(-32767, min(32767, round(a / 9.80665 * 1000))) for a in acc]
+    out.append(mavlink.MAVLink_hil_state_quaternion_message(
+        t_us, list(q), gyro[0], gyro[1], gyro[2], round(lat * 1e7), round(lon * 1e7),
+        round(alt * 1000), *(max(-32767, min(32767, round(v * 100))) for v in vel_ned),
+        0, 0, *acc_mg))
+    vel_frd = fr.world_ned_to_body(q, vel_ned)  # ODOMETRY's twist is in child_frame_id
+    out.append(mavlink.MAVLink_odometry_message(
+        t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *pos_ned, list(q),
+        *vel_frd, *gyro, NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100))
+    return out

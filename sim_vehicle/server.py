@@ -1,0 +1,276 @@
+"""sim-vehicle's HIL server: the PX4 "simulator MAVLink API" over TCP, lockstep by default.
+
+Per control tick the server sends the state bundle stamped with the tick's simulated time,
+then (lockstep) waits for HIL_ACTUATOR_CONTROLS before integrating the next tick, so a run
+is deterministic and as fast as the two processes allow. In real-time mode it paces to the
+wall clock, holds the last command, and cuts the motors when no command came for 0.5 s.
+While the vehicle is disarmed it paces to the wall clock in lockstep too (nothing to speed
+up, and a ground station's protocol timeouts are not eaten by idle ticks).
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sim_vehicle import simparams
+from sim_vehicle.dynamics import specific_force_body
+from sim_vehicle.hil import state_messages
+from sim_vehicle.mavio import Codec, mavlink
+from sim_vehicle.params import VehicleParams
+from sim_vehicle.simulator import InitialState, Simulator
+
+SIM_SYSID, SIM_COMPID = 1, mavlink.MAV_COMP_ID_USER1
+LINK_LOST_S = 0.5
+
+
+@dataclass
+class ServerOptions:
+    host: str = "127.0.0.1"
+    port: int = 4560
+    lockstep: bool = True
+    speed: float = 1.0  # real-time mode: simulated seconds per wall second
+    idle_pacing: bool = True
+    ctrl_hz: float = 250.0
+    physics_hz: float = 1000.0
+    seed: int = 0
+    home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    truth_log: Path | None = None
+    init: InitialState = field(default_factory=lambda: InitialState((0.0, 0.0, 0.0), 0.0, False))
+    max_sim_s: float | None = None
+    exit_on_disconnect: bool = False
+    verbose: bool = False
+
+
+class TruthLog:
+    """Every tick's truth, kept in memory and written as npz on disconnect and exit."""
+
+    def __init__(self) -> None:
+        self.rows: list[list[float]] = []
+        self.events: list[tuple[float, str]] = []
+
+    def add(self, sim: Simulator, controls: list[float], armed: bool, wall_s: float,
+            rtt_s: float) -> None:
+        fs = sim.faults
+        self.rows.append([sim.t_s, *sim.x, *sim.wrench, *controls, float(armed), *fs.rotor_eff,
+                          *(float(v) for v in fs.rotor_stuck), *fs.ch_eff, *fs.ch_bias,
+                          fs.mass_scale, float(fs.gust), wall_s, rtt_s])
+
+    def save(self, path: Path, crash: str | None) -> None:
+        a = np.array(self.rows) if self.rows else np.zeros((0, 46))
+        # rtt_s: wall time from sending a tick's state to receiving its actuator command
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(
+            tmp, t_s=a[:, 0], x=a[:, 1:17], wrench=a[:, 17:21], controls=a[:, 21:25],
+            armed=a[:, 25], rotor_eff=a[:, 26:30], rotor_stuck=a[:, 30:34], ch_eff=a[:, 34:38],
+            ch_bias=a[:, 38:42], mass_scale=a[:, 42], gust=a[:, 43], wall_s=a[:, 44],
+            rtt_s=a[:, 45],
+            event_t=np.array([e[0] for e in self.events]),
+            event_text=np.array([e[1] for e in self.events], dtype=str),
+            crash=np.array(crash or ""))
+        tmp.replace(path)
+
+
+class SimServer:
+    def __init__(self, params: VehicleParams, opts: ServerOptions) -> None:
+        self.p, self.o = params, opts
+        self.sim = Simulator(params, np.random.default_rng(opts.seed), opts.init,
+                             physics_hz=opts.physics_hz)
+        self.dt = 1.0 / opts.ctrl_hz
+        self.tick = 0
+        self.values = simparams.defaults()
+        self.off = [False] * 4
+        self.stuck = [False] * 4
+        self.controls = [0.0] * 4
+        self.armed = False
+        self.last_cmd_t = 0.0
+        self.link_lost = False
+        self.log = TruthLog()
+        self.codec = Codec(SIM_SYSID, SIM_COMPID)
+        self.counters = {"bad_controls": 0, "ignored": 0}
+        self._crash_told = False
+        self.stop = False
+
+    # -- faults ---------------------------------------------------------------------------
+    def _refresh_faults(self, why: str) -> None:
+        self.sim.set_faults(simparams.fault_state(self.values, tuple(self.off), tuple(self.stuck)))
+        self.log.events.append((self.sim.t_s, why))
+        if self.o.verbose:
+            print(f"[sim] t={self.sim.t_s:.3f} {why}", flush=True)
+
+    def _inject(self, msg: mavlink.MAVLink_command_long_message) -> int:
+        unit, ftype, inst = int(msg.param1), int(msg.param2), int(msg.param3)
+        if unit != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        if ftype not in (mavlink.FAILURE_TYPE_OK, mavlink.FAILURE_TYPE_OFF,
+                         mavlink.FAILURE_TYPE_STUCK):
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        if not 0 <= inst <= 4:
+            return mavlink.MAV_RESULT_DENIED
+        rotors = range(4) if inst == 0 else range(inst - 1, inst)
+        for i in rotors:
+            self.off[i] = ftype == mavlink.FAILURE_TYPE_OFF
+            self.stuck[i] = ftype == mavlink.FAILURE_TYPE_STUCK
+        name = {0: "OK", 1: "OFF", 2: "STUCK"}[ftype]
+        self._refresh_faults(f"INJECT_FAILURE motor {inst or 'all'} {name}")
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _param_value(self, name: str) -> bytes:
+        p = simparams.BY_NAME[name]
+        idx = list(simparams.BY_NAME).index(name)
+        ptype = mavlink.MAV_PARAM_TYPE_INT32 if p.is_int else mavlink.MAV_PARAM_TYPE_REAL32
+        return self.codec.pack(mavlink.MAVLink_param_value_message(
+            name.encode(), self.values[name], ptype, len(simparams.SIM_PARAMS), idx))
+
+    # -- link -----------------------------------------------------------------------------
+    def _handle(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> bool:
+        """Process one incoming message; True when it was this tick's actuator command."""
+        t = msg.get_type()
+        if t == "HIL_ACTUATOR_CONTROLS":
+            ctl = [float(c) for c in msg.controls[:4]]
+            if not all(math.isfinite(c) for c in ctl):
+                self.counters["bad_controls"] += 1  # keep the previous command
+            else:
+                self.controls = [min(max(c, 0.0), 1.0) for c in ctl]
+            self.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.last_cmd_t = self.sim.t_s
+            if self.link_lost:
+                self.link_lost = False
+                self.log.events.append((self.sim.t_s, "actuator link back"))
+            return True
+        if t == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE:
+            res = self._inject(msg)
+            conn.sendall(self.codec.pack(mavlink.MAVLink_command_ack_message(
+                msg.command, res, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())))
+        elif t == "PARAM_SET":
+            name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+            if name in simparams.BY_NAME:
+                try:
+                    self.values[name] = simparams.validate(name, float(msg.param_value))
+                    self._refresh_faults(f"{name} = {self.values[name]:g}")
+                except simparams.ParamError:
+                    pass  # the reply carries the unchanged value: the sender sees the refusal
+                conn.sendall(self._param_value(name))
+            else:
+                self.counters["ignored"] += 1
+        elif t == "PARAM_REQUEST_LIST":
+            conn.sendall(b"".join(self._param_value(n) for n in simparams.BY_NAME))
+        elif t == "PARAM_REQUEST_READ":
+            name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+            if name in simparams.BY_NAME:
+                conn.sendall(self._param_value(name))
+            elif 0 <= msg.param_index < len(simparams.SIM_PARAMS):
+                conn.sendall(self._param_value(simparams.SIM_PARAMS[msg.param_index].name))
+        else:
+            self.counters["ignored"] += 1
+        return False
+
+    def _send_state(self, conn: socket.socket) -> None:
+        sim = self.sim
+        acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond)
+        t_us = int(round(self.tick * self.dt * 1e6))
+        gps = self.tick % max(1, round(self.o.ctrl_hz / 10.0)) == 0
+        msgs = state_messages(sim.x[:12], acc, t_us, self.o.home, self.tick, self.o.ctrl_hz, gps)
+        data = b"".join(self.codec.pack(m) for m in msgs)
+        if sim.crash is not None and not self._crash_told:
+            self._crash_told = True
+            data += self.codec.pack(mavlink.MAVLink_statustext_message(
+                mavlink.MAV_SEVERITY_EMERGENCY, f"SIM CRASH: {sim.crash}"[:50].encode()))
+        conn.sendall(data)
+
+    def _run_connection(self, conn: socket.socket) -> None:
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn.setblocking(False)
+        wall0, sim0 = time.monotonic(), self.sim.t_s
+        while not self.stop:
+            if self.o.max_sim_s is not None and self.sim.t_s >= self.o.max_sim_s:
+                self.stop = True
+                return
+            self._send_state(conn)
+            sent_wall = time.monotonic()
+            rtt = math.nan
+            got = False
+            realtime = not self.o.lockstep or (self.o.idle_pacing and not self.armed)
+            deadline = None
+            if realtime:
+                speed = self.o.speed if not self.o.lockstep else 1.0
+                deadline = wall0 + (self.sim.t_s + self.dt - sim0) / max(speed, 1e-6)
+            while True:
+                if deadline is None:
+                    timeout = 1.0 if not got else 0.0
+                else:
+                    timeout = max(0.0, deadline - time.monotonic())
+                r, _, _ = select.select([conn], [], [], timeout)
+                if r:
+                    try:
+                        data = conn.recv(65536)
+                    except (BlockingIOError, InterruptedError):
+                        continue
+                    except OSError:
+                        return
+                    if not data:
+                        return
+                    for msg in self.codec.feed(data):
+                        if self._handle(msg, conn) and not got:
+                            got = True
+                            rtt = time.monotonic() - sent_wall
+                    if self.o.lockstep and got and deadline is None:
+                        break
+                    continue
+                if deadline is not None:
+                    break  # paced: this tick's wall time is up
+                if got:
+                    break
+                # lockstep and nothing yet: keep waiting, time stands still
+            if not self.o.lockstep and self.sim.t_s - self.last_cmd_t > LINK_LOST_S:
+                if not self.link_lost:
+                    self.link_lost = True
+                    self.log.events.append((self.sim.t_s, "actuator link lost: motors cut"))
+                self.controls = [0.0] * 4
+            if self.o.lockstep and not realtime:
+                wall0, sim0 = time.monotonic(), self.sim.t_s + self.dt
+            cmd = self.controls if self.armed else [0.0] * 4
+            self.sim.step(cmd, self.dt)
+            self.tick += 1
+            self.log.add(self.sim, cmd, self.armed, time.monotonic(), rtt)
+
+    def serve(self) -> int:
+        srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        srv.bind((self.o.host, self.o.port))
+        srv.listen(1)
+        srv.settimeout(0.5)
+        if True:  # the parent process reads the port from this line
+            print(f"sim-vehicle: {self.p.name} serving HIL on tcp:{self.o.host}:"
+                  f"{srv.getsockname()[1]} ({'lockstep' if self.o.lockstep else 'real time'})",
+                  flush=True)
+        try:
+            while not self.stop:
+                try:
+                    conn, addr = srv.accept()
+                except TimeoutError:
+                    continue
+                self.log.events.append((self.sim.t_s, f"autopilot connected from {addr}"))
+                try:
+                    self._run_connection(conn)
+                finally:
+                    conn.close()
+                    self.log.events.append((self.sim.t_s, "autopilot disconnected"))
+                    self.armed = False
+                    self._save()
+                if self.o.exit_on_disconnect:
+                    break
+        finally:
+            srv.close()
+            self._save()
+        return 0
+
+    def _save(self) -> None:
+        if self.o.truth_log is not None:
+            self.log.save(self.o.truth_log, self.sim.crash)
