@@ -87,7 +87,10 @@ class Autopilot:
         self.params = ParamTable(definitions(gains))
         self.params.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.sim_values = simparams.defaults()
-        self.hil_codec = Codec(opts.sysid, opts.compid)
+        unused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
+                  M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION if opts.state_source == "odometry"
+                  else M.MAVLINK_MSG_ID_ODOMETRY}
+        self.hil_codec = Codec(opts.sysid, opts.compid, frozenset(unused))
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         self.nav = Navigator()
         self.mission = MissionStore()
@@ -119,6 +122,8 @@ class Autopilot:
         self.stop = False
         self.status_emergency = False
         self.last_rotor = (0.0, 0.0, 0.0, 0.0)
+        self._batch: list[bytes] | None = None
+        self._last_checks = 0.0
 
     # -- controller -------------------------------------------------------------------------
     def _build_controller(self) -> CascadeController:
@@ -131,12 +136,34 @@ class Autopilot:
     # -- sending ------------------------------------------------------------------------------
     def send_gcs(self, msg: mavlink.MAVLink_message, to: tuple[str, int] | None = None) -> None:
         data = self.gcs_codec.pack(msg)
+        if to is None and self._batch is not None:
+            self._batch.append(data)  # one datagram per tick for the streams
+            return
         targets = [to] if to is not None else (list(self.gcs_peers) or [self.o.gcs_target])
         for addr in targets:
-            try:
-                self.gcs.sendto(data, addr)
-            except OSError:
-                pass  # a ground station that is not there yet is not an error
+            self._sendto(data, addr)
+
+    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
+        try:
+            self.gcs.sendto(data, addr)
+        except OSError:
+            pass  # a ground station that is not there yet is not an error
+
+    def _flush(self) -> None:
+        batch, self._batch = self._batch, None
+        if not batch:
+            return
+        targets = list(self.gcs_peers) or [self.o.gcs_target]
+        chunk: list[bytes] = []
+        size = 0
+        for data in batch + [b""]:
+            if (not data or size + len(data) > 1400) and chunk:
+                for addr in targets:
+                    self._sendto(b"".join(chunk), addr)
+                chunk, size = [], 0
+            if data:
+                chunk.append(data)
+                size += len(data)
 
     def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
         if self.o.verbose:
@@ -244,9 +271,13 @@ class Autopilot:
         controls = list(rotors) + [0.0] * 12
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         self.send_hil(M.MAVLink_hil_actuator_controls_message(int(round(t * 1e6)), controls, mode, 1))
-        self._nav_events()
-        self._telemetry(t)
-        self._gcs_loss_check(t)
+        self._batch = []
+        try:
+            self._nav_events()
+            self._telemetry(t)
+            self._gcs_loss_check(t)
+        finally:
+            self._flush()
 
     def _nav_events(self) -> None:
         for ev in self.nav.events:
@@ -880,7 +911,10 @@ class Autopilot:
                         break
                     for m in self.gcs_codec.feed(data):
                         self.on_gcs(m, addr)
-            self.wall_checks()
+            now = time.monotonic()
+            if now - self._last_checks >= 0.01:  # wall-clock timers need no finer grain
+                self._last_checks = now
+                self.wall_checks()
             if self.hil is None and not self.stop:
                 if self.connect_hil(timeout_s=0.2):
                     self.text("Simulator reconnected", M.MAV_SEVERITY_NOTICE)

@@ -223,10 +223,10 @@ class Navigator:
         while self.pieces:
             piece = self.pieces[0]
             local = t - self.piece_t0
-            for mark in list(piece.marks):
-                if local >= mark[0] or (mark[0] == math.inf and local >= piece.traj.duration_s):
-                    self.events.append(Event("reached", mark[1]))
-                    piece.marks.remove(mark)
+            # marks are in time order: only the first can be due
+            while piece.marks and (local >= piece.marks[0][0] or (
+                    piece.marks[0][0] == math.inf and local >= piece.traj.duration_s)):
+                self.events.append(Event("reached", piece.marks.pop(0)[1]))
             if local < piece.traj.duration_s or piece.kind == "land":
                 break
             self.pieces.pop(0)

@@ -57,6 +57,8 @@ class Processes:
     sim_port: int = 0
     extra_ap_args: list[str] = field(default_factory=list)
     extra_sim_args: list[str] = field(default_factory=list)
+    pin: bool = True
+    _own_affinity: set[int] | None = None
 
     @property
     def truth_path(self) -> Path:
@@ -81,6 +83,30 @@ class Processes:
             ap_cmd.append("--verbose")
         self.ap = subprocess.Popen(ap_cmd, stdout=None if self.verbose else subprocess.DEVNULL,
                                    env=env)
+        if self.pin:
+            self._pin()
+
+    def _pin(self) -> None:
+        """Put both lockstep children on one CPU and this ground station on the others.
+
+        In lockstep the two never compute at the same time, and handing the CPU over on one
+        core is much cheaper than waking a process on another (measured here: 10.4x real
+        time pinned against 7.8x unpinned, tools/bench_sitl.py).
+        """
+        if not hasattr(os, "sched_setaffinity"):
+            return
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) < 2:
+            return
+        core = cpus[-1]
+        try:
+            for proc in (self.sim, self.ap):
+                if proc is not None:
+                    os.sched_setaffinity(proc.pid, {core})
+            self._own_affinity = set(cpus)
+            os.sched_setaffinity(0, set(cpus[:-1]))
+        except OSError:
+            pass  # affinity is an optimisation, never a requirement
 
     @staticmethod
     def _read_port(proc: subprocess.Popen, timeout: float = 20.0) -> int:
@@ -111,6 +137,9 @@ class Processes:
                 proc.wait(timeout=5)
         if self.sim is not None and self.sim.stdout is not None:
             self.sim.stdout.close()
+        if self._own_affinity is not None:
+            os.sched_setaffinity(0, self._own_affinity)
+            self._own_affinity = None
 
 
 def apply_event(gcs: Gcs, ev: Event, vehicle: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 from pathlib import Path
@@ -54,6 +55,11 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    # the per-tick loop allocates many small short-lived objects; the collector's frequent
+    # young-generation passes showed up as tick latency. Nothing here forms reference cycles
+    # at that rate, so collect far less often.
+    gc.freeze()
+    gc.set_threshold(50_000, 20, 20)
     return server.serve()
 
 

@@ -112,6 +112,61 @@ def derivatives(
     ]
 
 
+def make_rhs(p: VehicleParams, cond: TrueConditions, d: Disturbance
+             ) -> Callable[[list[float], Sequence[float]], list[float]]:
+    """The rigid-body part of :func:`derivatives` (12 entries) for given rotor speeds, with
+    everything constant over a step hoisted out: the same equations, faster (the
+    simulator's hot path; a test checks they agree)."""
+    m = cond.mass_kg
+    e1, e2, e3, e4 = cond.rotor_eff
+    r1, r2, r3, r4 = cond.ch_eff
+    f1, f2, f3, f4 = cond.ch_bias
+    b, lb, dm = p.b, p.arm_m * p.b, p.d_m
+    ixx, iyy, izz, ir = p.ixx, p.iyy, p.izz, p.ir
+    kxm, kym, kzm = p.kx / m, p.ky / m, p.kz / m
+    kphi, kth, kpsi, g = p.kphi, p.ktheta, p.kpsi, p.g
+    d1, d2, d3, d4, d5, d6 = d
+    cos, sin = math.cos, math.sin
+
+    def rhs(x: list[float], w: Sequence[float]) -> list[float]:
+        (_, xd, _, yd, _, zd, phi, phid, th, thd, psi, psid) = x
+        w1, w2, w3, w4 = w
+        q1, q2, q3, q4 = e1 * w1 * w1, e2 * w2 * w2, e3 * w3 * w3, e4 * w4 * w4
+        u2 = r2 * lb * (q4 - q2) + f2
+        u3 = r3 * lb * (q3 - q1) + f3
+        u4 = r4 * dm * (q2 + q4 - q1 - q3) + f4
+        wr = w2 + w4 - w1 - w3
+        cphi, sphi, cth, sth, cpsi, spsi = cos(phi), sin(phi), cos(th), sin(th), cos(psi), sin(psi)
+        a = (r1 * b * (q1 + q2 + q3 + q4) + f1) / m
+        return [
+            xd, (cphi * sth * cpsi + sphi * spsi) * a - kxm * xd + d1,
+            yd, (cphi * sth * spsi - sphi * cpsi) * a - kym * yd + d2,
+            zd, cphi * cth * a - g - kzm * zd + d3,
+            phid, ((iyy - izz) * thd * psid - kphi * phid * abs(phid) - ir * wr * thd + u2) / ixx + d4,
+            thd, ((izz - ixx) * phid * psid - kth * thd * abs(thd) + ir * wr * phid + u3) / iyy + d5,
+            psid, ((ixx - iyy) * phid * thd - kpsi * psid * abs(psid) + u4) / izz + d6,
+        ]
+
+    return rhs
+
+
+def rk4_rigid_step(rhs: Callable[[list[float], Sequence[float]], list[float]], x: list[float],
+                   w0: Sequence[float], w_mid: Sequence[float], w1: Sequence[float], h: float
+                   ) -> list[float]:
+    """RK4 of the 12 rigid-body states with rotor speeds known at the stage times.
+
+    The first-order motor lag is linear, so the rotor speeds are solved exactly rather
+    than integrated: RK4 then only sees them as known inputs at t, t + h/2 and t + h.
+    """
+    k1 = rhs(x, w0)
+    hh = 0.5 * h
+    k2 = rhs([a + hh * b for a, b in zip(x, k1)], w_mid)
+    k3 = rhs([a + hh * b for a, b in zip(x, k2)], w_mid)
+    k4 = rhs([a + h * b for a, b in zip(x, k3)], w1)
+    h6 = h / 6.0
+    return [a + h6 * (b + 2.0 * (c + e) + f) for a, b, c, e, f in zip(x, k1, k2, k3, k4)]
+
+
 def rk4_step(
     f: Callable[[list[float]], list[float]], x: list[float], dt: float
 ) -> list[float]:

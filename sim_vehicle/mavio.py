@@ -7,6 +7,7 @@ HIL_SENSOR.id) are silently dropped; importing mavlink through this module guara
 from __future__ import annotations
 
 import os
+import struct
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -16,28 +17,91 @@ MAVLinkMessage = mavlink.MAVLink_message
 
 
 class Codec:
-    """Encoder and incremental decoder for one link; counts what it could not parse."""
+    """Encoder and incremental decoder for one link; counts what it could not parse.
 
-    def __init__(self, sysid: int, compid: int) -> None:
+    ``skip_ids``: MAVLink 2 message ids this end never uses. Their frames are split off at
+    the byte level and dropped without decoding (a lockstep tick carries four state
+    messages of which the autopilot reads one; decoding the rest cost a fifth of its tick).
+    Everything else, including anything that is not a well-formed MAVLink 2 frame, goes to
+    pymavlink's parser.
+    """
+
+    def __init__(self, sysid: int, compid: int, skip_ids: frozenset[int] = frozenset()) -> None:
         self.tx = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.rx = mavlink.MAVLink(None)
         self.rx.robust_parsing = True  # skip garbage instead of raising
         self.bad = 0
+        self.skipped = 0
+        self.skip_ids = skip_ids
+        self._pending = b""
+
+    def _frames(self, data: bytes) -> tuple[list[bytes], bytes]:
+        """Split leading whole MAVLink 2 frames off the stream (pending bytes first).
+
+        Returns (frames, rest): rest starts at the first byte that is not the start of a
+        complete MAVLink 2 frame (garbage, MAVLink 1, or a frame still arriving).
+        """
+        buf = self._pending + data
+        self._pending = b""
+        frames = []
+        i, n = 0, len(buf)
+        while i < n:
+            if buf[i] != 0xFD or n - i < 12:
+                break
+            size = 12 + buf[i + 1] + (13 if buf[i + 2] & 0x01 else 0)
+            if n - i < size:
+                break
+            frames.append(buf[i:i + size])
+            i += size
+        return frames, buf[i:]
 
     def pack(self, msg: MAVLinkMessage) -> bytes:
         return msg.pack(self.tx)
 
     def feed(self, data: bytes) -> list[MAVLinkMessage]:
-        """Decode bytes; returns complete, CRC-valid messages. Bad frames are counted."""
-        out = []
+        """Decode bytes; returns complete, CRC-valid messages. Bad frames are counted.
+
+        Whole MAVLink 2 frames go straight to pymavlink's frame decoder (CRC, signature,
+        unpacking) instead of its byte-at-a-time stream parser, which cost a sixth of a
+        lockstep tick; anything else (garbage, MAVLink 1, partial frames) goes through the
+        stream parser, which resynchronises.
+        """
+        out: list[MAVLinkMessage] = []
+        if self.rx.buf_len() == 0:
+            frames, rest = self._frames(data)
+            for k, fr in enumerate(frames):
+                msgid = fr[7] | (fr[8] << 8) | (fr[9] << 16)
+                if msgid in self.skip_ids:
+                    self.skipped += 1
+                    continue
+                try:
+                    m = self.rx.decode(bytearray(fr))
+                except (mavlink.MAVError, struct.error, IndexError, ValueError):
+                    m = None
+                if m is None or m.get_type() == "BAD_DATA" or isinstance(m, mavlink.MAVLink_unknown):
+                    # not a frame after all (bad CRC, bogus length): let the stream parser
+                    # resynchronise from the next byte, so no good frame inside is lost
+                    self.bad += 1
+                    rest = fr[1:] + b"".join(frames[k + 1:]) + rest
+                    break
+                out.append(m)
+            else:
+                if rest[:1] == b"\xfd" and len(rest) < 12 + (rest[1] if len(rest) > 1 else 255) + 13:
+                    self._pending = rest  # the head of a frame still arriving
+                    return out
+            data = rest
+        if not data:
+            return out
         try:
             msgs = self.rx.parse_buffer(data) or []
         except mavlink.MAVError:
             self.bad += 1
-            return []
+            return out
         for m in msgs:
-            if m.get_type() == "BAD_DATA":
-                self.bad += 1
+            if m.get_type() == "BAD_DATA" or isinstance(m, mavlink.MAVLink_unknown):
+                self.bad += 1  # garbage, a bad CRC, or an id no dialect here knows
+            elif m.get_msgId() in self.skip_ids:
+                self.skipped += 1
             else:
                 out.append(m)
         return out

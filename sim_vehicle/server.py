@@ -55,12 +55,20 @@ class TruthLog:
         self.rows: list[list[float]] = []
         self.events: list[tuple[float, str]] = []
 
-    def add(self, sim: Simulator, controls: list[float], armed: bool, wall_s: float,
-            rtt_s: float) -> None:
+    def start_row(self, sim: Simulator, wall_s: float) -> list[float]:
+        """The tick's truth at the moment its state was sent (t, x, wrench, faults)."""
         fs = sim.faults
-        self.rows.append([sim.t_s, *sim.x, *sim.wrench, *controls, float(armed), *fs.rotor_eff,
-                          *(float(v) for v in fs.rotor_stuck), *fs.ch_eff, *fs.ch_bias,
-                          fs.mass_scale, float(fs.gust), wall_s, rtt_s])
+        return [sim.t_s, *sim.x, *sim.wrench, 0.0, 0.0, 0.0, 0.0, 0.0, *fs.rotor_eff,
+                *(float(v) for v in fs.rotor_stuck), *fs.ch_eff, *fs.ch_bias, fs.mass_scale,
+                float(fs.gust), wall_s, 0.0]
+
+    def finish_row(self, row: list[float], controls: list[float], armed: bool,
+                   rtt_s: float) -> None:
+        """Complete a row with the command applied over the tick, and keep it."""
+        row[21:25] = controls
+        row[25] = float(armed)
+        row[45] = rtt_s
+        self.rows.append(row)
 
     def save(self, path: Path, crash: str | None) -> None:
         a = np.array(self.rows) if self.rows else np.zeros((0, 46))
@@ -194,6 +202,7 @@ class SimServer:
                 return
             self._send_state(conn)
             sent_wall = time.monotonic()
+            row = self.log.start_row(self.sim, sent_wall)  # built while the autopilot works
             rtt = math.nan
             got = False
             realtime = not self.o.lockstep or (self.o.idle_pacing and not self.armed)
@@ -238,7 +247,7 @@ class SimServer:
             cmd = self.controls if self.armed else [0.0] * 4
             self.sim.step(cmd, self.dt)
             self.tick += 1
-            self.log.add(self.sim, cmd, self.armed, time.monotonic(), rtt)
+            self.log.finish_row(row, cmd, self.armed, rtt)
 
     def serve(self) -> int:
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_vehicle.disturbances import Gust
-from sim_vehicle.dynamics import NO_DISTURBANCE, N_STATE, Disturbance, applied_wrench, derivatives, rk4_step
+from sim_vehicle.dynamics import (NO_DISTURBANCE, N_STATE, Disturbance, applied_wrench, make_rhs,
+                                  rk4_rigid_step)
 from sim_vehicle.faults import FaultState
 from sim_vehicle.params import VehicleParams
 
@@ -77,21 +78,32 @@ class Simulator:
         if self.crash is not None:
             return
         p, cond = self.params, self._cond
+        if not self.faults.gust:
+            self.disturbance = NO_DISTURBANCE
         w_cmd = [min(max(float(c), 0.0), 1.0) * p.w_max for c in rotor_cmd]
         if any(c != c for c in w_cmd):  # NaN command: hold the previous one
             w_cmd = self._w_cmd
         self._w_cmd = w_cmd
         n = max(1, round(dt_s / self.dt_phys_s))
         h = dt_s / n
+        stuck = cond.rotor_stuck
+        if p.tau_m > 0.0:
+            k_half, k_full = math.exp(-0.5 * h / p.tau_m), math.exp(-h / p.tau_m)
+        else:
+            k_half = k_full = 0.0
+        gust = self.faults.gust
+        rhs = make_rhs(p, cond, NO_DISTURBANCE)
         for _ in range(n):
             x = self.x
+            w0 = x[12:16]
+            w_mid = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_half for i in range(4)]
+            w1 = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_full for i in range(4)]
             if p.tau_m <= 0.0:
-                for i in range(4):
-                    if not cond.rotor_stuck[i]:
-                        x[12 + i] = w_cmd[i]
-            d = self.gust.sample(self.t_s) if self.faults.gust else NO_DISTURBANCE
-            self.disturbance = d
-            self.x = rk4_step(lambda s: derivatives(s, w_cmd, p, cond, d), x, h)
+                w0 = w1
+            if gust:
+                self.disturbance = self.gust.sample(self.t_s)
+                rhs = make_rhs(p, cond, self.disturbance)
+            self.x = rk4_rigid_step(rhs, x[:12], w0, w_mid, w1, h) + w1
             self.t_s += h
             self._ground_and_crash()
             if self.crash is not None:
@@ -99,7 +111,7 @@ class Simulator:
 
     def _ground_and_crash(self) -> None:
         x = self.x
-        if not all(math.isfinite(v) for v in x):
+        if not math.isfinite(sum(x)):
             self.crash = f"numerical divergence at t={self.t_s:.3f} s"
             return
         if abs(x[6]) > CRASH_TILT_RAD or abs(x[8]) > CRASH_TILT_RAD:

@@ -142,14 +142,20 @@ class SlidingModeChannel:
             self.blend = blend
             if blend < 1.0:  # the network only speaks, and learns, where it was meant to
                 h = [blend * hj for hj in h]
-            f_hat += sum(wj * hj for wj, hj in zip(self.w, h))
-            g_hat += sum(vj * hj for vj, hj in zip(self.v, h))
+            fw = gv = 0.0
+            for wj, vj, hj in zip(self.w, self.v, h):
+                fw += wj * hj
+                gv += vj * hj
+            f_hat += fw
+            g_hat += gv
         g_floor = gn.g_min_frac * (abs(g_nom) if self.prior == "nominal" else self.g_nom_ref)
         projected = self.robust.projection and g_hat < g_floor
         if projected or g_hat <= 0.0:
             g_hat = max(g_floor, 1e-9)
         eta = self.eta_hat if self.kind == "asmc" else gn.eta
-        u = (-f_hat + qdd_d - gn.c * ed - eta * sat(s / gn.varpi)) / g_hat
+        r = s / gn.varpi
+        r = -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
+        u = (-f_hat + qdd_d - gn.c * ed - eta * r) / g_hat
         if not math.isfinite(u):
             u = self.u  # keep the last good output rather than poison the cascade
         self.e, self.ed, self.s, self.f_hat, self.g_hat, self.u = e, ed, s, f_hat, g_hat, u
@@ -173,12 +179,13 @@ class SlidingModeChannel:
         gn, rb = self.gains, self.robust
         sig, sig_v = (gn.sigma, gn.sigma_v) if rb.sigma_mod else (0.0, 0.0)
         k1, k2 = dt * gn.gamma1 / self.h0_sq, dt * gn.gamma2 / self.h0_sq
-        w = [wj + k1 * (s * hj - sig * wj) for wj, hj in zip(self.w, h)]
-        dv = [k2 * (s * hj * u - sig_v * vj) for vj, hj in zip(self.v, h)]
-        # projection: never push g_hat further below its floor
-        if not (projected and sum(d * hj for d, hj in zip(dv, h)) < 0.0):
-            self.v = [vj + d for vj, d in zip(self.v, dv)]
-        self.w = w
+        ks, ksig = k1 * s, k1 * sig
+        self.w = [wj + ks * hj - ksig * wj for wj, hj in zip(self.w, h)]
+        if k2 != 0.0:
+            dv = [k2 * (s * hj * u - sig_v * vj) for vj, hj in zip(self.v, h)]
+            # projection: never push g_hat further below its floor
+            if not (projected and sum(d * hj for d, hj in zip(dv, h)) < 0.0):
+                self.v = [vj + d for vj, d in zip(self.v, dv)]
         if rb.weight_bound:
             self.w = _clip_norm(self.w, gn.w_bound)
             self.v = _clip_norm(self.v, gn.v_bound_frac * self.g_nom_ref)

@@ -7,6 +7,7 @@ output weights adapt online in :mod:`ftc_autopilot.control.channel`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -56,11 +57,14 @@ class RbfShape:
 
 def activations(shape: RbfShape, e: float, ed: float) -> list[float]:
     """h(x_in) for one input (scalar hot path, shape (m,))."""
-    out = []
-    for (c0, c1), w in zip(shape.centres, shape.widths):
-        de, dd = e - c0, ed - c1
-        out.append(math.exp(-(de * de + dd * dd) / (2.0 * w * w)))
-    return out
+    exp = math.exp
+    return [exp(-((e - c0) ** 2 + (ed - c1) ** 2) * k)
+            for (c0, c1), k in zip(shape.centres, _half_inv_sq(shape.widths))]
+
+
+@functools.lru_cache(maxsize=256)
+def _half_inv_sq(widths: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(0.5 / (w * w) for w in widths)
 
 
 def activations_batch(centres: np.ndarray, widths: np.ndarray, x_in: np.ndarray) -> np.ndarray:

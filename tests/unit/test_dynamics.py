@@ -153,3 +153,33 @@ def test_gust_noise_is_reproducible_from_seed():
 
     assert_allclose(trace(5), trace(5))
     assert not np.allclose(trace(5), trace(6))
+
+
+def test_simulator_step_matches_generic_rk4_of_the_full_model():
+    """The exact-lag integrator agrees with RK4 of the 16-state model to RK4 accuracy."""
+    p = load_profile("quad_tw5")
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 5.0), 0.0, True))
+    x = list(sim.x)
+    cmd = [0.5, 0.45, 0.52, 0.47]
+    w = [c * p.w_max for c in cmd]
+    cond = TrueConditions(p.mass_kg)
+    for _ in range(200):
+        x = rk4_step(lambda s: derivatives(s, w, p, cond, NO_DISTURBANCE), x, 1e-3)
+    sim.step(cmd, 0.2)
+    assert_allclose(sim.x, x, rtol=1e-6, atol=1e-7)
+
+
+def test_fast_rhs_equals_reference_equations():
+    from sim_vehicle.dynamics import make_rhs
+
+    p = load_profile("quad_tw5")
+    rng = np.random.default_rng(9)
+    fs = set_channel(set_motor(FaultState(), 2, "degraded", 0.6), 4, bias=0.05)
+    cond = fs.conditions(p)
+    for _ in range(10):
+        x = list(rng.normal(size=16))
+        x[12:16] = rng.uniform(300, 900, 4)
+        w = list(rng.uniform(300, 900, 4))
+        d = tuple(rng.normal(size=6))
+        assert_allclose(make_rhs(p, cond, d)(x[:12], x[12:16]), derivatives(x, w, p, cond, d)[:12],
+                        rtol=1e-12)
