@@ -179,7 +179,7 @@ class Autopilot:
 
     @property
     def time_boot_ms(self) -> int:
-        return int(self.t_sim * 1000) & 0xFFFFFFFF
+        return int(round(self.t_sim * 1000)) & 0xFFFFFFFF
 
     # -- HIL side -------------------------------------------------------------------------------
     def connect_hil(self, timeout_s: float = 30.0) -> bool:
@@ -491,8 +491,10 @@ class Autopilot:
             return
         result = handler[0](self, p, msg, addr)
         if result is not None:
-            res, why = result
+            res, why = result[0], result[1]
             self._ack(cmd, res, msg, addr, why)
+            if len(result) > 2:  # the requested message follows its ACK, as PX4 does
+                result[2]()
 
     def _ready(self) -> str:
         if self.hil is None or self.hil_lost or self.x is None:
@@ -634,17 +636,22 @@ class Autopilot:
 
     def cmd_request_message(self, p, msg, addr):  # noqa: ANN001, ANN201
         mid = int(p[0])
-        if not self._send_requested(mid, addr):
+        if not self._can_send(mid):
             return M.MAV_RESULT_DENIED, f"message {mid} cannot be requested"
-        return M.MAV_RESULT_ACCEPTED, ""
+        return M.MAV_RESULT_ACCEPTED, "", lambda: self._send_requested(mid, addr)
 
     def cmd_capabilities(self, p, msg, addr):  # noqa: ANN001, ANN201
-        self._send_requested(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr)
-        return M.MAV_RESULT_ACCEPTED, ""
+        return (M.MAV_RESULT_ACCEPTED, "",
+                lambda: self._send_requested(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr))
 
     def cmd_home(self, p, msg, addr):  # noqa: ANN001, ANN201
-        self._send_requested(M.MAVLINK_MSG_ID_HOME_POSITION, addr)
-        return M.MAV_RESULT_ACCEPTED, ""
+        return (M.MAV_RESULT_ACCEPTED, "",
+                lambda: self._send_requested(M.MAVLINK_MSG_ID_HOME_POSITION, addr))
+
+    def _can_send(self, mid: int) -> bool:
+        return mid in (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, M.MAVLINK_MSG_ID_HOME_POSITION,
+                       M.MAVLINK_MSG_ID_HEARTBEAT) or (
+            mid in ID_TO_NAME and ID_TO_NAME[mid] in DEFAULT_INTERVALS_S and self.x is not None)
 
     def cmd_set_interval(self, p, msg, addr):  # noqa: ANN001, ANN201
         name = ID_TO_NAME.get(int(p[0]))
@@ -829,7 +836,7 @@ class Autopilot:
             return
         self.send_gcs(M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
                                                       len(self.mission.items),
-                                                      M.MAV_MISSION_TYPE_MISSION, 0), addr)
+                                                      M.MAV_MISSION_TYPE_MISSION), addr)
 
     def _gcs_mission_request_int(self, msg, addr) -> None:  # noqa: ANN001
         if not 0 <= msg.seq < len(self.mission.items):

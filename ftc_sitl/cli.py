@@ -90,10 +90,15 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
         log = fly(sc, c, args.offline, out, args)
         log.save(out / f"series_{c}.npz")
         logs[c] = log
-        rows.append(score(log, sc.onset_s, planned_duration_s=sc.duration_s))
+        onset = sc.onset_s
+        if log.meta.get("onset_s"):  # SITL: the onset the simulator logged
+            onset = float(log.meta["onset_s"])
+            print(f"{c}: fault onset at helix t = {onset:.3f} s (mission asks {sc.onset_s} s)")
+        rows.append(score(log, onset, planned_duration_s=sc.duration_s))
     plot_path = Path(args.plot) if args.plot else out / "flight.png"
     plot_flight(logs, plot_path, f"{sc.name} ({mode}, {sc.vehicle})", sc.onset_s)
-    print(f"plot: {plot_path}   series: {out}/series_*.npz")
+    print(f"plot: {plot_path}   series: {out}/series_*.npz"
+          + ("" if args.offline else f"   tlog: {out}/flight.tlog   truth: {out}/truth.npz"))
     json_path = Path(args.json) if args.json else out / "metrics.json"
     return _report(rows, [sc] * len(rows), json_path)
 

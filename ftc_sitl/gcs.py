@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -35,23 +37,32 @@ class Gcs:
     t_sim: float = 0.0
     last_hb_sent: float = 0.0
     on_message: Callable | None = None
+    texts: list[str] = field(default_factory=list)  # every STATUSTEXT seen, in order
+    tlog: Any = None
 
     @classmethod
     def open(cls, url: str, source_system: int = 255, source_component: int = 190,
              tlog: str | None = None, signing_key: bytes | None = None) -> Gcs:
         conn = mavutil.mavlink_connection(url, source_system=source_system,
                                           source_component=source_component, dialect="common")
-        if tlog:
-            conn.setup_logfile(tlog, mode="wb")
         if signing_key is not None:
             conn.setup_signing(signing_key, sign_outgoing=True)
-        return cls(conn)
+        g = cls(conn)
+        if tlog:
+            # pymavlink's setup_logfile() writes nothing on UDP links (mavudp.recv_msg skips
+            # it), so the standard tlog framing is written here: 8-byte big-endian
+            # microseconds since the epoch, then the message's raw bytes.
+            g.tlog = open(tlog, "wb")  # noqa: SIM115
+        return g
 
     @property
     def local_port(self) -> int:
         return int(self.conn.port.getsockname()[1])
 
     def close(self) -> None:
+        if self.tlog is not None:
+            self.tlog.close()
+            self.tlog = None
         self.conn.close()
 
     # -- receive ------------------------------------------------------------------------------
@@ -80,10 +91,25 @@ class Gcs:
         return None
 
     def _track(self, m) -> None:  # noqa: ANN001
+        if self.tlog is not None and m.get_type() != "BAD_DATA":
+            self.tlog.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + m.get_msgbuf())
+        if m.get_type() == "STATUSTEXT":
+            self.texts.append(m.text)
         if m.get_srcSystem() == self.target[0] and hasattr(m, "time_boot_ms"):
             self.t_sim = max(self.t_sim, m.time_boot_ms * 1e-3)
         if self.on_message is not None:
             self.on_message(m, self)
+
+    def text_since(self, mark: int, needle: str, timeout: float = 3.0) -> str | None:
+        """The first STATUSTEXT after position mark of self.texts containing needle."""
+        end = time.monotonic() + timeout
+        while True:
+            for t in self.texts[mark:]:
+                if needle in t:
+                    return t
+            if time.monotonic() > end:
+                return None
+            self.recv(None, 0.1)
 
     def wait_heartbeat(self, timeout: float = 20.0):  # noqa: ANN201
         self.heartbeat()

@@ -101,7 +101,8 @@ class SimServer:
         self.link_lost = False
         self.log = TruthLog()
         self.codec = Codec(SIM_SYSID, SIM_COMPID)
-        self.counters = {"bad_controls": 0, "ignored": 0}
+        self.counters = {"bad_controls": 0, "ignored": 0, "stale_controls": 0}
+        self._tick_us = 0
         self._crash_told = False
         self.stop = False
 
@@ -141,6 +142,11 @@ class SimServer:
         """Process one incoming message; True when it was this tick's actuator command."""
         t = msg.get_type()
         if t == "HIL_ACTUATOR_CONTROLS":
+            if self.o.lockstep and msg.time_usec != self._tick_us:
+                # an answer to another tick (late, or a duplicate): lockstep pairs each state
+                # with the command computed from it, so anything else is stale
+                self.counters["stale_controls"] += 1
+                return False
             ctl = [float(c) for c in msg.controls[:4]]
             if not all(math.isfinite(c) for c in ctl):
                 self.counters["bad_controls"] += 1  # keep the previous command
@@ -183,6 +189,7 @@ class SimServer:
         sim = self.sim
         acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond)
         t_us = int(round(self.tick * self.dt * 1e6))
+        self._tick_us = t_us
         gps = self.tick % max(1, round(self.o.ctrl_hz / 10.0)) == 0
         msgs = state_messages(sim.x[:12], acc, t_us, self.o.home, self.tick, self.o.ctrl_hz, gps)
         data = b"".join(self.codec.pack(m) for m in msgs)
@@ -232,8 +239,11 @@ class SimServer:
                     if self.o.lockstep and got and deadline is None:
                         break
                     continue
+                if deadline is not None and (got or not self.o.lockstep):
+                    break  # paced: this tick's wall time is up (lockstep: and answered)
                 if deadline is not None:
-                    break  # paced: this tick's wall time is up
+                    deadline = None  # late answer: wait for it like any lockstep tick
+                    continue
                 if got:
                     break
                 # lockstep and nothing yet: keep waiting, time stands still

@@ -1,0 +1,152 @@
+"""Whole flights through both real processes: lockstep SITL with faults, over MAVLink."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from pymavlink import mavutil
+
+from ftc_autopilot.modes import Mode
+from ftc_autopilot.reference import Helix
+from ftc_sitl.cli import main as sitl_main
+from ftc_sitl.metrics import score
+from ftc_sitl.offline import run_offline
+from ftc_sitl.scenario import load_scenario
+from ftc_sitl.sitl import run_sitl
+
+from .conftest import MISSIONS, start_vehicle, stop_vehicle
+
+M = mavutil.mavlink
+
+
+def short(name: str, duration: float, onset: float | None = None):
+    """A mission file's scenario with a shorter helix (and its first event moved)."""
+    sc = load_scenario(MISSIONS / f"{name}.yaml")
+    h = sc.helix
+    events = sc.events
+    if onset is not None and events:
+        events = (replace(events[0], t_s=onset), *events[1:])
+    return replace(sc, duration_s=duration, events=events, onset_s=onset,
+                   helix=Helix(h.radius_m, h.omega_rad_s, h.z0_m, h.climb_m_s, h.yaw_rad,
+                               duration, h.centre_m))
+
+
+@pytest.fixture(scope="module")
+def degraded_flight(tmp_path_factory):
+    sc = short("motor_degraded", 30.0, onset=12.0)
+    work = tmp_path_factory.mktemp("degraded")
+    return sc, run_sitl(sc, "mpso_rbf", work), work
+
+
+def test_helix_with_motor_fault_is_flown_landed_and_disarmed(degraded_flight):
+    """Lockstep SITL: rotor 1 to 50 % mid-helix; tracked, recovered, landed, disarmed."""
+    sc, log, work = degraded_flight
+    m = score(log, float(log.meta["onset_s"]))
+    assert not m.crashed
+    assert abs(float(log.meta["onset_s"]) - 12.0) < 0.5  # applied over MAVLink, on time
+    assert m.recovery_pos_s <= 5.0 and m.max_pos_err_after < 0.05
+    with np.load(work / "truth.npz") as z:
+        armed, eff, x = z["armed"], z["rotor_eff"], z["x"]
+    assert eff[-1, 0] == pytest.approx(0.5) and (eff[-1, 1:] == 1.0).all()
+    assert armed[-1] == 0.0 and abs(x[-1, 4]) < 0.05  # on the ground, disarmed
+
+
+def test_sitl_tracks_within_twice_the_offline_figure(degraded_flight):
+    sc, log, _ = degraded_flight
+    sitl = score(log, float(log.meta["onset_s"]))
+    offline = score(run_offline(sc, "mpso_rbf"), sc.onset_s)
+    assert sitl.rmse_pos_after <= 2.0 * offline.rmse_pos_after
+    assert sitl.rmse_settled <= max(2.0 * offline.rmse_settled, 0.01)
+
+
+def test_tlog_opens_with_pymavlink_and_holds_the_expected_types(degraded_flight):
+    _, _, work = degraded_flight
+    mlog = mavutil.mavlink_connection(str(work / "flight.tlog"))
+    seen = set()
+    while True:
+        msg = mlog.recv_match()
+        if msg is None:
+            break
+        seen.add(msg.get_type())
+    mlog.close()
+    assert {"HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYS_STATUS",
+            "EXTENDED_SYS_STATE", "MISSION_CURRENT", "MISSION_ITEM_REACHED", "STATUSTEXT",
+            "NAMED_VALUE_FLOAT", "POSITION_TARGET_LOCAL_NED", "COMMAND_ACK",
+            "PARAM_VALUE"} <= seen
+
+
+def test_two_lockstep_runs_give_identical_truth_logs(tmp_path):
+    sc = short("nominal", 8.0)
+    runs = []
+    for k in range(2):
+        run_sitl(sc, "mpso_rbf", tmp_path / str(k))
+        with np.load(tmp_path / str(k) / "truth.npz") as z:
+            armed = np.nonzero(z["armed"] > 0.5)[0]
+            runs.append((z["x"][armed[0]:], z["controls"][armed[0]:]))
+    n = min(len(runs[0][0]), len(runs[1][0]))
+    assert n > 2000
+    np.testing.assert_array_equal(runs[0][0][:n], runs[1][0][:n])
+    np.testing.assert_array_equal(runs[0][1][:n], runs[1][1][:n])
+
+
+def test_sim_parameters_change_the_physics_in_flight(tmp_path):
+    v = start_vehicle(tmp_path)
+    g = v.gcs
+    try:
+        g.arm()
+        assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0) == M.MAV_RESULT_ACCEPTED
+        t0 = g.t_sim
+        g.wait_sim_time(t0 + 8.0)
+        assert g.param_set("SIM_MASS_MUL", 1.3) == pytest.approx(1.3)
+        t_fault = g.t_sim
+        g.wait_sim_time(t_fault + 6.0)
+        assert g.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+        g.recv("STATUSTEXT", 60, lambda m: m.text.startswith("Landed"))
+    finally:
+        g.param_set("SIM_MASS_MUL", 1.0)
+        stop_vehicle(v)
+    with np.load(v.truth) as z:
+        t, mass, ctl, x = z["t_s"], z["mass_scale"], z["controls"], z["x"]
+    before = (t > t_fault - 2.0) & (t < t_fault - 0.1)
+    after = (t > t_fault + 3.0) & (t < t_fault + 5.5)
+    assert mass[before].max() == 1.0 and mass[after].min() == pytest.approx(1.3)
+    # the controller found the extra weight: about sqrt(1.3) more rotor speed, height held
+    ratio = ctl[after].mean() / ctl[before].mean()
+    assert ratio == pytest.approx(np.sqrt(1.3), rel=0.03)
+    assert np.abs(x[after, 4] - 2.0).max() < 0.05
+
+
+def test_ftc_sitl_run_is_the_one_command_flight(tmp_path):
+    raw = yaml.safe_load((MISSIONS / "yaw_bias.yaml").read_text())
+    raw["duration_s"] = 20
+    raw["events"][0]["t_s"] = 8
+    mission = tmp_path / "yaw_bias_short.yaml"
+    mission.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "out"
+    rc = sitl_main(["run", str(mission), "--out", str(out)])
+    assert rc == 0
+    assert (out / "flight.png").stat().st_size > 10_000
+    assert (out / "metrics.json").exists() and (out / "flight.tlog").exists()
+
+
+def test_mode_changes_in_flight_hold_and_rtl(tmp_path):
+    v = start_vehicle(tmp_path)
+    g = v.gcs
+    try:
+        g.arm()
+        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
+        g.wait_sim_time(g.t_sim + 6.0)
+        g.set_mode(Mode.LOITER)
+        hb = g.recv("HEARTBEAT", 5, lambda m: (m.custom_mode >> 24) == Mode.LOITER.value)
+        assert hb is not None and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        assert g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_DENIED  # flying
+        g.expect(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        assert g.recv("STATUSTEXT", 60, lambda m: m.text.startswith("Landed")) is not None
+        hb = g.recv("HEARTBEAT", 5, lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        assert hb is not None
+    finally:
+        stop_vehicle(v)
