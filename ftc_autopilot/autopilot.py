@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import select
 import socket
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -167,7 +168,7 @@ class Autopilot:
 
     def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
         if self.o.verbose:
-            print(f"[ap] t={self.t_sim:.2f} {text}", flush=True)
+            print(f"[ap] t={self.t_sim:.2f} {text}", file=sys.stderr, flush=True)
         self.send_gcs(M.MAVLink_statustext_message(severity, text[:50].encode()))
 
     def send_hil(self, msg: mavlink.MAVLink_message) -> None:

@@ -252,7 +252,8 @@ def helix_mission(sc: Scenario, per_turn: int = 24, frame: str = "local_enu",
 
 def read_wpl(path: str) -> list[MissionItem]:
     """QGroundControl / MAVProxy plain-text 'QGC WPL 110' mission file."""
-    lines = [ln.strip() for ln in open(path, encoding="utf-8") if ln.strip()]
+    with open(path, encoding="utf-8") as fh:
+        lines = [ln.strip() for ln in fh if ln.strip()]
     if not lines or not lines[0].startswith("QGC WPL 110"):
         raise GcsError(f"{path}: not a 'QGC WPL 110' file")
     out = []

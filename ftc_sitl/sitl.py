@@ -55,6 +55,7 @@ class Processes:
     sim: subprocess.Popen | None = None
     ap: subprocess.Popen | None = None
     sim_port: int = 0
+    ap_gcs_port: int = 0
     extra_ap_args: list[str] = field(default_factory=list)
     extra_sim_args: list[str] = field(default_factory=list)
     pin: bool = True
@@ -81,8 +82,8 @@ class Processes:
                   "--controller", self.controller, "--exit-on-sim-close", *self.extra_ap_args]
         if self.verbose:
             ap_cmd.append("--verbose")
-        self.ap = subprocess.Popen(ap_cmd, stdout=None if self.verbose else subprocess.DEVNULL,
-                                   env=env)
+        self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True)
+        self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
         if self.pin:
             self._pin()
 
@@ -107,6 +108,23 @@ class Processes:
             os.sched_setaffinity(0, set(cpus[:-1]))
         except OSError:
             pass  # affinity is an optimisation, never a requirement
+
+    @staticmethod
+    def _read_line_port(proc: subprocess.Popen, marker: str, timeout: float = 20.0) -> int:
+        """The port a child prints on its first line after marker (then stop reading)."""
+        assert proc.stdout is not None
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            r, _, _ = select.select([proc.stdout], [], [], 0.2)
+            if r:
+                line = proc.stdout.readline()
+                if not line:
+                    break
+                if marker in line:
+                    return int(line.split(marker)[1].split()[0].strip(" ;,"))
+            if proc.poll() is not None:
+                break
+        raise SitlError(f"child {proc.args[2]} did not report its port")
 
     @staticmethod
     def _read_port(proc: subprocess.Popen, timeout: float = 20.0) -> int:
@@ -135,8 +153,9 @@ class Processes:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=5)
-        if self.sim is not None and self.sim.stdout is not None:
-            self.sim.stdout.close()
+        for proc in (self.sim, self.ap):
+            if proc is not None and proc.stdout is not None:
+                proc.stdout.close()
         if self._own_affinity is not None:
             os.sched_setaffinity(0, self._own_affinity)
             self._own_affinity = None

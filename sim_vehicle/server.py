@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import select
 import socket
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -111,7 +112,7 @@ class SimServer:
         self.sim.set_faults(simparams.fault_state(self.values, tuple(self.off), tuple(self.stuck)))
         self.log.events.append((self.sim.t_s, why))
         if self.o.verbose:
-            print(f"[sim] t={self.sim.t_s:.3f} {why}", flush=True)
+            print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
 
     def _inject(self, msg: mavlink.MAVLink_command_long_message) -> int:
         unit, ftype, inst = int(msg.param1), int(msg.param2), int(msg.param3)

@@ -5,52 +5,52 @@ meta:
     80 --samples 1000 --scenarios gust,mass,thrust_loss,yaw_bias,motor_degraded
   fit:
     z:
-      rmse: 10.422783970374388
-      grid_rmse: 11.434566367557055
-      target_std: 12.11748736417635
+      rmse: 10.463276290017381
+      grid_rmse: 11.32595087878909
+      target_std: 11.934420247998242
       samples: 1000
-      grid_cost: 0.01528327513405984
-      tuned_cost: 0.01806405546571481
+      grid_cost: 0.015282089859568922
+      tuned_cost: .inf
       kept: false
     x:
-      rmse: 0.08767205297366726
-      grid_rmse: 0.08974582390896542
-      target_std: 0.10721537486628328
+      rmse: 0.09117472018059211
+      grid_rmse: 0.09327495673240833
+      target_std: 0.11071568002944959
       samples: 1000
-      grid_cost: 0.01528327513405984
-      tuned_cost: 0.015341972920748195
+      grid_cost: 0.015282089859568922
+      tuned_cost: 0.015336753768597111
       kept: false
     y:
-      rmse: 0.089165678799675
-      grid_rmse: 0.09549903037415204
-      target_std: 0.11028875031644296
+      rmse: 0.07936110045174476
+      grid_rmse: 0.08484063764891937
+      target_std: 0.09410007429070319
       samples: 1000
-      grid_cost: 0.01528327513405984
-      tuned_cost: 0.015309646558484971
+      grid_cost: 0.015282089859568922
+      tuned_cost: 0.015301947519799122
       kept: false
     phi:
-      rmse: 0.5316651860446481
-      grid_rmse: 0.5379785085316804
-      target_std: 1.1618417817575069
+      rmse: 0.5069479520966755
+      grid_rmse: 0.5082837518170947
+      target_std: 1.1006769596174435
       samples: 1000
-      grid_cost: 0.01528327513405984
-      tuned_cost: 0.015284054082369372
+      grid_cost: 0.015282089859568922
+      tuned_cost: 0.015281373534721138
       kept: false
     theta:
-      rmse: 13.313442172164029
-      grid_rmse: 14.319290532959988
-      target_std: 14.391756518209256
+      rmse: 5.2088439199861245
+      grid_rmse: 13.159362858087148
+      target_std: 14.391709912120284
       samples: 1000
-      grid_cost: 0.01528327513405984
-      tuned_cost: 0.017906953360434182
+      grid_cost: 0.015282089859568922
+      tuned_cost: 0.01738529121620377
       kept: false
     psi:
-      rmse: 1.6919844352682358
-      grid_rmse: 1.7983893731056981
-      target_std: 1.9031961460597258
+      rmse: 1.7083318926808442
+      grid_rmse: 1.9043933556746844
+      target_std: 1.9760818157201974
       samples: 1000
-      grid_cost: 0.01528327513405984
-      tuned_cost: 0.326949964642244
+      grid_cost: 0.015282089859568922
+      tuned_cost: 0.3269506727840102
       kept: false
 channels:
   z:

@@ -93,7 +93,7 @@ def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
     the adaptive loop behaves (tuned shapes with better fits flew worse, see README). So
     each tuned channel is flown in place of the grid's, one at a time, on the training
     scenarios the grid survives (a physically unrecoverable one says nothing), and kept only
-    if it survives them too and their summed cost does not rise.
+    if it does at least as well on every one of them.
     """
     _, _, spans = load_gains()
     grid = {c: RbfShape.uniform_grid(*spans[c]) for c in CHANNELS}
@@ -104,7 +104,7 @@ def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
     for c in CHANNELS:
         each = closed_loop_costs({**grid, c: tuned[c]}, [scenarios[i] for i in valid], profile)
         cost = sum(each)
-        keep = bool(valid) and cost <= base
+        keep = bool(valid) and all(e <= base_each[i] for e, i in zip(each, valid))
         if keep:
             final[c] = tuned[c]
         report[c] = {"grid_cost": base, "tuned_cost": cost, "kept": keep}
