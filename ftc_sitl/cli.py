@@ -23,6 +23,7 @@ from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.metrics import Metrics, format_table, score
 from ftc_sitl.plot import plot_flight
 from ftc_sitl.scenario import Scenario, ScenarioError, load_scenario
+from sim_vehicle.simulator import InitialState
 
 
 def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
@@ -83,6 +84,9 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
     sc = load_scenario(args.mission)
     if args.duration is not None:
         sc = replace(sc, duration_s=args.duration)
+    if args.start_on_path:
+        start = sc.helix.setpoint(0.0).pos_enu_m
+        sc = replace(sc, initial=InitialState(start, sc.helix.yaw_rad, airborne=True))
     mode = "offline" if args.offline else "sitl"
     out = _outputs(args, sc, mode if len(controllers) > 1 else f"{controllers[0]}_{mode}")
     logs, rows = {}, []
@@ -121,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--out", default=None, help="output folder (default out/<mission>_...)")
         p.add_argument("--duration", type=float, default=None, help="override duration_s")
         p.add_argument("--realtime", action="store_true", help="SITL: pace to the wall clock")
+        p.add_argument("--start-on-path", action="store_true",
+                       help="offline: start hovering at the helix start instead of the paper's "
+                            "offset (no initial transient to pre-train the networks)")
         p.add_argument("--verbose", action="store_true")
     args = ap.parse_args(argv)
     try:

@@ -39,6 +39,7 @@ class Gcs:
     on_message: Callable | None = None
     texts: list[str] = field(default_factory=list)  # every STATUSTEXT seen, in order
     tlog: Any = None
+    send_heartbeats: bool = True  # False: play a ground station that has gone away
 
     @classmethod
     def open(cls, url: str, source_system: int = 255, source_component: int = 190,
@@ -77,7 +78,7 @@ class Gcs:
             types = [types]
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if time.monotonic() - self.last_hb_sent >= 1.0:
+            if self.send_heartbeats and time.monotonic() - self.last_hb_sent >= 1.0:
                 self.heartbeat()
             m = self.conn.recv_match(blocking=True, timeout=min(0.1, max(0.0, end - time.monotonic())))
             if m is None:
@@ -118,6 +119,7 @@ class Gcs:
             raise GcsError("no heartbeat from the autopilot")
         self.target = (m.get_srcSystem(), m.get_srcComponent())
         self.conn.target_system, self.conn.target_component = self.target
+        self.heartbeat()  # the first one went nowhere: on udpin the peer was not known yet
         return m
 
     def wait_sim_time(self, t_s: float, timeout: float = 120.0) -> None:

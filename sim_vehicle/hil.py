@@ -25,6 +25,11 @@ def isa_temperature_c(alt_amsl_m: float) -> float:
     return 15.0 - 6.5e-3 * alt_amsl_m
 
 
+def due(tick: int, tick_hz: float, rate_hz: float) -> bool:
+    """Whether a rate_hz stream has a sample at this tick (exact average rate, any tick_hz)."""
+    return tick == 0 or math.floor(tick * rate_hz / tick_hz) > math.floor((tick - 1) * rate_hz / tick_hz)
+
+
 def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
                    home: Sequence[float], tick: int, ctrl_hz: float, with_gps: bool
                    ) -> list[mavlink.MAVLink_message]:
@@ -40,10 +45,9 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
     vel_ned = fr.enu_to_ned((x[1], x[3], x[5]))
     lat, lon, alt = fr.enu_to_geodetic((x[0], x[2], x[4]), home)
     fields = ACCEL_BITS | GYRO_BITS
-    every = max(1, round(ctrl_hz / 100.0))
-    if tick % every == 0:
+    if due(tick, ctrl_hz, 100.0):
         fields |= MAG_BITS
-    if tick % max(1, round(ctrl_hz / 50.0)) == 0:
+    if due(tick, ctrl_hz, 50.0):
         fields |= BARO_BITS
     mag = fr.world_ned_to_body(q, EARTH_FIELD_NED_GAUSS)
     out = [mavlink.MAVLink_hil_sensor_message(

@@ -22,7 +22,7 @@ import numpy as np
 
 from sim_vehicle import simparams
 from sim_vehicle.dynamics import specific_force_body
-from sim_vehicle.hil import state_messages
+from sim_vehicle.hil import due, state_messages
 from sim_vehicle.mavio import Codec, mavlink
 from sim_vehicle.params import VehicleParams
 from sim_vehicle.simulator import InitialState, Simulator
@@ -191,7 +191,7 @@ class SimServer:
         acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond)
         t_us = int(round(self.tick * self.dt * 1e6))
         self._tick_us = t_us
-        gps = self.tick % max(1, round(self.o.ctrl_hz / 10.0)) == 0
+        gps = due(self.tick, self.o.ctrl_hz, 10.0)
         msgs = state_messages(sim.x[:12], acc, t_us, self.o.home, self.tick, self.o.ctrl_hz, gps)
         data = b"".join(self.codec.pack(m) for m in msgs)
         if sim.crash is not None and not self._crash_told:

@@ -150,3 +150,27 @@ def test_mode_changes_in_flight_hold_and_rtl(tmp_path):
         assert hb is not None
     finally:
         stop_vehicle(v)
+
+
+def test_gcs_loss_while_flying_holds_then_lands(tmp_path):
+    """No GCS heartbeat for FTC_GCS_TO (wall) seconds in flight: hold, then land after
+    FTC_GCS_HOLD (simulated) seconds; the returning GCS sees the true state."""
+    v = start_vehicle(tmp_path)
+    g = v.gcs
+    try:
+        assert g.param_set("FTC_GCS_TO", 1.0) == 1.0
+        assert g.param_set("FTC_GCS_HOLD", 3.0) == 3.0
+        g.arm()
+        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
+        g.wait_sim_time(g.t_sim + 5.0)
+        g.recv(None, 1.5)  # at least one more wall-clock heartbeat
+        mark = len(g.texts)
+        g.send_heartbeats = False
+        assert g.text_since(mark, "GCS link lost", timeout=10) is not None
+        assert g.text_since(mark, "landing", timeout=30) is not None
+        assert g.text_since(mark, "Landed", timeout=60) is not None
+        g.send_heartbeats = True
+        hb = g.recv("HEARTBEAT", 5, lambda m: m.autopilot != M.MAV_AUTOPILOT_INVALID)
+        assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    finally:
+        stop_vehicle(v)

@@ -68,3 +68,23 @@ def test_bad_quaternion_is_an_error():
         fr.matrix_of((0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError):
         fr.matrix_of((float("nan"), 0.0, 0.0, 1.0))
+
+
+def test_hil_sensor_bits_and_rates():
+    from sim_vehicle.hil import ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, state_messages
+
+    x = [0.0] * 12
+    x[4] = 10.0
+    bits = []
+    for tick in range(10):
+        msgs = state_messages(x, (0.0, 0.0, 9.81), tick * 4000, HOME, tick, 250.0, tick == 0)
+        assert [m.get_type() for m in msgs][-1] == "ODOMETRY"  # the autopilot ticks on it
+        bits.append(msgs[0].fields_updated)
+        if tick == 0:
+            assert msgs[1].get_type() == "HIL_GPS" and msgs[1].fix_type == 3
+    assert all(b & (ACCEL_BITS | GYRO_BITS) == ACCEL_BITS | GYRO_BITS for b in bits)
+    assert sum(bool(b & MAG_BITS) for b in bits) == 4  # 100 Hz of 250: 4 in 10 ticks
+    assert sum((b & BARO_BITS) == BARO_BITS for b in bits) == 2  # 50 Hz: 2 in 10 ticks
+    hs = state_messages(x, (0.0, 0.0, 9.81), 0, HOME, 0, 250.0, False)[0]
+    assert hs.zacc == pytest.approx(-9.81)  # FRD: specific force at rest points up = -z
+    assert hs.pressure_alt == pytest.approx(498.0)
