@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import gc
 import signal
 import sys
 
 from ftc_autopilot.autopilot import Autopilot, AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
+from sim_vehicle.mavio import quiet_gc
 from sim_vehicle.params import ProfileError, load_profile
 
 
@@ -65,11 +65,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    # the per-tick loop allocates many small short-lived objects; the collector's frequent
-    # young-generation passes showed up as tick latency. Nothing here forms reference cycles
-    # at that rate, so collect far less often.
-    gc.freeze()
-    gc.set_threshold(50_000, 20, 20)
+    quiet_gc()
     return ap_.run()
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeController
 from ftc_autopilot.mission import MAX_ITEMS, MissionItem, MissionStore, UploadSession
-from ftc_autopilot.modes import PX4_MAIN_AUTO, Mode, custom_mode, decode_custom_mode
+from ftc_autopilot.modes import Mode, custom_mode, decode_custom_mode
 from ftc_autopilot.navigator import Navigator
 from ftc_autopilot.params import ParamRefused, ParamTable, definitions
 from ftc_autopilot.state import StateError, x12_from_hil_state, x12_from_odometry
@@ -233,10 +233,8 @@ class Autopilot:
             if name in self.sim_values:
                 self.sim_values[name] = float(msg.param_value)
                 pend = self.pending_params.pop(name, None)
-                if pend is not None:
+                if pend is not None:  # the simulator's answer: its value, new or kept
                     self.send_gcs(self._param_value_msg(name), pend.reply_to)
-                    if pend.old != float(msg.param_value) or True:
-                        pass
         elif t == "COMMAND_ACK":
             for pend in list(self.pending_cmds):
                 if pend.command == msg.command:
@@ -391,7 +389,9 @@ class Autopilot:
         for name, interval in self.intervals.items():
             if interval <= 0.0 or t + 1e-9 < self.next_due[name]:
                 continue
-            self.next_due[name] = max(self.next_due[name] + interval, t) if t - self.next_due[name] < interval else t + interval
+            # keep the stream's phase; after a gap (interval changed), restart from now
+            due = self.next_due[name] + interval
+            self.next_due[name] = due if due > t else t + interval
             self._stream(name, x)
 
     def _stream(self, name: str, x: list[float]) -> None:

@@ -110,8 +110,8 @@ class Processes:
             pass  # affinity is an optimisation, never a requirement
 
     @staticmethod
-    def _read_line_port(proc: subprocess.Popen, marker: str, timeout: float = 20.0) -> int:
-        """The port a child prints on its first line after marker (then stop reading)."""
+    def _read_line(proc: subprocess.Popen, marker: str, timeout: float = 20.0) -> str:
+        """The first line a child prints that contains marker."""
         assert proc.stdout is not None
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -121,26 +121,19 @@ class Processes:
                 if not line:
                     break
                 if marker in line:
-                    return int(line.split(marker)[1].split()[0].strip(" ;,"))
+                    return line
             if proc.poll() is not None:
                 break
-        raise SitlError(f"child {proc.args[2]} did not report its port")
+        raise SitlError(f"{' '.join(proc.args[1:3])} did not start (no {marker!r} line)")
 
-    @staticmethod
-    def _read_port(proc: subprocess.Popen, timeout: float = 20.0) -> int:
-        assert proc.stdout is not None
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            r, _, _ = select.select([proc.stdout], [], [], 0.2)
-            if r:
-                line = proc.stdout.readline()
-                if not line:
-                    break
-                if "serving HIL on tcp:" in line:
-                    return int(line.split("tcp:")[1].split()[0].rsplit(":", 1)[1])
-            if proc.poll() is not None:
-                break
-        raise SitlError("sim-vehicle did not start (no 'serving HIL' line)")
+    @classmethod
+    def _read_line_port(cls, proc: subprocess.Popen, marker: str) -> int:
+        return int(cls._read_line(proc, marker).split(marker)[1].split()[0].strip(" ;,"))
+
+    @classmethod
+    def _read_port(cls, proc: subprocess.Popen) -> int:
+        line = cls._read_line(proc, "serving HIL on tcp:")
+        return int(line.split("tcp:")[1].split()[0].rsplit(":", 1)[1])
 
     def stop(self) -> None:
         """Autopilot first (the simulator then sees the disconnect and writes its log)."""

@@ -105,3 +105,16 @@ class Codec:
             else:
                 out.append(m)
         return out
+
+
+def quiet_gc() -> None:
+    """Collect garbage far less often in a lockstep process.
+
+    The per-tick loop allocates many small short-lived objects and the collector's frequent
+    young-generation passes showed up as tick latency; nothing here forms reference cycles
+    at that rate.
+    """
+    import gc
+
+    gc.freeze()
+    gc.set_threshold(50_000, 20, 20)

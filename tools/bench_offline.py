@@ -33,7 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     dur = 40.0
     print(f"offline flight: {sc.name}, {dur:g} s simulated, RK4 1 kHz, control 250 Hz")
     for ctl in ("smc", "asmc", "mpso_rbf"):
-        best = min(_timed(lambda: run_offline(sc, ctl, duration_s=dur)) for _ in range(args.repeat))
+        best = min(_timed(lambda ctl=ctl: run_offline(sc, ctl, duration_s=dur))
+                   for _ in range(args.repeat))
         print(f"  {ctl:9s} wall {best:6.2f} s   real-time factor {dur / best:6.1f}x")
 
     p = load_profile(sc.vehicle)
@@ -43,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     for ctl in ("smc", "asmc", "mpso_rbf"):
         c = CascadeController(p, build_config(ctl, p.name))
         n = 5000
-        best = min(_timed(lambda: [c.update(x, sp) for _ in range(n)]) for _ in range(args.repeat))
+        best = min(_timed(lambda c=c, n=n: [c.update(x, sp) for _ in range(n)])
+                   for _ in range(args.repeat))
         print(f"  {ctl:9s} {best / n * 1e6:7.1f} us per update")
 
     rng = np.random.default_rng(0)

@@ -46,11 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     print("|" + "---|" * (len(COLS) + 4))
     for name in args.scenarios.split(","):
         sc = load_scenario(MISSIONS / f"{name}.yaml")
-        runs = [(c, "offline", lambda c=c: (run_offline(sc, c), sc.onset_s))
+        runs = [(c, "offline", lambda c=c, sc=sc: (run_offline(sc, c), sc.onset_s))
                 for c in ("smc", "asmc", "mpso_rbf")]
         if sc.events and not sc.expect_crash:
             runs.append(("mpso_rbf (grid)", "offline",
-                         lambda: (run_offline(sc, "mpso_rbf", shapes="grid"), sc.onset_s)))
+                         lambda sc=sc: (run_offline(sc, "mpso_rbf", shapes="grid"), sc.onset_s)))
         if args.sitl:
             def sitl(sc=sc):  # noqa: ANN202
                 with tempfile.TemporaryDirectory() as d:

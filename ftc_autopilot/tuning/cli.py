@@ -17,7 +17,7 @@ import yaml
 from ftc_autopilot.config import load_gains, tuned_path
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
-from ftc_autopilot.tuning.mpso import PLAIN_PSO, MpsoOptions, gradient_descent, minimise
+from ftc_autopilot.tuning.mpso import MpsoOptions, gradient_descent, minimise
 from ftc_autopilot.tuning.rbf_fit import FitTask, subsample
 from ftc_autopilot.tuning.training import collect
 from ftc_sitl.scenario import load_scenario
