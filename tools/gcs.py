@@ -174,6 +174,7 @@ def _run(gcs: Gcs, args: argparse.Namespace) -> int:  # noqa: C901
     if c in ("monitor", "record"):
         end = time.monotonic() + args.seconds
         state: dict[str, str] = {}
+        shown = 0.0
         while time.monotonic() < end:
             m = gcs.recv(None, 0.5)
             if m is None:
@@ -181,8 +182,10 @@ def _run(gcs: Gcs, args: argparse.Namespace) -> int:  # noqa: C901
             line = _status_line(m, state)
             if line:
                 print(f"\n{line}", flush=True)
-            if c == "monitor":
-                print("\r" + "  ".join(state.values()) + f"  t={gcs.t_sim:7.2f}s", end="", flush=True)
+            if c == "monitor" and time.monotonic() - shown >= 0.2:  # a status line, 5 Hz
+                shown = time.monotonic()
+                print("\r" + "  ".join(state.values()) + f"  t={gcs.t_sim:8.2f} s", end="",
+                      flush=True)
         print()
         return 0
     return 2
