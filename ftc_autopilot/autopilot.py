@@ -45,6 +45,14 @@ MSG_IDS = {name: getattr(M, f"MAVLINK_MSG_ID_{name}") for name in
            [*DEFAULT_INTERVALS_S, "HEARTBEAT", "AUTOPILOT_VERSION", "HOME_POSITION"]}
 ID_TO_NAME = {v: k for k, v in MSG_IDS.items()}
 CTRL_NAMES = {0: "smc", 1: "asmc", 2: "mpso_rbf"}
+# With signing on, these may still arrive unsigned: liveness and read-only requests. Commands,
+# parameter sets, mission writes and SETUP_SIGNING itself must carry a valid signature.
+UNSIGNED_OK = frozenset({
+    M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+    M.MAVLINK_MSG_ID_MISSION_REQUEST_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST,
+    M.MAVLINK_MSG_ID_MISSION_ACK, M.MAVLINK_MSG_ID_RADIO_STATUS,
+})
 
 
 @dataclass
@@ -60,6 +68,8 @@ class AutopilotOptions:
     shapes: str = "tuned"
     verbose: bool = False
     exit_on_hil_close: bool = False
+    signing_key: bytes | None = None
+    signing_key_file: str | None = None  # where SETUP_SIGNING stores a new key
 
 
 @dataclass
@@ -93,6 +103,10 @@ class Autopilot:
                   else M.MAVLINK_MSG_ID_ODOMETRY}
         self.hil_codec = Codec(opts.sysid, opts.compid, frozenset(unused))
         self.gcs_codec = Codec(opts.sysid, opts.compid)
+        if opts.signing_key is not None:
+            self.gcs_codec.enable_signing(opts.signing_key, UNSIGNED_OK)
+        self._refused_seen = 0
+        self._refused_told = -1e9
         self.nav = Navigator()
         self.mission = MissionStore()
         self.upload: UploadSession | None = None
@@ -349,6 +363,11 @@ class Autopilot:
         for addr, seen in list(self.gcs_peers.items()):
             if now - seen > 30.0:
                 del self.gcs_peers[addr]
+        refused = self.gcs_codec.refused
+        if refused > self._refused_seen and now - self._refused_told > 5.0:
+            self.text(f"Signing: refused {refused - self._refused_seen} unsigned/bad frame(s)",
+                      M.MAV_SEVERITY_WARNING)
+            self._refused_seen, self._refused_told = refused, now
 
     # -- telemetry ---------------------------------------------------------------------------------
     def _heartbeat(self) -> None:
@@ -882,6 +901,28 @@ class Autopilot:
 
     def _gcs_request_data_stream(self, msg, addr) -> None:  # noqa: ANN001
         pass  # legacy; streams run anyway
+
+    def _gcs_setup_signing(self, msg, addr) -> None:  # noqa: ANN001
+        """SETUP_SIGNING: a new key over a signed channel, or the first key over a local one.
+
+        Reaching here means the frame passed the decoder: with signing on it was signed with
+        the current key. With signing off only a loopback sender may set the first key. An
+        all-zero key switches signing off (the MAVLink convention).
+        """
+        key = bytes(msg.secret_key)
+        if not self.gcs_codec.signing and not addr[0].startswith("127."):
+            self.text("SETUP_SIGNING refused: first key only over a local link",
+                      M.MAV_SEVERITY_WARNING)
+            return
+        if key == bytes(32):
+            self.gcs_codec.disable_signing()
+            self.text("MAVLink signing off", M.MAV_SEVERITY_NOTICE)
+            return
+        self.gcs_codec.enable_signing(key, UNSIGNED_OK)
+        if self.o.signing_key_file:
+            with open(self.o.signing_key_file, "w", encoding="ascii") as fh:
+                fh.write(key.hex() + "\n")
+        self.text("MAVLink signing on", M.MAV_SEVERITY_NOTICE)
 
     # -- the loop ------------------------------------------------------------------------------------
     def run(self, max_wall_s: float | None = None) -> int:

@@ -6,14 +6,22 @@ HIL_SENSOR.id) are silently dropped; importing mavlink through this module guara
 
 from __future__ import annotations
 
+import hashlib
 import os
 import struct
+import time
 
 os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 MAVLinkMessage = mavlink.MAVLink_message
+
+
+def _stamp_now() -> int:
+    """MAVLink 2 signing timestamp: 10 us units since 2015-01-01 UTC."""
+    epoch = 1420070400
+    return int((max(time.time(), epoch) - epoch) * 1e5)
 
 
 class Codec:
@@ -55,7 +63,72 @@ class Codec:
             i += size
         return frames, buf[i:]
 
+    # -- MAVLink 2 signing ------------------------------------------------------------------
+    def enable_signing(self, key: bytes, allow_unsigned: frozenset[int] = frozenset(),
+                       link_id: int = 0) -> None:
+        """Sign everything sent; accept unsigned input only for the ids in allow_unsigned.
+
+        Wrongly signed, unsigned and replayed frames (timestamps not newer than the last
+        seen on their stream) raise inside pymavlink's decoder and are counted as refused.
+        """
+        if len(key) != 32:
+            raise ValueError("a MAVLink 2 signing key is 32 bytes")
+        stamp = _stamp_now()
+        for mav in (self.tx, self.rx):
+            mav.signing.secret_key = bytes(key)
+            mav.signing.link_id = link_id
+            mav.signing.timestamp = stamp
+        self.tx.signing.sign_outgoing = True
+        self.rx.signing.allow_unsigned_callback = lambda _mav, msgid: msgid in allow_unsigned
+        self.rx.signing.stream_timestamps = {}
+        self.rx.check_signature = self._check_signature  # type: ignore[method-assign]
+
+    def disable_signing(self) -> None:
+        for mav in (self.tx, self.rx):
+            mav.signing.secret_key = None
+            mav.signing.sign_outgoing = False
+            mav.signing.allow_unsigned_callback = None
+
+    @property
+    def signing(self) -> bool:
+        return self.rx.signing.secret_key is not None
+
+    @property
+    def refused(self) -> int:
+        """Frames refused for a missing, wrong or replayed signature."""
+        return int(self.rx.signing.reject_count)
+
+    def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        """pymavlink's check with the order fixed: the signature first, then the timestamp.
+
+        pymavlink records a stream's timestamp before it checks the signature, so one forged
+        frame with a far-future timestamp would lock the real sender out (every later genuine
+        frame looks like a replay).
+        """
+        sg = self.rx.signing
+        h = hashlib.sha256()
+        h.update(sg.secret_key)
+        h.update(msgbuf[:-6])
+        if h.digest()[:6] != bytes(msgbuf[-6:]):
+            return False
+        tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
+        stamp = tlow + (thigh << 32)
+        key = (msgbuf[-13], src_system, src_component)
+        last = sg.stream_timestamps.get(key)
+        if last is not None and stamp <= last:
+            return False  # replayed (or reordered) frame
+        if last is None and stamp + 6000 * 1000 < sg.timestamp:
+            return False  # a "new" stream more than a minute in the past
+        sg.stream_timestamps[key] = stamp
+        sg.timestamp = max(sg.timestamp, stamp)
+        return True
+
     def pack(self, msg: MAVLinkMessage) -> bytes:
+        sg = self.tx.signing
+        if sg.sign_outgoing:
+            # pymavlink only adds 1 per frame; keep the stamp on the wall clock, or a ground
+            # station joining later finds this stream "more than a minute old" and drops it
+            sg.timestamp = max(sg.timestamp + 1, _stamp_now())
         return msg.pack(self.tx)
 
     def feed(self, data: bytes) -> list[MAVLinkMessage]:

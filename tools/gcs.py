@@ -20,8 +20,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
+from ftc_autopilot.__main__ import read_key
 from ftc_autopilot.modes import Mode
 from ftc_sitl.gcs import Gcs, GcsError, helix_mission, read_wpl, write_wpl
 from ftc_sitl.scenario import ScenarioError, load_scenario
@@ -101,10 +101,10 @@ def main(argv: list[str] | None = None) -> int:
 
     key = None
     if args.signing_key:
-        raw = Path(args.signing_key).read_bytes().strip()
-        key = bytes.fromhex(raw.decode()) if len(raw) == 64 else raw
-        if len(key) != 32:
-            print("ftc-gcs: a signing key is 32 bytes (raw or 64 hex digits)", file=sys.stderr)
+        try:
+            key = read_key(args.signing_key)
+        except (OSError, ValueError) as exc:
+            print(f"ftc-gcs: {exc}", file=sys.stderr)
             return 2
     gcs = Gcs.open(args.connect, tlog=args.tlog if args.cmd == "record" else None, signing_key=key)
     try:
