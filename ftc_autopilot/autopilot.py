@@ -106,6 +106,8 @@ class Autopilot:
         if opts.signing_key is not None:
             self.gcs_codec.enable_signing(opts.signing_key, UNSIGNED_OK)
         self._refused_seen = 0
+        self._last_state_us: int | None = None
+        self._last_actuator: mavlink.MAVLink_message | None = None
         self._refused_told = -1e9
         self.nav = Navigator()
         self.mission = MissionStore()
@@ -208,9 +210,14 @@ class Autopilot:
             s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             s.setblocking(False)
             self.hil = s
+            self._last_state_us = None  # a (re)started simulator counts time from zero
             self.send_hil(M.MAVLink_param_request_list_message(0, 0))
             return True
         return False
+
+    def _resend_actuator(self) -> None:
+        self.counters.bump("actuator_resent")
+        self.send_hil(self._last_actuator)  # type: ignore[arg-type]
 
     def _hil_closed(self) -> None:
         if self.hil is not None:
@@ -232,16 +239,25 @@ class Autopilot:
         t = msg.get_type()
         src = self.o.state_source
         if (t == "ODOMETRY" and src == "odometry") or (t == "HIL_STATE_QUATERNION" and src == "hil_state"):
+            t_us = msg.time_usec
+            last = self._last_state_us
+            if t_us == last and self._last_actuator is not None:
+                self._resend_actuator()  # the simulator asks again: same tick, same answer
+                return
+            if last is not None and not last < t_us <= last + 10_000_000:
+                self.counters.bump("state_out_of_time")  # stale, duplicated or a bogus jump
+                return
             try:
                 x = (x12_from_odometry(msg) if t == "ODOMETRY"
                      else x12_from_hil_state(msg, self.o.home))
             except StateError:
+                # not the simulator's (it checks its own state): drop it; the real state of
+                # this tick still comes and gets its answer, so lockstep does not stall
                 self.counters.bump("bad_state")
-                x = self.x  # reply with the last good state's command: lockstep must not stall
-            if x is None:
                 return
+            self._last_state_us = t_us
             self.x = x
-            self.tick(msg.time_usec * 1e-6)
+            self.tick(t_us * 1e-6)
         elif t == "PARAM_VALUE":
             name = msg.param_id.rstrip("\x00")
             if name in self.sim_values:
@@ -269,6 +285,7 @@ class Autopilot:
         self.last_state_wall = time.monotonic()
         if self.hil_lost and self.hil is not None:
             self.hil_lost = False
+            self.status_emergency = False
             self.text("Simulator link back: disarmed, ready", M.MAV_SEVERITY_NOTICE)
         x = self.x
         assert x is not None
@@ -283,7 +300,9 @@ class Autopilot:
         self.last_rotor = rotors
         controls = list(rotors) + [0.0] * 12
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-        self.send_hil(M.MAVLink_hil_actuator_controls_message(int(round(t * 1e6)), controls, mode, 1))
+        self._last_actuator = M.MAVLink_hil_actuator_controls_message(
+            int(round(t * 1e6)), controls, mode, 1)
+        self.send_hil(self._last_actuator)
         self._batch = []
         try:
             self._nav_events()
@@ -481,7 +500,14 @@ class Autopilot:
         if handler is None:
             self.counters.bump(f"gcs:{t}")
             return
-        handler(msg, addr)
+        try:
+            handler(msg, addr)
+        except (ValueError, OverflowError, TypeError, IndexError, KeyError) as exc:
+            # a message this code did not foresee must cost the message, never the process
+            self.counters.bump(f"gcs_error:{t}")
+            self.text(f"{t} refused: {exc}"[:50], M.MAV_SEVERITY_WARNING)
+            if t in ("COMMAND_LONG", "COMMAND_INT"):
+                self._ack(msg.command, M.MAV_RESULT_FAILED, msg, addr)
 
     # commands
     def _gcs_command_long(self, msg, addr) -> None:  # noqa: ANN001
@@ -506,8 +532,10 @@ class Autopilot:
         if handler is None:
             self._ack(cmd, M.MAV_RESULT_UNSUPPORTED, msg, addr)
             return
-        if any(math.isnan(v) for v in p[:handler[1]]):
-            self._ack(cmd, M.MAV_RESULT_DENIED, msg, addr, "command refused: NaN parameter")
+        # NaN means "default / unchanged" only where a command allows it (past the params it
+        # needs); infinity never means anything
+        if any(math.isinf(v) for v in p) or any(math.isnan(v) for v in p[:handler[1]]):
+            self._ack(cmd, M.MAV_RESULT_DENIED, msg, addr, "command refused: non-finite parameter")
             return
         result = handler[0](self, p, msg, addr)
         if result is not None:
@@ -561,7 +589,9 @@ class Autopilot:
             return M.MAV_RESULT_DENIED, "Takeoff denied: disarmed"
         if self.nav.flying:
             return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
-        alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else None
+        if math.isinf(p[6]):
+            return M.MAV_RESULT_DENIED, "Takeoff denied: infinite altitude"
+        alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else None  # NaN / 0: the default
         if alt is not None and not 0.3 <= alt <= 100.0:
             return M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]"
         self.ctl = self._build_controller()
@@ -799,9 +829,9 @@ class Autopilot:
         if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
             self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
             return
-        if msg.count == 0:
-            self.mission.replace([])
-            self._mission_ack(addr, msg, M.MAV_MISSION_ACCEPTED)
+        if msg.count == 0:  # not a way to clear: a truncated upload must not wipe the mission
+            self._mission_ack(addr, msg, M.MAV_MISSION_INVALID)
+            self.text("Empty mission refused: use MISSION_CLEAR_ALL to clear", M.MAV_SEVERITY_WARNING)
             return
         if msg.count > MAX_ITEMS:
             self._mission_ack(addr, msg, M.MAV_MISSION_NO_SPACE)
@@ -949,7 +979,10 @@ class Autopilot:
                         return 0
                 elif data:
                     for m in self.hil_codec.feed(data):
-                        self.on_hil(m)
+                        try:
+                            self.on_hil(m)
+                        except (ValueError, OverflowError, TypeError, IndexError, KeyError):
+                            self.counters.bump(f"hil_error:{m.get_type()}")
             if self.gcs in r:
                 for _ in range(64):
                     try:
@@ -958,7 +991,7 @@ class Autopilot:
                         break
                     except OSError:
                         break
-                    for m in self.gcs_codec.feed(data):
+                    for m in self.gcs_codec.feed_datagram(data):
                         self.on_gcs(m, addr)
             now = time.monotonic()
             if now - self._last_checks >= 0.01:  # wall-clock timers need no finer grain

@@ -131,6 +131,22 @@ class Codec:
             sg.timestamp = max(sg.timestamp + 1, _stamp_now())
         return msg.pack(self.tx)
 
+    def feed_datagram(self, data: bytes) -> list[MAVLinkMessage]:
+        """Decode one UDP datagram: whatever it leaves half-parsed is dropped with it.
+
+        A datagram link carries whole frames per datagram; a stream parser left waiting on
+        garbage (a stray 0xFD and a length byte) would otherwise swallow the next good
+        datagrams from every sender.
+        """
+        try:
+            return self.feed(data)
+        finally:
+            self._pending = b""
+            rx = self.rx
+            rx.buf, rx.buf_index = bytearray(), 0
+            rx.expected_length = mavlink.HEADER_LEN_V1 + 2
+            rx.have_prefix_error = False
+
     def feed(self, data: bytes) -> list[MAVLinkMessage]:
         """Decode bytes; returns complete, CRC-valid messages. Bad frames are counted.
 

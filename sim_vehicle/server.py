@@ -29,6 +29,7 @@ from sim_vehicle.simulator import InitialState, Simulator
 
 SIM_SYSID, SIM_COMPID = 1, mavlink.MAV_COMP_ID_USER1
 LINK_LOST_S = 0.5
+RESEND_S = 0.25  # lockstep: wall time before a tick's state is sent again
 
 
 @dataclass
@@ -104,6 +105,7 @@ class SimServer:
         self.codec = Codec(SIM_SYSID, SIM_COMPID)
         self.counters = {"bad_controls": 0, "ignored": 0, "stale_controls": 0}
         self._tick_us = 0
+        self._last_bundle = b""
         self._crash_told = False
         self.stop = False
 
@@ -186,7 +188,10 @@ class SimServer:
             self.counters["ignored"] += 1
         return False
 
-    def _send_state(self, conn: socket.socket) -> None:
+    def _send_state(self, conn: socket.socket, resend: bool = False) -> None:
+        if resend:
+            conn.sendall(self._last_bundle)
+            return
         sim = self.sim
         acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond)
         t_us = int(round(self.tick * self.dt * 1e6))
@@ -198,6 +203,7 @@ class SimServer:
             self._crash_told = True
             data += self.codec.pack(mavlink.MAVLink_statustext_message(
                 mavlink.MAV_SEVERITY_EMERGENCY, f"SIM CRASH: {sim.crash}"[:50].encode()))
+        self._last_bundle = data
         conn.sendall(data)
 
     def _run_connection(self, conn: socket.socket) -> None:
@@ -220,7 +226,7 @@ class SimServer:
                 deadline = wall0 + (self.sim.t_s + self.dt - sim0) / max(speed, 1e-6)
             while True:
                 if deadline is None:
-                    timeout = 1.0 if not got else 0.0
+                    timeout = RESEND_S if not got else 0.0
                 else:
                     timeout = max(0.0, deadline - time.monotonic())
                 r, _, _ = select.select([conn], [], [], timeout)
@@ -247,7 +253,11 @@ class SimServer:
                     continue
                 if got:
                     break
-                # lockstep and nothing yet: keep waiting, time stands still
+                # lockstep and nothing yet: time stands still. Re-send the tick's state, in
+                # case it (or its answer) was lost or swallowed by garbage on the link; the
+                # autopilot answers a repeated tick with the command it already computed.
+                self.counters["resent"] = self.counters.get("resent", 0) + 1
+                self._send_state(conn, resend=True)
             if not self.o.lockstep and self.sim.t_s - self.last_cmd_t > LINK_LOST_S:
                 if not self.link_lost:
                     self.link_lost = True

@@ -1,0 +1,82 @@
+"""Simulator link lost while flying: motors cut, EMERGENCY said and shown; a restarted
+simulator is picked up again, disarmed, and a new flight is accepted."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+
+import numpy as np
+from pymavlink import mavutil
+
+from ftc_sitl.gcs import Gcs
+from ftc_sitl.sitl import Processes
+
+M = mavutil.mavlink
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_sim(port: int, truth) -> subprocess.Popen:  # noqa: ANN001
+    p = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
+                          "--truth-log", str(truth)], stdout=subprocess.PIPE, text=True,
+                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    Processes._read_port(p)
+    return p
+
+
+def stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+    if p.stdout is not None:
+        p.stdout.close()
+
+
+def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
+    port = free_port()
+    gcs = Gcs.open("udpin:127.0.0.1:0")
+    sim = start_sim(port, tmp_path / "a.npz")
+    ap = subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{port}",
+                           "--gcs", f"udpout:127.0.0.1:{gcs.local_port}"],
+                          stdout=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    sim2 = None
+    try:
+        gcs.wait_heartbeat(30)
+        gcs.arm()
+        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
+        gcs.wait_sim_time(gcs.t_sim + 5.0)
+        mark = len(gcs.texts)
+        stop(sim)  # the simulator process dies mid-flight
+        assert gcs.text_since(mark, "EMERGENCY", timeout=5) is not None
+        hb = gcs.recv("HEARTBEAT", 5, lambda m: m.autopilot != M.MAV_AUTOPILOT_INVALID)
+        assert hb.system_status == M.MAV_STATE_EMERGENCY
+        assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        st = gcs.recv("SYS_STATUS", 5)
+        assert st.onboard_control_sensors_health == 0  # the sensors are gone
+        sim2 = start_sim(port, tmp_path / "b.npz")  # a new simulator on the same port
+        assert gcs.text_since(mark, "reconnected", timeout=15) is not None
+        hb = gcs.recv("HEARTBEAT", 5, lambda m: m.autopilot != M.MAV_AUTOPILOT_INVALID
+                      and m.system_status == M.MAV_STATE_STANDBY)
+        assert hb is not None and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        gcs.arm()  # a new flight is accepted
+        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
+        gcs.wait_sim_time(gcs.t_sim + 6.0)
+    finally:
+        stop(ap)
+        for p in (sim, sim2):
+            if p is not None:
+                stop(p)
+        gcs.close()
+    with np.load(tmp_path / "b.npz") as z:
+        assert abs(z["x"][-1, 4] - 1.5) < 0.05  # flying again on the new simulator
