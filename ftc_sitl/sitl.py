@@ -19,6 +19,7 @@ import select
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,6 +60,8 @@ class Processes:
     extra_ap_args: list[str] = field(default_factory=list)
     extra_sim_args: list[str] = field(default_factory=list)
     pin: bool = True
+    # sim port -> port the autopilot connects to (a proxy in between); None: direct
+    hil_via: Callable[[int], int] | None = None
     _own_affinity: set[int] | None = None
 
     @property
@@ -77,7 +80,8 @@ class Processes:
             sim_cmd.append("--verbose")
         self.sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=None, env=env, text=True)
         self.sim_port = self._read_port(self.sim)
-        ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{self.sim_port}",
+        hil_port = self.hil_via(self.sim_port) if self.hil_via is not None else self.sim_port
+        ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{hil_port}",
                   "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--profile", self.vehicle,
                   "--controller", self.controller, "--exit-on-sim-close", *self.extra_ap_args]
         if self.verbose:
@@ -263,14 +267,14 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
 
 
 def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = False,
-             verbose: bool = False) -> FlightLog:
+             verbose: bool = False, hil_via: Callable[[int], int] | None = None) -> FlightLog:
     """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set)."""
     workdir.mkdir(parents=True, exist_ok=True)
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))
     rec = FlightRecord()
     gcs.on_message = rec.on_message
     procs = Processes(workdir, sc.vehicle, controller, seed=sc.seed, realtime=realtime,
-                      verbose=verbose)
+                      verbose=verbose, hil_via=hil_via)
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()

@@ -204,36 +204,18 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
     h = sc.helix
     sc = replace(sc, helix=Helix(h.radius_m, h.omega_rad_s, h.z0_m, h.climb_m_s, h.yaw_rad, 200.0))
     gcs = Gcs.open("udpin:127.0.0.1:0")
-    procs = Processes(workdir, "quad_tw5", "mpso_rbf")
-    # start the simulator, put the proxy in front of it, point the autopilot at the proxy
-    procs.extra_ap_args = []
+    proxy: HilProxy | None = None
+
+    def via(sim_port: int) -> int:
+        nonlocal proxy
+        proxy = HilProxy(sim_port)
+        return proxy.port
+
+    procs = Processes(workdir, "quad_tw5", "mpso_rbf", hil_via=via)
     results: list[ClassResult] = []
     crashes = {}
     failsafes: list[str] = []
-    proxy = None
     try:
-        orig_start = procs.start
-
-        def start_with_proxy(gcs_port: int) -> None:
-            nonlocal proxy
-            import subprocess
-
-            env = dict(os.environ, PYTHONUNBUFFERED="1")
-            procs.sim = subprocess.Popen(
-                [sys.executable, "-m", "sim_vehicle", "--port", "0", "--truth-log",
-                 str(procs.truth_path), "--exit-on-disconnect"], stdout=subprocess.PIPE,
-                env=env, text=True)
-            procs.sim_port = procs._read_port(procs.sim)
-            proxy = HilProxy(procs.sim_port)
-            procs.ap = subprocess.Popen(
-                [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{proxy.port}",
-                 "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--exit-on-sim-close"],
-                stdout=subprocess.PIPE, env=env, text=True)
-            procs.ap_gcs_port = procs._read_line_port(procs.ap, "from port ")
-            procs._pin()
-
-        procs.start = start_with_proxy  # type: ignore[method-assign]
-        del orig_start
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
         assert gcs.upload(helix_mission(sc)) == M.MAV_MISSION_ACCEPTED
