@@ -69,6 +69,8 @@ class ImpairProxy:
         finally:
             self.srv.close()
         sim = socket.create_connection(("127.0.0.1", self.sim_port))
+        for sock in (ap, sim):  # Nagle would hold small frames back for tens of milliseconds
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         bufs = {ap: b"", sim: b""}
         other = {ap: sim, sim: ap}
         queue: list[tuple[float, int, socket.socket, bytes]] = []
@@ -152,7 +154,12 @@ def main(argv: list[str] | None = None) -> int:
              "|---|---|---|---|---|---|---|"]
     for loss, delay in settings:
         r = fly(loss, delay, args.duration, args.seed)
-        res = "CRASH / lost" if r["crashed"] else "flown"
+        if r["crashed"]:
+            res = "CRASH / lost"
+        elif not r["rmse"] < 0.05:
+            res = "flying, tracking lost"
+        else:
+            res = "flown"
         lines.append(f"| {loss:.0%} | {delay * 1e3:.0f} | {delay * 5e2:.0f} | {r['dropped']:.1%} | "
                      f"{res} | {r['rmse']:.4f} | {r['max']:.4f} |")
         print(lines[-1], flush=True)

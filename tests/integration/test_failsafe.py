@@ -80,3 +80,13 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
         gcs.close()
     with np.load(tmp_path / "b.npz") as z:
         assert abs(z["x"][-1, 4] - 1.5) < 0.05  # flying again on the new simulator
+
+
+def test_helix_flown_through_a_lossy_link_in_real_time(tmp_path):
+    """10 % of the HIL frames dropped both ways (tools/link_impair.py), real-time mode."""
+    from tools.link_impair import fly
+
+    r = fly(0.10, 0.0, 6.0, seed=2)
+    assert not r["crashed"], r["cause"]
+    assert 0.07 < r["dropped"] < 0.13
+    assert r["rmse"] < 0.01
