@@ -62,16 +62,12 @@ class HilProxy:
         self.srv.close()
 
     def _run(self) -> None:
-        self.srv.settimeout(30)
-        try:
-            ap, _ = self.srv.accept()
-        except OSError:
+        from tools.link_impair import accept_and_connect
+
+        pair = accept_and_connect(self.srv, self.sim_port)
+        if pair is None:
             return
-        finally:
-            self.srv.close()
-        sim = socket.create_connection(("127.0.0.1", self.sim_port))
-        for s in (ap, sim):
-            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        ap, sim = pair
         peers = {ap: sim, sim: ap}
         while not self.stop:
             r, _, _ = select.select([ap, sim], [], [], 0.05)

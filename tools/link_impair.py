@@ -29,6 +29,22 @@ import numpy as np
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 
+def accept_and_connect(srv: socket.socket, sim_port: int
+                       ) -> tuple[socket.socket, socket.socket] | None:
+    """The autopilot's connection to a proxy, and the proxy's onward one to the simulator."""
+    srv.settimeout(30)
+    try:
+        ap, _ = srv.accept()
+    except OSError:
+        return None
+    finally:
+        srv.close()
+    sim = socket.create_connection(("127.0.0.1", sim_port))
+    for sock in (ap, sim):  # Nagle would hold small frames back for tens of milliseconds
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    return ap, sim
+
+
 class ImpairProxy:
     def __init__(self, sim_port: int, loss: float, delay_s: float, jitter_s: float,
                  rng: np.random.Generator) -> None:
@@ -61,16 +77,10 @@ class ImpairProxy:
         self.proc.join(timeout=5)
 
     def _run(self) -> None:
-        self.srv.settimeout(30)
-        try:
-            ap, _ = self.srv.accept()
-        except OSError:
+        pair = accept_and_connect(self.srv, self.sim_port)
+        if pair is None:
             return
-        finally:
-            self.srv.close()
-        sim = socket.create_connection(("127.0.0.1", self.sim_port))
-        for sock in (ap, sim):  # Nagle would hold small frames back for tens of milliseconds
-            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        ap, sim = pair
         bufs = {ap: b"", sim: b""}
         other = {ap: sim, sim: ap}
         queue: list[tuple[float, int, socket.socket, bytes]] = []
