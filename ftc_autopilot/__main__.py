@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 
 from ftc_autopilot.autopilot import Autopilot, AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
-from sim_vehicle.mavio import quiet_gc
+from sim_vehicle.mavio import prepare_process
 from sim_vehicle.params import ProfileError, load_profile
 
 
@@ -79,12 +78,7 @@ def main(argv: list[str] | None = None) -> int:
                             signing_key_file=args.signing_key)
     ap_ = Autopilot(params, opts)
 
-    def _stop(signum, frame):  # type: ignore[no-untyped-def]
-        ap_.stop = True
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    quiet_gc()
+    prepare_process(ap_)
     return ap_.run()
 
 

@@ -78,7 +78,6 @@ class Pending:
 
     reply_to: tuple[str, int]
     deadline: float
-    old: float = 0.0
     command: int = 0
     src: tuple[int, int] = (0, 0)
 
@@ -117,7 +116,6 @@ class Autopilot:
         self.armed = False
         self.x: list[float] | None = None
         self.t_sim = 0.0
-        self.t_boot_wall = time.monotonic()
         self.last_state_wall: float | None = None
         self.hil_lost = False
         self.gcs_peers: dict[tuple[str, int], float] = {}
@@ -132,7 +130,6 @@ class Autopilot:
         self.pending_cmds: list[Pending] = []
         self.counters = Counters()
         self.hil: socket.socket | None = None
-        self.hil_buf_ok = False
         self.gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.gcs.bind(opts.gcs_bind)
         self.gcs.setblocking(False)
@@ -796,7 +793,7 @@ class Autopilot:
                 self.text(f"{name}: no simulator link; kept", M.MAV_SEVERITY_WARNING)
                 self.send_gcs(self._param_value_msg(name), addr)
                 return
-            self.pending_params[name] = Pending(addr, time.monotonic() + 1.0, self.sim_values[name])
+            self.pending_params[name] = Pending(addr, time.monotonic() + 1.0)
             self.send_hil(M.MAVLink_param_set_message(0, 0, name.encode(), value, msg.param_type))
             return
         if name not in self.params:

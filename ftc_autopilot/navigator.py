@@ -166,7 +166,6 @@ class Navigator:
                 self.current_seq = seqs[0]
                 self.events.append(Event("current", seqs[0]))
             if kind == "speed":
-                self.cfg_speed = args["speed"]
                 self.events.append(Event("reached", seqs[0]))
                 continue
             p0, v0, a0, yaw0 = self._anchor(pos)

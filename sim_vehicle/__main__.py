@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
-from sim_vehicle.mavio import quiet_gc
+from sim_vehicle.mavio import prepare_process
 from sim_vehicle.params import ProfileError, load_profile
 from sim_vehicle.server import ServerOptions, SimServer
 from sim_vehicle.simulator import InitialState
@@ -50,12 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose)
     server = SimServer(params, opts)
 
-    def _stop(signum, frame):  # type: ignore[no-untyped-def]
-        server.stop = True
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    quiet_gc()
+    prepare_process(server)
     return server.serve()
 
 

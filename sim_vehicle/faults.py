@@ -41,10 +41,6 @@ class FaultState:
             ch_bias=self.ch_bias,
         )
 
-    @property
-    def healthy(self) -> bool:
-        return self == FaultState()
-
 
 def _rotors(rotor: int) -> range:
     """Rotor instance as MAVLink's INJECT_FAILURE numbers it: 1..4, 0 = all."""

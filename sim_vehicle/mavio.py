@@ -196,6 +196,19 @@ class Codec:
         return out
 
 
+def prepare_process(target: object) -> None:
+    """For a lockstep child: SIGTERM/SIGINT set target.stop (the loop ends cleanly and the
+    truth log is written), and the collector is quietened (see quiet_gc)."""
+    import signal
+
+    def _stop(signum: int, frame: object) -> None:
+        target.stop = True  # type: ignore[attr-defined]
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    quiet_gc()
+
+
 def quiet_gc() -> None:
     """Collect garbage far less often in a lockstep process.
 

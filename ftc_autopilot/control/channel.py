@@ -77,10 +77,6 @@ class Robustness:
     domain_limit: bool = True
 
 
-def sat(v: float) -> float:
-    return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
-
-
 class SlidingModeChannel:
     """One channel's controller state; ``step`` returns the channel's control input u."""
 
