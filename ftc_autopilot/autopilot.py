@@ -312,6 +312,15 @@ class Autopilot:
         for ev in self.nav.events:
             if ev.kind == "reached":
                 self.send_gcs(M.MAVLink_mission_item_reached_message(ev.seq))
+                # as PX4 does: the current item moves on as each one is reached, and the
+                # mission is complete with its last one
+                n = len(self.mission.items)
+                if ev.seq >= self.mission.current and ev.seq + 1 < n:
+                    self.mission.current = ev.seq + 1
+                    self._send_mission_current()
+                elif ev.seq == n - 1 and not self.mission.complete:
+                    self.mission.complete = True
+                    self._send_mission_current()
             elif ev.kind == "current":
                 self.mission.current = ev.seq
                 self._send_mission_current()
@@ -409,8 +418,14 @@ class Autopilot:
 
     def _send_mission_current(self) -> None:
         n = len(self.mission.items)
-        state = M.MISSION_STATE_ACTIVE if self.nav.mode == Mode.MISSION else (
-            M.MISSION_STATE_NOT_STARTED if n else M.MISSION_STATE_NO_MISSION)
+        if not n:
+            state = M.MISSION_STATE_NO_MISSION
+        elif self.mission.complete:
+            state = M.MISSION_STATE_COMPLETE
+        elif self.nav.mode == Mode.MISSION:
+            state = M.MISSION_STATE_ACTIVE
+        else:
+            state = M.MISSION_STATE_NOT_STARTED
         self.send_gcs(M.MAVLink_mission_current_message(self.mission.current, n, state, 0))
 
     def _telemetry(self, t: float) -> None:
@@ -599,6 +614,8 @@ class Autopilot:
     def _start_mission(self) -> str:
         if not self.mission.items:
             return "no mission"
+        if self.mission.complete:  # a finished mission starts again from the top
+            self.mission.current, self.mission.complete = 0, False
         self.nav.cfg.update(self._nav_cfg())
         if not self.nav.flying:
             self.ctl = self._build_controller()
@@ -725,6 +742,7 @@ class Autopilot:
 
     def _set_current(self, seq: int) -> None:
         self.mission.current = seq
+        self.mission.complete = False
         if self.nav.mode == Mode.MISSION and self.armed and self.nav.flying:
             self._start_mission()
         self._send_mission_current()
@@ -1007,7 +1025,7 @@ def _param_name(raw) -> str:  # noqa: ANN001
 
 
 COMMANDS: dict[int, tuple[Callable, int]] = {
-    M.MAV_CMD_COMPONENT_ARM_DISARM: (Autopilot.cmd_arm, 2),
+    M.MAV_CMD_COMPONENT_ARM_DISARM: (Autopilot.cmd_arm, 1),  # param2 (force) NaN: not forced
     M.MAV_CMD_NAV_TAKEOFF: (Autopilot.cmd_takeoff, 0),
     M.MAV_CMD_MISSION_START: (Autopilot.cmd_mission_start, 1),
     M.MAV_CMD_DO_SET_MODE: (Autopilot.cmd_set_mode, 3),

@@ -62,7 +62,11 @@ def item_error(it: MissionItem) -> int | None:
     if it.command not in SUPPORTED_COMMANDS:
         return M.MAV_MISSION_UNSUPPORTED
     floats = (it.param1, it.param2, it.param3, it.z)
-    if any(math.isinf(v) for v in floats) or math.isnan(it.z):
+    if any(math.isinf(v) for v in floats):
+        return M.MAV_MISSION_INVALID
+    # NaN in param7 is MAVLink's "unused" for items without a position (MAVSDK sends it on
+    # DO_CHANGE_SPEED); an item that flies somewhere needs a real altitude
+    if math.isnan(it.z) and it.command in NAV_WITH_POSITION:
         return M.MAV_MISSION_INVALID
     if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
         if not (math.isfinite(it.param2) and 0.0 < it.param2 <= 20.0):
@@ -119,10 +123,12 @@ class MissionStore:
     def __init__(self) -> None:
         self.items: tuple[MissionItem, ...] = ()
         self.current = 0
+        self.complete = False  # the last item was reached (MISSION_CURRENT's COMPLETE state)
 
     def replace(self, items: list[MissionItem]) -> None:
         self.items = tuple(items)
         self.current = 0
+        self.complete = False
 
 
 class UploadSession:

@@ -121,12 +121,15 @@ class Navigator:
         plan: list[tuple[str, list[int], dict]] = []
         speed = self.cfg["xy_spd"]
         run: list[tuple[int, tuple[float, float, float], float | None]] = []
+        # items reached together with a waypoint of the run (seq of the waypoint -> seqs)
+        riders: dict[int, list[int]] = {}
 
         def flush() -> None:
             if run:
                 plan.append(("path", [r[0] for r in run], {
                     "points": [r[1] for r in run], "speed": speed,
-                    "yaw": next((r[2] for r in run if r[2] is not None), None)}))
+                    "yaw": next((r[2] for r in run if r[2] is not None), None),
+                    "riders": {r[0]: riders.pop(r[0], []) for r in run}}))
                 run.clear()
 
         for it in items[start_seq:]:
@@ -135,6 +138,12 @@ class Navigator:
                 if p is None:
                     return f"waypoint {it.seq} has no position"
                 run.append((it.seq, p, item_yaw_enu(it)))
+                continue
+            if (it.command == M.MAV_CMD_DO_CHANGE_SPEED and run
+                    and abs(float(it.param2) - speed) <= 1e-6 * speed):
+                # MAVSDK repeats the speed after every waypoint: an unchanged speed must not
+                # cut the spline into one-waypoint legs; it is reached with its waypoint
+                riders.setdefault(run[-1][0], []).append(it.seq)
                 continue
             flush()
             if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
@@ -182,18 +191,21 @@ class Navigator:
             if kind == "path":
                 pts, speed = args["points"], args["speed"]
                 yaw_p = args["yaw"] if args["yaw"] is not None else yaw0
+                riders_of = args.get("riders", {})
+                first = [seqs[0], *riders_of.get(seqs[0], [])]
                 pieces = []
                 if math.dist(p0, pts[0]) > 0.02:
                     pieces.append(Piece(Quintic(p0, v0, a0, tuple(pts[0]),  # type: ignore[arg-type]
                                                 max(1.5, 1.875 * math.dist(p0, pts[0]) / speed),
-                                                yaw_p), [(math.inf, seqs[0])]))
+                                                yaw_p), [(math.inf, q) for q in first]))
                 else:
-                    self.events.append(Event("reached", seqs[0]))
+                    self.events.extend(Event("reached", q) for q in first)
                 if len(pts) >= 2:
                     path = SplinePath(pts, speed, yaw_p)
                     marks = []
                     for s_arc, seq in zip(path.waypoint_s[1:], seqs[1:]):
-                        marks.append((_time_at_arc(path, float(s_arc)), seq))
+                        t_mark = _time_at_arc(path, float(s_arc))
+                        marks += [(t_mark, q) for q in (seq, *riders_of.get(seq, []))]
                     pieces.append(Piece(path, marks))
                 self._start(pieces, t)
                 return
@@ -228,6 +240,12 @@ class Navigator:
                 self.events.append(Event("reached", piece.marks.pop(0)[1]))
             if local < piece.traj.duration_s or piece.kind == "land":
                 break
+            # a finished piece has reached all its waypoints, the last one included even if
+            # rounding put its mark a hair past the end (MAVSDK needs that last REACHED to
+            # call the mission finished)
+            for _, seq in piece.marks:
+                self.events.append(Event("reached", seq))
+            piece.marks.clear()
             self.pieces.pop(0)
             self.piece_t0 += piece.traj.duration_s
             if not self.pieces and self.mode == Mode.MISSION:

@@ -3,6 +3,8 @@
     ftc-sitl run missions/motor_degraded.yaml              # SITL over MAVLink
     ftc-sitl run missions/motor_degraded.yaml --offline    # in-process, analytic helix
     ftc-sitl compare missions/gust.yaml --offline          # SMC, ASMC, MPSO-RBF side by side
+    ftc-sitl reproduce --out docs                          # docs/results.md: the paper, redone
+    ftc-sitl campaign missions/campaigns/faults.yaml       # Monte Carlo over randomised faults
 
 Exit status: 0 when every flight met its mission's pass criteria, 1 when one did not,
 2 on bad input.
@@ -107,6 +109,26 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
     return _report(rows, [sc] * len(rows), json_path)
 
 
+def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from ftc_sitl.reproduce import SCENARIOS, reproduce
+
+    names = args.scenarios.split(",") if args.scenarios else list(SCENARIOS)
+    for n in names:  # fail on a typo before flying anything
+        load_scenario(Path(__file__).resolve().parents[1] / "missions" / f"{n}.yaml")
+    shown = argv if argv is not None else sys.argv[1:]
+    command = "ftc-sitl " + " ".join(shown)
+
+    def progress(f) -> None:  # noqa: ANN001
+        m = f.metrics
+        res = f"CRASH {m.crash_t_s:.2f} s" if m.crashed else f"RMSE after {m.rmse_pos_after:.4f} m"
+        print(f"{f.scenario.name:20s} {f.label:14s} {res:28s} {f.wall_s:5.1f} s", flush=True)
+
+    path = reproduce(Path(args.out), names, sitl=args.sitl, duration_s=args.duration,
+                     command=command, progress=progress)
+    print(f"report: {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-sitl", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -129,8 +151,23 @@ def main(argv: list[str] | None = None) -> int:
                        help="offline: start hovering at the helix start instead of the paper's "
                             "offset (no initial transient to pre-train the networks)")
         p.add_argument("--verbose", action="store_true")
+    rp = sub.add_parser("reproduce", help="every SPEC 6 scenario x controller, offline and "
+                        "SITL; writes OUT/results.md and OUT/figures/")
+    rp.add_argument("--out", default="docs")
+    rp.add_argument("--scenarios", default=None, help="comma list (default: all eight)")
+    rp.add_argument("--no-sitl", dest="sitl", action="store_false", help="offline flights only")
+    rp.add_argument("--duration", type=float, default=None, help="override every duration_s")
+    from ftc_sitl.campaign import add_campaign_parser
+
+    add_campaign_parser(sub)
     args = ap.parse_args(argv)
     try:
+        if args.cmd == "reproduce":
+            return _reproduce(args, argv)
+        if args.cmd == "campaign":
+            from ftc_sitl.campaign import run_campaign_cli
+
+            return run_campaign_cli(args)
         if args.cmd == "run":
             sc_ctl = args.controller or load_scenario(args.mission).controller
             if sc_ctl not in CONTROLLERS:

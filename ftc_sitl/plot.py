@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -71,3 +72,109 @@ def helix_3d(logs: dict[str, FlightLog], path: str | Path, title: str) -> Path:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return Path(path)
+
+
+def _style(name: str) -> dict[str, object]:
+    """SITL flights dashed, so offline and SITL of one controller read as a pair."""
+    return {"ls": "--" if name.endswith("SITL") else "-", "lw": 1.1}
+
+
+def _finish(fig: plt.Figure, path: str | Path, title: str) -> Path:
+    fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def states_vs_ref(logs: dict[str, FlightLog], path: str | Path, title: str) -> Path:
+    """x, y, z and psi of each flight against its reference (the paper's Figs. 5-6)."""
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True, sharex=True)
+    first = next(iter(logs.values()))
+    cols = ((0, 0, "x (m)"), (2, 1, "y (m)"), (4, 2, "z (m)"), (10, None, "psi (rad)"))
+    for ax, (xi, ri, lab) in zip(axes.ravel(), cols):
+        ref = first.ref_yaw if ri is None else first.ref_pos[:, ri]
+        ax.plot(first.t_s, ref, "k:", lw=1.5, label="reference")
+        for name, log in logs.items():
+            ax.plot(log.t_s, log.x[:, xi], label=name, **_style(name))
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    return _finish(fig, path, title)
+
+
+def error_after(logs: dict[str, FlightLog], path: str | Path, title: str,
+                onset_s: float | None, kind: str) -> Path:
+    """Tracking error around the onset: kind pos (|p - p_d|), alt (z - z_d) or yaw (psi)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
+    t_on = 0.0 if onset_s is None else onset_s
+    for name, log in logs.items():
+        if kind == "pos":
+            y = np.linalg.norm(log.x[:, [0, 2, 4]] - log.ref_pos, axis=1)
+        elif kind == "alt":
+            y = log.x[:, 4] - log.ref_pos[:, 2]
+        else:
+            y = log.x[:, 10]
+        for ax in axes:
+            ax.plot(log.t_s, y, label=name, **_style(name))
+        if log.crash_t_s is not None:
+            axes[0].axvline(log.crash_t_s, color="r", lw=1)
+    if kind == "yaw":
+        first = next(iter(logs.values()))
+        for ax in axes:
+            ax.plot(first.t_s, first.ref_yaw, "k:", lw=1.5, label="reference")
+    lab = {"pos": "|position error| (m)", "alt": "z - z_d (m)", "yaw": "psi (rad)"}[kind]
+    axes[0].set_title("whole flight")
+    axes[1].set_title("zoom: onset - 1 s to onset + 6 s")
+    axes[1].set_xlim(t_on - 1.0, t_on + 6.0)
+    _autoscale_y(axes[1], logs, kind, t_on - 1.0, t_on + 6.0)
+    for ax in axes:
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(lab)
+        ax.axvline(t_on, color="tab:orange", ls=":", lw=1.5)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return _finish(fig, path, title + ("" if onset_s is None else f" (onset {onset_s:g} s)"))
+
+
+def _autoscale_y(ax: plt.Axes, logs: dict[str, FlightLog], kind: str, t0: float,
+                 t1: float) -> None:
+    vals = []
+    for log in logs.values():
+        sel = (log.t_s >= t0) & (log.t_s <= t1)
+        if not sel.any():
+            continue
+        if kind == "pos":
+            v = np.linalg.norm(log.x[sel][:, [0, 2, 4]] - log.ref_pos[sel], axis=1)
+        elif kind == "alt":
+            v = log.x[sel, 4] - log.ref_pos[sel, 2]
+        else:
+            v = log.x[sel, 10]
+        vals.append(v[np.isfinite(v)])
+    if vals and any(len(v) for v in vals):
+        allv = np.concatenate(vals)
+        lo, hi = float(np.min(allv)), float(np.max(allv))
+        pad = 0.1 * max(hi - lo, 1e-3)
+        ax.set_ylim(lo - pad, hi + pad)
+
+
+def inputs_after(logs: dict[str, FlightLog], path: str | Path, title: str,
+                 onset_s: float | None) -> Path:
+    """Commanded U1..U4 around the onset (the paper's Fig. 10)."""
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True, sharex=True)
+    t_on = 0.0 if onset_s is None else onset_s
+    for j, (ax, lab) in enumerate(zip(axes.ravel(), ("U1 (N)", "U2 (N m)", "U3 (N m)",
+                                                     "U4 (N m)"))):
+        for name, log in logs.items():
+            sel = (log.t_s >= t_on - 2.0) & (log.t_s <= t_on + 8.0)
+            ax.plot(log.t_s[sel], log.wrench_cmd[sel, j], label=name, **_style(name))
+        ax.axvline(t_on, color="tab:orange", ls=":", lw=1.5)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    return _finish(fig, path, title + " - commanded inputs")

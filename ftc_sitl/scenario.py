@@ -41,6 +41,12 @@ def load_scenario(path: str | Path) -> Scenario:
         raw = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f"{path}: cannot read ({exc})") from exc
+    return scenario_from_dict(raw, path)
+
+
+def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
+    """A Scenario from a mission mapping (what a mission YAML holds); path names it in errors."""
+    path = Path(path)
     if not isinstance(raw, dict):
         raise ScenarioError(f"{path}: expected a mapping")
     try:

@@ -18,8 +18,8 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     from ftc_autopilot.config import build_config
     from ftc_autopilot.control.cascade import CascadeController
-    from ftc_autopilot.tuning.cli import tune_all
-    from ftc_autopilot.tuning.mpso import MpsoOptions
+    from ftc_autopilot.tuning.mpso import MpsoOptions, minimise
+    from ftc_autopilot.tuning.study import tasks_from_flights
     from ftc_sitl.offline import run_offline
     from ftc_sitl.scenario import load_scenario
     from sim_vehicle.params import load_profile
@@ -48,13 +48,18 @@ def main(argv: list[str] | None = None) -> int:
                    for _ in range(args.repeat))
         print(f"  {ctl:9s} {best / n * 1e6:7.1f} us per update")
 
-    rng = np.random.default_rng(0)
-    samples = {ch: (rng.normal(size=(5000, 2)) * [0.01, 0.05], rng.normal(size=5000))
-               for ch in ("z", "x", "y", "phi", "theta", "psi")}
-    best = min(_timed(lambda: tune_all(samples, "mpso", 0, MpsoOptions(swarm=40, iters=80)))
-               for _ in range(args.repeat))
-    print(f"MPSO tuning, six channels, S=40, t_max=80, 1000 samples each: {best:.2f} s "
-          f"({best / 6 * 1e3:.0f} ms per channel)")
+    print("MPSO tuning per channel (the real fitting tasks from the training flights, "
+          "1000 samples, S=40, t_max=80):")
+    tasks = tasks_from_flights(1000)
+    total = 0.0
+    for ch, task in tasks.items():
+        lb, ub = task.bounds()
+        best = min(_timed(lambda task=task, lb=lb, ub=ub: minimise(
+            task.fitness, lb, ub, np.random.default_rng(0), MpsoOptions(swarm=40, iters=80)))
+            for _ in range(args.repeat))
+        total += best
+        print(f"  {ch:6s} {best * 1e3:6.0f} ms")
+    print(f"  all six {total:.2f} s")
     return 0
 
 

@@ -2,6 +2,7 @@
 
     ftc-tune train --profile quad_tw5            # writes ftc_autopilot/tuned/quad_tw5.yaml
     ftc-tune train --profile quad_tw2 --method pso --out /tmp/pso.yaml
+    ftc-tune study --out docs/study            # MPSO vs PSO vs GD vs pyswarms, 20 seeds
 """
 
 from __future__ import annotations
@@ -153,6 +154,38 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from ftc_autopilot.tuning import study
+
+    methods = tuple(args.methods.split(",")) if args.methods else study.METHODS
+    bad = [m for m in methods if m not in study.METHODS]
+    chans = args.channels.split(",")
+    if bad or not set(chans) <= set(CHANNELS) or args.seeds < 1:
+        print(f"ftc-tune study: methods from {study.METHODS}, channels from {CHANNELS}, "
+              f"seeds >= 1 (got {bad or methods}, {chans}, {args.seeds})", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    tasks = {c: t for c, t in study.tasks_from_flights(args.samples).items() if c in chans}
+    print(f"fitting tasks from the training flights in {time.perf_counter() - t0:.1f} s")
+    runs = study.run_study(tasks, methods, args.seeds, args.swarm, args.iters, progress=print)
+    summary = study.summarise(runs)
+    names = [n for n in args.fly.split(",") if n]
+    flights = None
+    if names:
+        mdir = default_missions_dir()
+        flights = study.fly_methods(runs, tasks, [load_scenario(mdir / f"{n}.yaml")
+                                                  for n in names], "quad_tw5")
+    shown = argv if argv is not None else sys.argv[1:]
+    line = (f"{args.seeds} seeds, swarm {args.swarm}, budget {args.swarm * (args.iters + 1)} "
+            f"evaluations, {args.samples} samples per channel, "
+            f"{time.perf_counter() - t0:.0f} s wall")
+    path = study.write_report(Path(args.out), runs, summary, flights, names,
+                              "ftc-tune " + " ".join(shown), line)
+    print(study.verdict(summary)[0])
+    print(f"report: {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-tune", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -169,7 +202,20 @@ def main(argv: list[str] | None = None) -> int:
     tr.add_argument("--out", default=None, help="default: the shipped file for the profile")
     tr.add_argument("--no-gate", dest="gate", action="store_false",
                     help="skip the closed-loop acceptance flights (keep every tuned shape)")
+    st = sub.add_parser("study", help="optimiser study on the fitting task, then flights")
+    st.add_argument("--out", default="docs/study")
+    st.add_argument("--seeds", type=int, default=20)
+    st.add_argument("--swarm", type=int, default=40)
+    st.add_argument("--iters", type=int, default=80,
+                    help="budget = swarm x (iters + 1) fitness evaluations per run")
+    st.add_argument("--samples", type=int, default=1000)
+    st.add_argument("--methods", default=None, help="comma list (default: all six)")
+    st.add_argument("--channels", default=",".join(CHANNELS))
+    st.add_argument("--fly", default=",".join(TRAIN_SCENARIOS),
+                    help="fault scenarios to fly with each method's networks ('' for none)")
     args = ap.parse_args(argv)
+    if args.cmd == "study":
+        return _study(args, argv)
     return _train(args)
 
 

@@ -64,8 +64,14 @@ def diversity(b: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
 
 
 def minimise(fitness: Fitness, lb: np.ndarray, ub: np.ndarray, rng: np.random.Generator,
-             opts: MpsoOptions = MpsoOptions(), x0: np.ndarray | None = None) -> MpsoResult:
-    """Run the swarm; x0 (D,), if given, seeds particle 0 (e.g. the hand-placed grid)."""
+             opts: MpsoOptions = MpsoOptions(), x0: np.ndarray | None = None,
+             max_evals: int | None = None) -> MpsoResult:
+    """Run the swarm; x0 (D,), if given, seeds particle 0 (e.g. the hand-placed grid).
+
+    max_evals, if given, ends the run before an iteration (or a mutation) would spend more
+    fitness evaluations than that: the way to compare methods at one budget, since the
+    mutations cost evaluations the plain swarm does not spend.
+    """
     lb, ub = np.asarray(lb, float), np.asarray(ub, float)
     if lb.shape != ub.shape or np.any(ub <= lb):
         raise ValueError("bounds need matching shapes and ub > lb")
@@ -86,6 +92,8 @@ def minimise(fitness: Fitness, lb: np.ndarray, ub: np.ndarray, rng: np.random.Ge
     stall, last_g = 0, g_f
     u = math.ceil(opts.top_frac * n)
     for t in range(t_max):
+        if max_evals is not None and evals[-1] + n > max_evals:
+            break
         w = inertia(t, t_max, opts)
         c1 = opts.c1s + (opts.c1f - opts.c1s) * t / t_max
         c2 = opts.c2s + (opts.c2f - opts.c2s) * t / t_max
@@ -107,6 +115,8 @@ def minimise(fitness: Fitness, lb: np.ndarray, ub: np.ndarray, rng: np.random.Ge
             p_m = min(max(0.1 + 0.2 * (1.0 - d / opts.d_min), 0.1), 0.3)
             top = np.argsort(f)[:u]
             chosen = top[rng.random(u) < p_m]
+            if max_evals is not None:
+                chosen = chosen[:max(0, max_evals - evals[-1] - n)]
             if chosen.size:
                 eta = rng.standard_normal((chosen.size, lb.size))
                 b[chosen] = np.clip(b[chosen] + eta * opts.mutation_scale * span

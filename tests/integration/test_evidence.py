@@ -1,0 +1,180 @@
+"""The evidence commands on small budgets: the reproduction report, the Monte Carlo campaign
+(resume, extension, the Dask path on a LocalCluster) and the optimiser study.
+
+The long runs (docs/results.md, docs/campaign/, docs/study/) are commands, not tests.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from ftc_autopilot.tuning import study
+from ftc_autopilot.tuning.cli import main as tune_main
+from ftc_autopilot.tuning.rbf_fit import FitTask
+from ftc_sitl import campaign
+from ftc_sitl.cli import main as sitl_main
+from ftc_sitl.reproduce import claims, fly_all, write_report
+
+pytestmark = pytest.mark.slow
+
+
+# ---- reproduce -------------------------------------------------------------------------------
+
+def test_reproduce_report_has_claims_crash_rows_and_figures(tmp_path):
+    flights = fly_all(["nominal", "thrust_loss_tw2"], modes=("offline",), duration_s=22.0)
+    flights += fly_all(["nominal"], modes=("SITL",), controllers=("mpso_rbf",), duration_s=8.0)
+    path = write_report(flights, tmp_path, "test", 1.0)
+    text = path.read_text()
+    # the claim rows, computed: sub-centimetre offline and SITL; the T/W-2 loss is a crash
+    cl = {c.text.split(" (")[0]: c for c in claims(flights)}
+    nominal = cl["Sub-centimetre tracking of the nominal helix"]
+    assert nominal.met is True and "offline:" in nominal.measured and "SITL:" in nominal.measured
+    assert cl["(ours) thrust_loss on the T/W-2 vehicle is physically unrecoverable and must "
+              "be reported as a crash"].met is True
+    # every flight has a row; the crashed ones say CRASH with a time and carry no metrics
+    rows = [ln for ln in text.splitlines() if ln.startswith("| nominal |")
+            or ln.startswith("| thrust_loss_tw2 |")]
+    assert len(rows) == 7
+    crash_rows = [r for r in rows if "thrust_loss_tw2" in r]
+    assert all(re.search(r"\| CRASH 2\d\.\d\d s \|", r) for r in crash_rows)
+    # the table is well formed: same column count in every row
+    table = [ln for ln in text.splitlines() if ln.startswith("| ") and "---" not in ln]
+    counts = {ln.count("|") for ln in table if not ln.startswith("| claim")
+              and ln.count("|") > 5}
+    assert len(counts) == 1, counts
+    for rel in re.findall(r"\]\((figures/[^)]+\.png)\)", text):
+        assert (tmp_path / rel).stat().st_size > 5_000
+    assert "figures/helix_3d.png" in text and "figures/nominal_xyzpsi.png" in text
+
+
+def test_reproduce_rejects_an_unknown_scenario_before_flying(tmp_path, capsys):
+    assert sitl_main(["reproduce", "--out", str(tmp_path), "--scenarios", "nominal,bogus"]) == 2
+    assert "bogus" in capsys.readouterr().err
+    assert not (tmp_path / "results.md").exists()
+
+
+# ---- campaign -------------------------------------------------------------------------------
+
+def small_spec(draws: int = 3) -> dict:
+    return {"name": "t", "draws": draws, "seed": 7, "controllers": ["smc", "mpso_rbf"],
+            "duration_s": 12.0, "onset_s": [5.0, 7.0],
+            "initial": {"x_m": [1.8, 2.0], "y_m": [0.0, 0.1], "z_m": [0.9, 1.0]},
+            "faults": {"motor": {"range": [0.4, 0.7]}, "thrust": {"range": [0.3, 0.6]},
+                       "mass": {"range": [1.1, 1.3]}, "yaw_bias": {"range": [0.3, 0.6]}},
+            "gust": {"probability": 0.5, "onset_s": [2.0, 6.0]},
+            "success": {"recovery_pos_s": 4.0}}
+
+
+def _key(r: dict) -> tuple:
+    return tuple((k, v) for k, v in sorted(r.items()) if k != "wall_s")
+
+
+def test_campaign_resumes_where_it_stopped_and_extends(tmp_path):
+    spec = small_spec()
+    full = tmp_path / "full"
+    s = campaign.run_campaign(spec, full, executor="serial", progress=False)
+    assert s["flights"] == 6 and s["flights_this_run"] == 6
+    ref = campaign.read_results(full / "results.jsonl")
+    assert len(ref) == 6
+    # interrupted: three flights on disk and a torn fourth line
+    part = tmp_path / "part"
+    part.mkdir()
+    (part / "campaign.json").write_text((full / "campaign.json").read_text())
+    lines = (full / "results.jsonl").read_text().splitlines()
+    (part / "results.jsonl").write_text("\n".join(lines[:3]) + "\n" + lines[3][:40])
+    s2 = campaign.run_campaign(spec, part, executor="process", workers=2, progress=False)
+    assert s2["flights_this_run"] == 3
+    got = campaign.read_results(part / "results.jsonl")
+    assert {k: _key(v) for k, v in got.items()} == {k: _key(v) for k, v in ref.items()}
+    assert s2["controllers"] == s["controllers"]
+    # the same folder with more draws flies only the new ones; another spec is refused
+    s3 = campaign.run_campaign(small_spec(4), part, executor="serial", progress=False)
+    assert s3["flights_this_run"] == 2 and s3["flights"] == 8
+    other = dict(small_spec(), seed=8)
+    with pytest.raises(campaign.CampaignError, match="another campaign spec"):
+        campaign.run_campaign(other, part, executor="serial", progress=False)
+
+
+def test_campaign_report_intervals_and_replayable_worst_cases(tmp_path):
+    spec = small_spec()
+    s = campaign.run_campaign(spec, tmp_path, executor="serial", progress=False)
+    for c, v in s["controllers"].items():
+        lo, hi = v["ci95"]
+        assert 0.0 <= lo <= v["rate"] <= hi <= 1.0
+    report = (tmp_path / "report.md").read_text()
+    assert "95 % interval" in report and (tmp_path / "distributions.png").exists()
+    worst = sorted((tmp_path / "worst").glob("*.yaml"))
+    results = campaign.read_results(tmp_path / "results.jsonl")
+    failed = {(r["name"], r["controller"]) for r in results.values() if not r["success"]}
+    assert len(worst) == len({n for n, _ in failed})
+    # a saved worst case replays to the same verdict (this spec's draws fail SMC at least once)
+    assert failed
+    name, ctl = sorted(failed)[0]
+    rc = sitl_main(["run", str(tmp_path / "worst" / f"{name}.yaml"), "--offline",
+                    "--controller", ctl, "--out", str(tmp_path / "replay")])
+    assert rc == 1
+
+
+def test_campaign_on_a_dask_local_cluster_matches_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("distributed")  # in the test extra: never skipped in CI
+    spec = small_spec(2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        s = campaign.run_campaign(spec, tmp_path / "dask", executor="dask",
+                                  scheduler=cluster.scheduler_address, progress=False)
+    assert s["flights_this_run"] == 4
+    local = campaign.run_campaign(spec, tmp_path / "local", executor="serial", progress=False)
+    a = campaign.read_results(tmp_path / "dask" / "results.jsonl")
+    b = campaign.read_results(tmp_path / "local" / "results.jsonl")
+    assert {k: _key(v) for k, v in a.items()} == {k: _key(v) for k, v in b.items()}
+    assert s["controllers"] == local["controllers"]
+
+
+def test_campaign_cli_refuses_a_bad_spec(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: b\ndraws: 3\nfaults: {meteor: {range: [0, 1]}}\n")
+    assert sitl_main(["campaign", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "meteor" in capsys.readouterr().err
+    bad.write_text("name: b\ndraws: 3\nduration_s: 10\nonset_s: [5, 12]\n"
+                   "faults: {mass: {range: [1.1, 1.2]}}\n")
+    assert sitl_main(["campaign", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "onset" in capsys.readouterr().err
+
+
+# ---- study -----------------------------------------------------------------------------------
+
+def synthetic_task(seed: int = 0) -> FitTask:
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(300, 2)) * [0.02, 0.1]
+    y = np.sin(40 * x[:, 0]) + 0.5 * np.tanh(10 * x[:, 1])
+    return FitTask(x, y)
+
+
+@pytest.mark.parametrize("method", study.METHODS)
+def test_every_method_keeps_the_budget_and_is_reproducible(method):
+    task = synthetic_task()
+    a = study.run_method(task, method, np.random.default_rng(3), swarm=10, iters=12)
+    b = study.run_method(task, method, np.random.default_rng(3), swarm=10, iters=12)
+    assert a.evaluations[-1] <= 10 * 13
+    assert a.best_f == b.best_f
+    assert np.all(np.diff(a.history) <= 0)  # best-so-far never gets worse
+    lb, ub = task.bounds()
+    assert np.all(a.best_x >= lb - 1e-12) and np.all(a.best_x <= ub + 1e-12)
+
+
+def test_study_cli_small_budget_writes_the_report(tmp_path):
+    out = tmp_path / "study"
+    rc = tune_main(["study", "--out", str(out), "--seeds", "3", "--swarm", "8", "--iters", "6",
+                    "--samples", "300", "--channels", "z,psi", "--fly", "mass"])
+    assert rc == 0
+    text = (out / "study.md").read_text()
+    doc = json.loads((out / "study.json").read_text())
+    for m in study.METHODS:
+        assert f"| z | {m} |" in text and m in doc["summary"]["psi"]
+    assert "The paper's claim" in text and re.search(r"\*\*(Holds|Does not hold)[^*]*\*\*", text)
+    assert set(doc["flights"]) == {"grid", *study.METHODS}
+    assert (out / "convergence.png").stat().st_size > 10_000
