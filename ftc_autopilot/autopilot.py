@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeController
+from ftc_autopilot.control.predictor import DelayPredictor
 from ftc_autopilot.mission import MAX_ITEMS, MissionItem, MissionStore, UploadSession
 from ftc_autopilot.modes import Mode, custom_mode, decode_custom_mode
 from ftc_autopilot.navigator import Navigator
@@ -97,10 +98,14 @@ class Autopilot:
         self.params = ParamTable(definitions(gains))
         self.params.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.sim_values = simparams.defaults()
+        self.sim_confirmed: set[str] = set()  # names the simulator has reported
         unused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
                   M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION if opts.state_source == "odometry"
                   else M.MAVLINK_MSG_ID_ODOMETRY}
         self.hil_codec = Codec(opts.sysid, opts.compid, frozenset(unused))
+        self.pred = DelayPredictor(params, build_config(opts.controller, params.name).dt_s)
+        self.next_timesync_wall = 0.0
+        self.next_playout_wall = 0.0
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         if opts.signing_key is not None:
             self.gcs_codec.enable_signing(opts.signing_key, UNSIGNED_OK)
@@ -116,6 +121,7 @@ class Autopilot:
         self.armed = False
         self.x: list[float] | None = None
         self.t_sim = 0.0
+        self.sp_t = 0.0
         self.last_state_wall: float | None = None
         self.hil_lost = False
         self.gcs_peers: dict[tuple[str, int], float] = {}
@@ -208,6 +214,8 @@ class Autopilot:
             s.setblocking(False)
             self.hil = s
             self._last_state_us = None  # a (re)started simulator counts time from zero
+            self.pred.rtts.clear()  # a new link: its round trip is measured anew
+            self.sim_confirmed.clear()
             self.send_hil(M.MAVLink_param_request_list_message(0, 0))
             return True
         return False
@@ -259,6 +267,7 @@ class Autopilot:
             name = msg.param_id.rstrip("\x00")
             if name in self.sim_values:
                 self.sim_values[name] = float(msg.param_value)
+                self.sim_confirmed.add(name)
                 pend = self.pending_params.pop(name, None)
                 if pend is not None:  # the simulator's answer: its value, new or kept
                     self.send_gcs(self._param_value_msg(name), pend.reply_to)
@@ -269,6 +278,9 @@ class Autopilot:
                     self.send_gcs(M.MAVLink_command_ack_message(
                         msg.command, msg.result, 0, 0, pend.src[0], pend.src[1]), pend.reply_to)
                     break
+        elif t == "TIMESYNC":
+            if msg.tc1 != 0:  # the simulator's answer to ours: ts1 is our send time
+                self.pred.add_rtt((time.monotonic_ns() - msg.ts1) * 1e-9)
         elif t == "STATUSTEXT":
             self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
         elif t in ("HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION", "ODOMETRY"):
@@ -278,6 +290,8 @@ class Autopilot:
 
     # -- the control tick ----------------------------------------------------------------------
     def tick(self, t: float) -> None:
+        dt = self.pred.dt
+        self.pred.advance(t)
         self.t_sim = t
         self.last_state_wall = time.monotonic()
         if self.hil_lost and self.hil is not None:
@@ -286,8 +300,19 @@ class Autopilot:
             self.text("Simulator link back: disarmed, ready", M.MAV_SEVERITY_NOTICE)
         x = self.x
         assert x is not None
+        t_c = t
+        comp = self.params.values["FTC_DLY_COMP"] >= 0.5
+        self._playout_request(comp)
+        # the loop delay the simulator imposes (its playout, confirmed by its PARAM_VALUE)
+        self.pred.ticks = int(self.sim_values.get("SIM_ACT_DLY", 0.0))
+        if self.nav.flying and self.armed and comp:
+            # over a slow link, control the state the command will meet, not the one measured
+            d = self.pred.ticks
+            if d:
+                x, t_c = self.pred.predict(x, t), t + d * dt
+        self.sp_t = t_c  # the time the setpoint is for (ahead of t when predicting)
         pos, vel = (x[0], x[2], x[4]), (x[1], x[3], x[5])
-        sp = self.nav.step(t, pos, vel, x[10], self.armed)
+        sp = self.nav.step(t_c, pos, vel, x[10], self.armed)
         if sp is None:
             rotors = (IDLE_FRAC,) * 4 if self.armed else (0.0,) * 4
             if self.armed:
@@ -295,11 +320,16 @@ class Autopilot:
         else:
             rotors = self.ctl.update(x, sp).rotor_frac
         self.last_rotor = rotors
+        self.pred.record(t, rotors)
         controls = list(rotors) + [0.0] * 12
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
         self._last_actuator = M.MAVLink_hil_actuator_controls_message(
             int(round(t * 1e6)), controls, mode, 1)
         self.send_hil(self._last_actuator)
+        now = time.monotonic()
+        if now >= self.next_timesync_wall:  # the HIL link's round trip: 10 Hz, then 5 Hz
+            self.next_timesync_wall = now + (0.1 if len(self.pred.rtts) < 10 else 0.2)
+            self.send_hil(M.MAVLink_timesync_message(0, time.monotonic_ns()))
         self._batch = []
         try:
             self._nav_events()
@@ -307,6 +337,26 @@ class Autopilot:
             self._gcs_loss_check(t)
         finally:
             self._flush()
+
+    def _playout_request(self, comp: bool) -> None:
+        """Ask the simulator for a playout delay that covers the measured round trip (only
+        ever up while flying: a shorter one would make commands in flight act twice)."""
+        now = time.monotonic()
+        if now < self.next_playout_wall or self.hil is None:
+            return
+        if "SIM_LOCKSTEP" not in self.sim_confirmed:  # its answer to the list was lost
+            self.next_playout_wall = now + 0.5
+            self.send_hil(M.MAVLink_param_request_read_message(0, 0, b"SIM_LOCKSTEP", -1))
+            return
+        need = self.pred.needed_ticks() if comp else 0
+        cur = int(self.sim_values.get("SIM_ACT_DLY", 0.0))
+        if need is None or need == cur or (need < cur and self.armed):
+            return
+        if self.armed:  # each step up holds the last command for that many ticks: go gently
+            need = min(need, cur + 2)
+        self.next_playout_wall = now + 1.0
+        self.send_hil(M.MAVLink_param_set_message(0, 0, b"SIM_ACT_DLY", float(need),
+                                                  M.MAV_PARAM_TYPE_INT32))
 
     def _nav_events(self) -> None:
         for ev in self.nav.events:
@@ -456,9 +506,9 @@ class Autopilot:
             self.send_gcs(M.MAVLink_local_position_ned_message(ms, *pn, *vn))
         elif name == "POSITION_TARGET_LOCAL_NED":
             sp = self.nav.last_sp
-            if sp is not None:
+            if sp is not None:  # stamped with the time it is for: scoring pairs it with truth
                 self.send_gcs(M.MAVLink_position_target_local_ned_message(
-                    ms, M.MAV_FRAME_LOCAL_NED, 0b100000000000 ^ 0b110000000000,
+                    int(round(self.sp_t * 1000)), M.MAV_FRAME_LOCAL_NED, 0b100000000000 ^ 0b110000000000,
                     *fr.enu_to_ned(sp.pos_enu_m), *fr.enu_to_ned(sp.vel_enu_m_s),
                     *fr.enu_to_ned(sp.acc_enu_m_s2), fr.yaw_enu_to_ned(sp.yaw_rad), 0.0))
         elif name == "GLOBAL_POSITION_INT":
@@ -549,7 +599,12 @@ class Autopilot:
         if any(math.isinf(v) for v in p) or any(math.isnan(v) for v in p[:handler[1]]):
             self._ack(cmd, M.MAV_RESULT_DENIED, msg, addr, "command refused: non-finite parameter")
             return
-        result = handler[0](self, p, msg, addr)
+        try:
+            result = handler[0](self, p, msg, addr)
+        except (ValueError, OverflowError) as exc:  # a parameter no handler should have seen
+            self.counters.bump("bad_command_param")
+            self._ack(cmd, M.MAV_RESULT_DENIED, msg, addr, f"command refused: {exc}"[:50])
+            return
         if result is not None:
             res, why = result[0], result[1]
             self._ack(cmd, res, msg, addr, why)
@@ -559,6 +614,15 @@ class Autopilot:
     def _ready(self) -> str:
         if self.hil is None or self.hil_lost or self.x is None:
             return "no simulator state"
+        if "SIM_LOCKSTEP" not in self.sim_confirmed:  # lockstep or real time: not known yet
+            return "retry: simulator parameters pending"
+        if (self.params.values["FTC_DLY_COMP"] >= 0.5
+                and self.sim_values.get("SIM_LOCKSTEP", 1.0) < 0.5):
+            need = self.pred.needed_ticks()  # real time: fly only with the delay known
+            if need is None:
+                return "retry: measuring the simulator link"
+            if need > int(self.sim_values.get("SIM_ACT_DLY", 0.0)):
+                return "retry: setting the playout delay"
         return ""
 
     def cmd_arm(self, p, msg, addr):  # noqa: ANN001, ANN201
@@ -583,7 +647,7 @@ class Autopilot:
             return M.MAV_RESULT_ACCEPTED, ""
         if not self.armed:
             return M.MAV_RESULT_ACCEPTED, ""
-        if self.nav.flying and int(p[1]) != 21196:
+        if self.nav.flying and p[1] != 21196.0:  # (NaN: not forced)
             return M.MAV_RESULT_DENIED, "Disarm denied: flying (force with 21196)"
         self.armed = False
         self.nav.flying = False

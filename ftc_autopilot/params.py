@@ -41,6 +41,8 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_GCS_ACT", 1, 0, 2, True, doc="GCS loss: 0 none, 1 hold then land, 2 RTL"),
         ParamDef("FTC_GCS_HOLD", 10.0, 0.0, 600.0, doc="hold this long before landing, s"),
         ParamDef("FTC_HIL_TO", 0.5, 0.05, 5.0, doc="simulator state timeout, s"),
+        ParamDef("FTC_DLY_COMP", 1, 0, 1, True,
+                 doc="loop-delay compensation: 0 off, 1 predict over the measured HIL delay"),
     ]
     for ch in CHANNELS:
         for field, tag in GAIN_TAG.items():

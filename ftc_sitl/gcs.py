@@ -144,8 +144,19 @@ class Gcs:
         if res not in tuple(ok):
             raise GcsError(f"command {cmd} refused: {mavutil.mavlink.enums['MAV_RESULT'][res].name}")
 
-    def arm(self, arm: bool = True, force: bool = False) -> None:
-        self.expect(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0, 21196.0 if force else 0.0)
+    def arm(self, arm: bool = True, force: bool = False, retry_s: float = 5.0) -> None:
+        """Arm (or disarm); while the autopilot is still measuring a real-time simulator
+        link it denies arming with "retry: ...", and this retries for up to retry_s."""
+        end = time.monotonic() + retry_s
+        params = (1.0 if arm else 0.0, 21196.0 if force else 0.0)
+        while arm and time.monotonic() < end:
+            mark = len(self.texts)
+            if self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, *params) == M.MAV_RESULT_ACCEPTED:
+                return
+            if self.text_since(mark, "denied: retry", timeout=0.3) is None:
+                break
+            time.sleep(0.2)
+        self.expect(M.MAV_CMD_COMPONENT_ARM_DISARM, *params)
 
     def set_mode(self, mode: Mode) -> None:
         self.expect(M.MAV_CMD_DO_SET_MODE, float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),

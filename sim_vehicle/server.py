@@ -10,6 +10,7 @@ up, and a ground station's protocol timeouts are not eaten by idle ticks).
 
 from __future__ import annotations
 
+import bisect
 import math
 import select
 import socket
@@ -95,6 +96,7 @@ class SimServer:
         self.dt = 1.0 / opts.ctrl_hz
         self.tick = 0
         self.values = simparams.defaults()
+        self.values["SIM_LOCKSTEP"] = 1.0 if opts.lockstep else 0.0
         self.off = [False] * 4
         self.stuck = [False] * 4
         self.controls = [0.0] * 4
@@ -108,6 +110,10 @@ class SimServer:
         self._last_bundle = b""
         self._crash_told = False
         self.stop = False
+        self._cmd_us = -1  # time_usec of the command in force (real time: newest wins)
+        self._playout: list[tuple[int, list[float]]] = []  # (due time_usec, rotor command)
+        self.reset_pending = False  # the last autopilot left the vehicle in the air
+        self.resets = 0
 
     # -- faults ---------------------------------------------------------------------------
     def _refresh_faults(self, why: str) -> None:
@@ -150,9 +156,20 @@ class SimServer:
                 # with the command computed from it, so anything else is stale
                 self.counters["stale_controls"] += 1
                 return False
+            playout = not self.o.lockstep and self.values["SIM_ACT_DLY"] >= 1
+            if not self.o.lockstep and not playout and msg.time_usec < self._cmd_us:
+                # real time over a jittery link: an older command overtaken by a newer one
+                self.counters["stale_controls"] += 1
+                return False
+            self._cmd_us = max(self._cmd_us, msg.time_usec)
             ctl = [float(c) for c in msg.controls[:4]]
             if not all(math.isfinite(c) for c in ctl):
                 self.counters["bad_controls"] += 1  # keep the previous command
+            elif playout:
+                # held until its due tick, so the loop delay is fixed, not jittery; kept in
+                # due order whatever order the link delivered them in
+                due = msg.time_usec + round(self.values["SIM_ACT_DLY"] * self.dt * 1e6)
+                bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in ctl]))
             else:
                 self.controls = [min(max(c, 0.0), 1.0) for c in ctl]
             self.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -176,6 +193,13 @@ class SimServer:
                 conn.sendall(self._param_value(name))
             else:
                 self.counters["ignored"] += 1
+        elif t == "TIMESYNC" and msg.tc1 == 0:
+            # the autopilot measures the link's round trip (PX4's TIMESYNC handshake); in
+            # lockstep the link adds no simulated delay by construction (every tick waits for
+            # its own answer), so there is nothing for it to measure and no answer
+            if not self.o.lockstep:
+                conn.sendall(self.codec.pack(mavlink.MAVLink_timesync_message(
+                    int(round(self.sim.t_s * 1e9)), msg.ts1)))
         elif t == "PARAM_REQUEST_LIST":
             conn.sendall(b"".join(self._param_value(n) for n in simparams.BY_NAME))
         elif t == "PARAM_REQUEST_READ":
@@ -258,6 +282,12 @@ class SimServer:
                 # autopilot answers a repeated tick with the command it already computed.
                 self.counters["resent"] = self.counters.get("resent", 0) + 1
                 self._send_state(conn, resend=True)
+            if self._playout:  # the newest command due by this tick's start acts over it
+                now_us = self._tick_us
+                due = [c for c in self._playout if c[0] <= now_us]
+                if due:
+                    self.controls = due[-1][1]
+                    self._playout = [c for c in self._playout if c[0] > now_us]
             if not self.o.lockstep and self.sim.t_s - self.last_cmd_t > LINK_LOST_S:
                 if not self.link_lost:
                     self.link_lost = True
@@ -287,12 +317,13 @@ class SimServer:
                 except TimeoutError:
                     continue
                 self.log.events.append((self.sim.t_s, f"autopilot connected from {addr}"))
+                if self.reset_pending:
+                    self._reset_vehicle()
                 try:
                     self._run_connection(conn)
                 finally:
                     conn.close()
-                    self.log.events.append((self.sim.t_s, "autopilot disconnected"))
-                    self.armed = False
+                    self._autopilot_gone()
                     self._save()
                 if self.o.exit_on_disconnect:
                     break
@@ -300,6 +331,40 @@ class SimServer:
             srv.close()
             self._save()
         return 0
+
+    def _autopilot_gone(self) -> None:
+        """The autopilot's link closed (it exited, crashed or was killed): say so; a vehicle
+        left in the air is put back at its start when the next autopilot connects, so the
+        simulator serves a new flight without a restart."""
+        self._playout = []
+        self.values["SIM_ACT_DLY"] = 0.0  # a property of that autopilot's link, not the next's
+        crashed = self.sim.crash is not None
+        flying = not crashed and self.sim.x[4] > 0.05  # armed on the ground is not flying
+        self.armed = False
+        self.reset_pending = (flying or crashed) and not self.stop
+        why = "autopilot disconnected"
+        if self.reset_pending:
+            state = "crashed" if crashed else f"in the air (z = {self.sim.x[4]:.2f} m)"
+            why += (f" with the vehicle {state}: it is put back at its start when an "
+                    "autopilot connects")
+        self.log.events.append((self.sim.t_s, why))
+        if self.reset_pending or self.o.verbose:  # an autopilot that landed and left is normal
+            print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
+
+    def _reset_vehicle(self) -> None:
+        """A fresh vehicle at the start pose, on the same clock (time never runs backwards on
+        the link) and with the SIM_* faults the user has set."""
+        t = self.sim.t_s
+        self.resets += 1
+        self.sim = Simulator(self.p, np.random.default_rng([self.o.seed, self.resets]),
+                             self.o.init, physics_hz=self.o.physics_hz)
+        self.sim.t_s = t
+        self.controls = [0.0] * 4
+        self._crash_told = False
+        self.reset_pending = False
+        self._refresh_faults("vehicle reset to its start for the new autopilot")
+        print(f"[sim] t={t:.3f} autopilot connected: vehicle reset to its start",
+              file=sys.stderr, flush=True)
 
     def _save(self) -> None:
         if self.o.truth_log is not None:

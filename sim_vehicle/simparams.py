@@ -8,6 +8,11 @@ SIM_CH_EFF1..4   0..1, channel effectiveness rho_i on U1..U4 (paper Eq. 2)
 SIM_CH_BIAS1..4  additive channel fault f_i (N for U1, N m for U2..U4)
 SIM_MASS_MUL     true mass / nominal mass
 SIM_GUST_ENA     0/1, the SPEC 6 gust (with seeded noise)
+SIM_ACT_DLY      real time only: each actuator command acts from the tick this many ticks
+                 after the state it answers (a fixed, known loop delay in place of a jittery
+                 link's; the autopilot sets it from the round trip it measures); 0: on arrival
+SIM_LOCKSTEP     read-only: 1 lockstep, 0 real time (the autopilot compensates link delay
+                 only in real time: in lockstep every tick waits for its own command)
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ class SimParam:
     hi: float
     is_int: bool = False
     default: float = 0.0
+    readonly: bool = False  # reported, never set over MAVLink
 
 
 SIM_PARAMS: tuple[SimParam, ...] = (
@@ -35,6 +41,8 @@ SIM_PARAMS: tuple[SimParam, ...] = (
     *(SimParam(f"SIM_CH_BIAS{i}", -2.0, 2.0) for i in range(2, 5)),
     SimParam("SIM_MASS_MUL", 0.2, 5.0, False, 1.0),
     SimParam("SIM_GUST_ENA", 0, 1, True, 0),
+    SimParam("SIM_ACT_DLY", 0, 50, True, 0),
+    SimParam("SIM_LOCKSTEP", 0, 1, True, 1, readonly=True),
 )
 BY_NAME = {p.name: p for p in SIM_PARAMS}
 
@@ -47,6 +55,8 @@ def validate(name: str, value: float) -> float:
     p = BY_NAME.get(name)
     if p is None:
         raise ParamError(f"unknown parameter {name!r}")
+    if p.readonly:
+        raise ParamError(f"{name} is read-only")
     if not math.isfinite(value):
         raise ParamError(f"{name}: value must be finite")
     if p.is_int and value != int(value):

@@ -7,7 +7,9 @@ simulator holds the last command and cuts the motors after 0.5 s without one). E
 frame, in both directions, is dropped with probability `loss`, and delayed by `delay` plus
 uniform jitter up to delay/2 (frames may overtake each other: reordering). The nominal helix
 is flown through SITL for every setting and scored from the simulator's truth against the
-autopilot's setpoints. Prints a markdown table; asserts nothing.
+autopilot's setpoints. `playout` is the fixed loop delay (SIM_ACT_DLY, 4 ms ticks) the
+autopilot asked the simulator for after measuring the link, and predicted over (see
+ftc_autopilot/control/predictor.py). Prints a markdown table; asserts nothing.
 """
 
 from __future__ import annotations
@@ -139,9 +141,12 @@ def fly(loss: float, delay_s: float, duration: float, seed: int) -> dict:
     try:
         with tempfile.TemporaryDirectory() as d:
             log = run_sitl(sc, "mpso_rbf", Path(d), realtime=True, hil_via=via)
+            with np.load(Path(d) / "truth.npz") as z:  # the playout the autopilot asked for
+                sets = [str(e) for e in z["event_text"] if str(e).startswith("SIM_ACT_DLY")]
         m = score(log, None)
         out = {"crashed": m.crashed, "rmse": m.rmse_settled, "max": m.max_pos_err_after,
-               "cause": m.crash_cause}
+               "cause": m.crash_cause,
+               "playout": int(float(sets[-1].split("=")[1])) if sets else 0}
     except Exception as exc:  # a flight that could not complete is a result, not a crash here
         out = {"crashed": True, "rmse": float("nan"), "max": float("nan"), "cause": str(exc)}
     finally:
@@ -149,6 +154,7 @@ def fly(loss: float, delay_s: float, duration: float, seed: int) -> dict:
             p.close()
     p = proxies[0] if proxies else None
     out["dropped"] = (p.dropped / max(1, p.dropped + p.passed)) if p else float("nan")
+    out.setdefault("playout", 0)
     return out
 
 
@@ -160,8 +166,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     settings = ([(x, 0.0) for x in (0.0, 0.05, 0.10, 0.20, 0.40)]
                 + [(0.0, d) for d in (0.010, 0.020, 0.050, 0.100)] + [(0.10, 0.020)])
-    lines = ["| frame loss | delay (ms) | jitter (ms) | measured drop | result | RMSE 5 s-end (m) | max err (m) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| frame loss | delay (ms) | jitter (ms) | measured drop | playout (ticks) | result "
+             "| RMSE 5 s-end (m) | max err (m) |", "|---|---|---|---|---|---|---|---|"]
     for loss, delay in settings:
         r = fly(loss, delay, args.duration, args.seed)
         if r["crashed"]:
@@ -171,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             res = "flown"
         lines.append(f"| {loss:.0%} | {delay * 1e3:.0f} | {delay * 5e2:.0f} | {r['dropped']:.1%} | "
-                     f"{res} | {r['rmse']:.4f} | {r['max']:.4f} |")
+                     f"{r['playout']} | {res} | {r['rmse']:.4f} | {r['max']:.4f} |")
         print(lines[-1], flush=True)
     text = "\n".join(lines)
     if args.out:

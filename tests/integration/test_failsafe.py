@@ -82,11 +82,69 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
         assert abs(z["x"][-1, 4] - 1.5) < 0.05  # flying again on the new simulator
 
 
-def test_helix_flown_through_a_lossy_link_in_real_time(tmp_path):
-    """10 % of the HIL frames dropped both ways (tools/link_impair.py), real-time mode."""
+def test_helix_flown_through_a_lossy_slow_jittery_link_in_real_time(tmp_path):
+    """10 % of the HIL frames dropped both ways, each delayed 20 ms plus up to 10 ms of jitter
+    (so they reorder), real-time mode (tools/link_impair.py): the autopilot measures the
+    link, asks the simulator for a fixed playout delay that covers it, predicts over it and
+    flies the helix."""
     from tools.link_impair import fly
 
-    r = fly(0.10, 0.0, 6.0, seed=2)
+    r = fly(0.10, 0.020, 8.0, seed=2)
     assert not r["crashed"], r["cause"]
     assert 0.07 < r["dropped"] < 0.13
+    assert 11 <= r["playout"] <= 20  # 40-60 ms round trip, in 4 ms ticks, plus a margin
     assert r["rmse"] < 0.01
+
+
+def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(tmp_path):
+    """The autopilot process dies mid-air: the simulator notices the closed link, says so,
+    puts the vehicle back at its start for the next autopilot, which flies again; the ground
+    station sees the new autopilot's true state (on the ground, disarmed)."""
+    port = free_port()
+    gcs = Gcs.open("udpin:127.0.0.1:0")
+    sim = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
+                            "--truth-log", str(tmp_path / "t.npz")], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True,
+                           env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    Processes._read_port(sim)
+
+    def autopilot() -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
+                                 f"tcp:127.0.0.1:{port}", "--gcs",
+                                 f"udpout:127.0.0.1:{gcs.local_port}"],
+                                stdout=subprocess.DEVNULL,
+                                env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    ap = autopilot()
+    ap2 = None
+    try:
+        gcs.wait_heartbeat(30)
+        gcs.arm()
+        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
+        gcs.wait_sim_time(gcs.t_sim + 5.0)
+        ap.kill()  # no goodbye: SIGKILL
+        ap.wait(10)
+        ap2 = autopilot()
+        hb = gcs.recv("HEARTBEAT", 30, lambda m: m.autopilot != M.MAV_AUTOPILOT_INVALID
+                      and m.system_status == M.MAV_STATE_STANDBY)
+        assert hb is not None and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        pos = gcs.recv("GLOBAL_POSITION_INT", 10)
+        assert abs(pos.relative_alt) < 50  # mm: back on the ground, as the truth says
+        gcs.arm()
+        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
+        gcs.wait_sim_time(gcs.t_sim + 6.0)
+    finally:
+        for p in (ap, ap2):
+            if p is not None:
+                stop(p)
+        sim.terminate()
+        _, err = sim.communicate(timeout=20)
+        sim.stdout.close()
+        gcs.close()
+    assert "autopilot disconnected with the vehicle in the air" in err
+    assert "vehicle reset to its start" in err
+    with np.load(tmp_path / "t.npz") as z:
+        t, alt = z["t_s"], z["x"][:, 4]
+        events = [str(e) for e in z["event_text"]]
+    assert any("vehicle reset" in e for e in events)
+    assert np.all(np.diff(t) > 0)  # one clock across both autopilots
+    assert alt.max() > 1.9 and abs(alt[-1] - 1.5) < 0.05  # the second flight flew

@@ -1,0 +1,109 @@
+"""Loop-delay compensation: predict the state the command will meet (a Smith predictor).
+
+Over a link with delay, the command computed from the state measured at T is applied from
+T + d dt on (d ticks later), while the d commands sent before it are still on their way and
+will act in between. The predictor integrates the nominal model from the measured state
+through exactly those d commands, with the rotor speeds tracked through the motor lag, and
+hands the controller the state at T + d dt. With the model right (no fault) the loop sees no
+delay at all; after a fault the model error over d ticks is what the adaptive laws absorb.
+
+A jittery link would make d change from command to command, and no single horizon is right
+then (a tick of error is enough to upset the attitude loop). So the delay is made fixed: the
+autopilot measures the link's round trip (TIMESYNC), asks the simulator for a playout delay
+that covers it (SIM_ACT_DLY: each command acts exactly d ticks after the state it answers)
+and predicts over exactly that d. In lockstep the simulator does not answer TIMESYNC (each
+tick waits for its own command: there is no delay) and d stays 0.
+"""
+
+from __future__ import annotations
+
+import bisect
+import collections
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from sim_vehicle.params import VehicleParams
+from sim_vehicle.simulator import InitialState, Simulator
+
+MAX_TICKS = 50  # 200 ms at 250 Hz: beyond that the link is lost, not slow
+MIN_SAMPLES = 5  # round trips measured before the horizon is trusted
+
+
+class DelayPredictor:
+    """Commands are kept by the time of the state they answer: over a jittery link states
+    overtake each other and the late ones get no answer, so "the last d commands" would not
+    be the d that act; "the newest answer to a state at least d ticks old" is."""
+
+    def __init__(self, p: VehicleParams, dt_s: float) -> None:
+        self.p, self.dt = p, dt_s
+        # the nominal plant at one RK4 step per tick (no gust, no faults, no noise drawn)
+        self.model = Simulator(p, np.random.default_rng(0), InitialState(), physics_hz=1.0 / dt_s)
+        self.times: list[float] = []  # state time each command answered, increasing
+        self.cmds: list[tuple[float, ...]] = []
+        self.w = [0.0] * 4  # rotor speeds at the last measured state, rad/s
+        self.t_w: float | None = None  # the time self.w is for
+        self.k_lag = math.exp(-dt_s / p.tau_m) if p.tau_m > 0.0 else 0.0
+        self.rtts: collections.deque[float] = collections.deque(maxlen=15)
+        self.ticks = 0  # the horizon d in use
+
+    # -- horizon ----------------------------------------------------------------------------
+    def add_rtt(self, rtt_s: float) -> None:
+        """One measured round trip of the HIL link (s)."""
+        if math.isfinite(rtt_s) and 0.0 <= rtt_s < 1.0:
+            self.rtts.append(rtt_s)
+
+    def needed_ticks(self) -> int | None:
+        """The playout delay that covers the link: the slowest recent round trip, rounded up,
+        plus a tick of margin (None until enough round trips are measured; 0: fast enough
+        that every command arrives within its own tick)."""
+        if len(self.rtts) < MIN_SAMPLES:  # the first answers include the link's start-up
+            return None
+        # the slowest but one: a single scheduling hiccup should not set the delay for the
+        # rest of the flight (a command later than the playout just acts on arrival)
+        worst = sorted(self.rtts)[-2] if len(self.rtts) >= 10 else max(self.rtts)
+        if worst < 0.5 * self.dt:
+            return 0
+        return min(MAX_TICKS, math.ceil(worst / self.dt) + 1)
+
+    # -- per tick ---------------------------------------------------------------------------
+    def command_at(self, t: float) -> tuple[float, ...]:
+        """The command acting over the tick starting at t: the newest answer to a state at
+        least d ticks older."""
+        i = bisect.bisect_right(self.times, t - self.ticks * self.dt + 1e-7) - 1
+        return self.cmds[i] if i >= 0 else (0.0,) * 4
+
+    def advance(self, t: float) -> None:
+        """Bring the rotor-speed estimate to the state time t through the commands that
+        acted since the last state."""
+        if self.t_w is None or not t > self.t_w:
+            self.t_w = t
+            return
+        n = min(MAX_TICKS * 20, max(1, round((t - self.t_w) / self.dt)))
+        for j in range(n):
+            cmd = self.command_at(self.t_w + j * self.dt)
+            wc = [min(max(c, 0.0), 1.0) * self.p.w_max for c in cmd]
+            self.w = [wc[i] + (self.w[i] - wc[i]) * self.k_lag for i in range(4)]
+        self.t_w = t
+
+    def predict(self, x: Sequence[float], t: float) -> list[float]:
+        """The 12-state d ticks after the state x measured at t, through the commands that
+        will act in between (all already sent)."""
+        d = self.ticks
+        if d == 0:
+            return list(x)
+        m = self.model
+        m.x = list(x) + list(self.w)
+        # resting on the ground, the model must stay there until its thrust lifts it
+        m.crash, m.on_ground = None, x[4] <= 0.02 and abs(x[5]) < 0.05
+        for j in range(d):
+            m.step(self.command_at(t + j * self.dt), self.dt)
+        return m.x[:12] if m.crash is None else list(x)
+
+    def record(self, t: float, rotor_frac: Sequence[float]) -> None:
+        """The command just sent, answering the state of time t."""
+        self.times.append(t)
+        self.cmds.append(tuple(rotor_frac))
+        if len(self.times) > 4 * MAX_TICKS:
+            del self.times[:MAX_TICKS], self.cmds[:MAX_TICKS]
