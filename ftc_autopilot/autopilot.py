@@ -247,7 +247,10 @@ class Autopilot:
             t_us = msg.time_usec
             last = self._last_state_us
             if t_us == last and self._last_actuator is not None:
-                self._resend_actuator()  # the simulator asks again: same tick, same answer
+                # the simulator asks again (its answer or our state was lost on the way):
+                # same tick, same answer; and the simulator is alive, so no link-loss timer
+                self.last_state_wall = time.monotonic()
+                self._resend_actuator()
                 return
             if last is not None and not last < t_us <= last + 10_000_000:
                 self.counters.bump("state_out_of_time")  # stale, duplicated or a bogus jump
