@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import tempfile
 from pathlib import Path
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -32,11 +31,8 @@ def _fmt(v: object, nd: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ftc_sitl.cli import check_criteria
-    from ftc_sitl.metrics import score
-    from ftc_sitl.offline import run_offline
+    from ftc_sitl.reproduce import fly_one
     from ftc_sitl.scenario import load_scenario
-    from ftc_sitl.sitl import run_sitl
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sitl", action="store_true")
@@ -46,24 +42,17 @@ def main(argv: list[str] | None = None) -> int:
     print("|" + "---|" * (len(COLS) + 4))
     for name in args.scenarios.split(","):
         sc = load_scenario(MISSIONS / f"{name}.yaml")
-        runs = [(c, "offline", lambda c=c, sc=sc: (run_offline(sc, c), sc.onset_s))
-                for c in ("smc", "asmc", "mpso_rbf")]
+        runs = [(c, "offline", "tuned", c) for c in ("smc", "asmc", "mpso_rbf")]
         if sc.events and not sc.expect_crash:
-            runs.append(("mpso_rbf (grid)", "offline",
-                         lambda sc=sc: (run_offline(sc, "mpso_rbf", shapes="grid"), sc.onset_s)))
+            runs.append(("mpso_rbf", "offline", "grid", "mpso_rbf (grid)"))
         if args.sitl:
-            def sitl(sc=sc):  # noqa: ANN202
-                with tempfile.TemporaryDirectory() as d:
-                    log = run_sitl(sc, "mpso_rbf", Path(d))
-                onset = float(log.meta["onset_s"]) if log.meta.get("onset_s") else None
-                return log, onset
-            runs.append(("mpso_rbf", "SITL", sitl))
-        for label, mode, fly in runs:
-            log, onset = fly()
-            m = score(log, onset, planned_duration_s=sc.duration_s)
+            runs.append(("mpso_rbf", "SITL", "tuned", "mpso_rbf"))
+        for controller, mode, shapes, label in runs:
+            f = fly_one(sc, controller, mode, shapes)
+            m = f.metrics
             res = f"CRASH {m.crash_t_s:.2f} s" if m.crashed else "ok"
-            ok = "yes" if not check_criteria(m, sc) else "no"
             cells = [_fmt(getattr(m, k), nd) for k, _, nd in COLS]
+            ok = "yes" if not f.failures else "no"
             print(f"| {name} | {label} {mode} | {res} | " + " | ".join(cells) + f" | {ok} |",
                   flush=True)
     return 0
