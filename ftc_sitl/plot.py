@@ -49,12 +49,8 @@ def plot_flight(logs: dict[str, FlightLog], path: str | Path, title: str,
             if onset_s is not None:
                 ax.axvline(onset_s, color="tab:orange", ls=":", lw=1.5)
             ax.legend(fontsize=7, loc="best")
-    fig.suptitle(title + ("" if onset_s is None else f"  (fault onset {onset_s:g} s, dotted)"))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _finish(fig, path, title + ("" if onset_s is None
+                                       else f"  (fault onset {onset_s:g} s, dotted)"), dpi=90)
 
 
 def helix_3d(logs: dict[str, FlightLog], path: str | Path, title: str) -> Path:
@@ -69,9 +65,7 @@ def helix_3d(logs: dict[str, FlightLog], path: str | Path, title: str) -> Path:
     ax.set_zlabel("z (m)")
     ax.legend()
     ax.set_title(title)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return _finish(fig, path, None, dpi=90)
 
 
 def _style(name: str) -> dict[str, object]:
@@ -79,11 +73,13 @@ def _style(name: str) -> dict[str, object]:
     return {"ls": "--" if name.endswith("SITL") else "-", "lw": 1.1}
 
 
-def _finish(fig: plt.Figure, path: str | Path, title: str) -> Path:
-    fig.suptitle(title)
+def _finish(fig: plt.Figure, path: str | Path, title: str | None, dpi: int = 80) -> Path:
+    """Title (None: the axes carry it), save (making the folder), close; the saved path."""
+    if title is not None:
+        fig.suptitle(title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 

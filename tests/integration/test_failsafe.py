@@ -23,10 +23,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_sim(port: int, truth) -> subprocess.Popen:  # noqa: ANN001
+def start_sim(port: int, truth, stderr=None) -> subprocess.Popen:  # noqa: ANN001
     p = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
-                          "--truth-log", str(truth)], stdout=subprocess.PIPE, text=True,
-                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                          "--truth-log", str(truth)], stdout=subprocess.PIPE, stderr=stderr,
+                         text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     Processes._read_port(p)
     return p
 
@@ -102,11 +102,7 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
     station sees the new autopilot's true state (on the ground, disarmed)."""
     port = free_port()
     gcs = Gcs.open("udpin:127.0.0.1:0")
-    sim = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
-                            "--truth-log", str(tmp_path / "t.npz")], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True,
-                           env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    Processes._read_port(sim)
+    sim = start_sim(port, tmp_path / "t.npz", stderr=subprocess.PIPE)
 
     def autopilot() -> subprocess.Popen:
         return subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
