@@ -413,11 +413,11 @@ class Autopilot:
         to = self.params.values["FTC_HIL_TO"]
         if self.last_state_wall is not None and now - self.last_state_wall > to and not self.hil_lost:
             self._hil_failsafe(f"no simulator state for {to:g} s")
-        if self.hil_lost or self.hil is None:  # keep the ground station informed
-            if now >= self.next_hb_wall:
-                self.next_hb_wall = now + 1.0
-                self._heartbeat()
-                self._send_sys_status()
+        # keep the ground station informed when no tick has (link lost, or lockstep stalled)
+        if now >= self.next_hb_wall:
+            self.next_hb_wall = now + 1.0
+            self._heartbeat()
+            self._send_sys_status()
         for name, pend in list(self.pending_params.items()):
             if now > pend.deadline:
                 del self.pending_params[name]

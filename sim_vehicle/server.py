@@ -248,9 +248,10 @@ class SimServer:
             if realtime:
                 speed = self.o.speed if not self.o.lockstep else 1.0
                 deadline = wall0 + (self.sim.t_s + self.dt - sim0) / max(speed, 1e-6)
+            resend_at = time.monotonic() + RESEND_S  # from the last (re)send, whatever else arrives
             while True:
                 if deadline is None:
-                    timeout = RESEND_S if not got else 0.0
+                    timeout = max(0.0, resend_at - time.monotonic()) if not got else 0.0
                 else:
                     timeout = max(0.0, deadline - time.monotonic())
                 r, _, _ = select.select([conn], [], [], timeout)
@@ -282,6 +283,7 @@ class SimServer:
                 # autopilot answers a repeated tick with the command it already computed.
                 self.counters["resent"] = self.counters.get("resent", 0) + 1
                 self._send_state(conn, resend=True)
+                resend_at = time.monotonic() + RESEND_S
             if self._playout:  # the newest command due by this tick's start acts over it
                 now_us = self._tick_us
                 due = [c for c in self._playout if c[0] <= now_us]
