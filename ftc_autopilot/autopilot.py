@@ -18,10 +18,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+from ftc_autopilot.commands import CommandLedger
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
-from ftc_autopilot.mission import MAX_ITEMS, MissionItem, MissionStore, UploadSession
+from ftc_autopilot.mission import MissionService, Notice, Reply
 from ftc_autopilot.modes import Mode, custom_mode, decode_custom_mode
 from ftc_autopilot.navigator import Navigator
 from ftc_autopilot.params import ParamRefused, ParamTable, definitions
@@ -81,6 +82,7 @@ class Pending:
     deadline: float
     command: int = 0
     src: tuple[int, int] = (0, 0)
+    params: tuple[float, ...] = ()
 
 
 @dataclass
@@ -114,9 +116,8 @@ class Autopilot:
         self._last_actuator: mavlink.MAVLink_message | None = None
         self._refused_told = -1e9
         self.nav = Navigator()
-        self.mission = MissionStore()
-        self.upload: UploadSession | None = None
-        self.upload_peer: tuple[str, int] | None = None
+        self.missions = MissionService()
+        self.mission = self.missions.store  # replaced in place, so this stays the one
         self.ctl = self._build_controller()
         self.armed = False
         self.x: list[float] | None = None
@@ -134,6 +135,8 @@ class Autopilot:
         self.next_hb_wall = 0.0
         self.pending_params: dict[str, Pending] = {}
         self.pending_cmds: list[Pending] = []
+        self.ledger = CommandLedger()
+        self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # INJECT_FAILURE state the simulator confirmed
         self.counters = Counters()
         self.hil: socket.socket | None = None
         self.gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -216,6 +219,7 @@ class Autopilot:
             self._last_state_us = None  # a (re)started simulator counts time from zero
             self.pred.rtts.clear()  # a new link: its round trip is measured anew
             self.sim_confirmed.clear()
+            self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
             self.send_hil(M.MAVLink_param_request_list_message(0, 0))
             return True
         return False
@@ -278,6 +282,12 @@ class Autopilot:
             for pend in list(self.pending_cmds):
                 if pend.command == msg.command:
                     self.pending_cmds.remove(pend)
+                    if (msg.command == M.MAV_CMD_INJECT_FAILURE
+                            and msg.result == M.MAV_RESULT_ACCEPTED):
+                        for i in _motor_instances(pend.params[2]):
+                            self.motor_failure[i] = int(pend.params[1])
+                    self.ledger.record(pend.src, pend.command, pend.params, msg.result,
+                                       time.monotonic())
                     self.send_gcs(M.MAVLink_command_ack_message(
                         msg.command, msg.result, 0, 0, pend.src[0], pend.src[1]), pend.reply_to)
                     break
@@ -428,16 +438,7 @@ class Autopilot:
                 self.pending_cmds.remove(pend)
                 self.send_gcs(M.MAVLink_command_ack_message(pend.command, M.MAV_RESULT_FAILED, 0, 0,
                                                             pend.src[0], pend.src[1]), pend.reply_to)
-        if self.upload is not None and self.upload_peer is not None:
-            what = self.upload.on_timer(now)
-            if what == "request":
-                self.send_gcs(self.upload.request(now), self.upload_peer)
-            elif what == "cancel":
-                self.send_gcs(M.MAVLink_mission_ack_message(
-                    self.upload.peer[0], self.upload.peer[1], M.MAV_MISSION_OPERATION_CANCELLED,
-                    M.MAV_MISSION_TYPE_MISSION), self.upload_peer)
-                self.text("Mission upload timed out; previous mission kept", M.MAV_SEVERITY_WARNING)
-                self.upload = None
+        self._emit(self.missions.on_timer(now))
         for addr, seen in list(self.gcs_peers.items()):
             if now - seen > 30.0:
                 del self.gcs_peers[addr]
@@ -589,8 +590,52 @@ class Autopilot:
         if why:
             sev = M.MAV_SEVERITY_WARNING if result != M.MAV_RESULT_ACCEPTED else M.MAV_SEVERITY_INFO
             self.text(why, sev)
-        self.send_gcs(M.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(),
+        progress = 255 if result == M.MAV_RESULT_IN_PROGRESS else 0  # 255: progress unknown
+        self.send_gcs(M.MAVLink_command_ack_message(cmd, result, progress, 0, msg.get_srcSystem(),
                                                     msg.get_srcComponent()), addr)
+
+    def _repeat_answered(self, cmd: int, p: list[float], msg, addr) -> bool:  # noqa: ANN001
+        """Answer a retry of a command already answered, without carrying it out again.
+
+        With the first copy still at the simulator: IN_PROGRESS (its final ACK follows). A
+        repeat of an accepted command whose effect holds: ACCEPTED. Anything else is carried
+        out as new (a refused command may succeed now; a message request is sent again).
+        """
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if any(pd.command == cmd and pd.src == src for pd in self.pending_cmds):
+            self._ack(cmd, M.MAV_RESULT_IN_PROGRESS, msg, addr)
+            return True
+        rep = self.ledger.repeat_of(src, cmd, p, int(getattr(msg, "confirmation", 0)),
+                                    time.monotonic())
+        if rep is None or rep.result != M.MAV_RESULT_ACCEPTED or not self._effect_holds(cmd, p):
+            return False
+        self.ledger.repeats += 1
+        self._ack(cmd, M.MAV_RESULT_ACCEPTED, msg, addr)
+        return True
+
+    def _effect_holds(self, cmd: int, p: list[float]) -> bool:
+        """Whether what an accepted command did is still so (a repeat of it is then a no-op)."""
+        nav = self.nav
+        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self.armed == (p[0] >= 0.5)
+        if cmd == M.MAV_CMD_NAV_TAKEOFF:
+            return self.armed and nav.flying
+        if cmd == M.MAV_CMD_NAV_LAND:
+            return nav.mode == Mode.LAND or not nav.flying
+        if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return nav.mode in (Mode.RTL, Mode.LAND) or not nav.flying
+        if cmd == M.MAV_CMD_DO_SET_MODE:
+            return decode_custom_mode(int(p[1]), int(p[2])) == nav.mode
+        if cmd == M.MAV_CMD_MISSION_START:
+            return nav.mode == Mode.MISSION
+        if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return True  # done once; again would jump back to an item already passed
+        if cmd == M.MAV_CMD_INJECT_FAILURE:
+            return self._failure_set(p)
+        return False
+
+    def _failure_set(self, p: list[float]) -> bool:
+        return all(self.motor_failure[i] == int(p[1]) for i in _motor_instances(p[2]))
 
     def _command(self, cmd: int, p: list[float], msg, addr) -> None:  # noqa: ANN001
         handler = COMMANDS.get(cmd)
@@ -602,6 +647,8 @@ class Autopilot:
         if any(math.isinf(v) for v in p) or any(math.isnan(v) for v in p[:handler[1]]):
             self._ack(cmd, M.MAV_RESULT_DENIED, msg, addr, "command refused: non-finite parameter")
             return
+        if self._repeat_answered(cmd, p, msg, addr):
+            return
         try:
             result = handler[0](self, p, msg, addr)
         except (ValueError, OverflowError) as exc:  # a parameter no handler should have seen
@@ -611,6 +658,8 @@ class Autopilot:
         if result is not None:
             res, why = result[0], result[1]
             self._ack(cmd, res, msg, addr, why)
+            self.ledger.record((msg.get_srcSystem(), msg.get_srcComponent()), cmd, p, res,
+                               time.monotonic())
             if len(result) > 2:  # the requested message follows its ACK, as PX4 does
                 result[2]()
 
@@ -666,11 +715,14 @@ class Autopilot:
     def cmd_takeoff(self, p, msg, addr):  # noqa: ANN001, ANN201
         if not self.armed:
             return M.MAV_RESULT_DENIED, "Takeoff denied: disarmed"
-        if self.nav.flying:
-            return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
         if math.isinf(p[6]):
             return M.MAV_RESULT_DENIED, "Takeoff denied: infinite altitude"
         alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else None  # NaN / 0: the default
+        if self.nav.flying:
+            target = self.nav.cfg["tko_alt"] if alt is None else alt
+            if self.nav.mode == Mode.TAKEOFF and abs(target - self.nav.takeoff_alt) < 0.01:
+                return M.MAV_RESULT_ACCEPTED, ""  # already climbing there: not started twice
+            return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
         if alt is not None and not 0.3 <= alt <= 100.0:
             return M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]"
         self.ctl = self._build_controller()
@@ -720,6 +772,8 @@ class Autopilot:
         if mode == Mode.MISSION:
             if not self.mission.items:
                 return M.MAV_RESULT_DENIED, "Mission mode denied: no mission"
+            if self.armed and self.nav.flying and self.nav.mode == Mode.MISSION:
+                return M.MAV_RESULT_ACCEPTED, ""  # flying it already: not restarted
             if not self.armed:
                 self.nav.mode = Mode.MISSION
                 return M.MAV_RESULT_ACCEPTED, ""
@@ -732,6 +786,8 @@ class Autopilot:
                 self.nav.mode = Mode.READY if not self.armed else mode
                 return M.MAV_RESULT_ACCEPTED, ""
             return M.MAV_RESULT_DENIED, f"{mode.name} denied: not flying"
+        if mode == self.nav.mode:
+            return M.MAV_RESULT_ACCEPTED, ""  # already so: a hold point or a descent kept
         self.nav.cfg.update(self._nav_cfg())
         if mode == Mode.LOITER:
             self.nav.hold(t, pos, yaw)
@@ -759,10 +815,13 @@ class Autopilot:
             return M.MAV_RESULT_DENIED, f"motor instance {inst:g} does not exist (1..4, 0 all)"
         if self.hil is None:
             return M.MAV_RESULT_FAILED, "no simulator link"
+        if self._failure_set(p):
+            return M.MAV_RESULT_ACCEPTED, ""  # already so (a second STUCK would re-latch)
         self.send_hil(M.MAVLink_command_long_message(0, 0, M.MAV_CMD_INJECT_FAILURE, 0,
                                                      unit, ftype, inst, 0, 0, 0, 0))
         self.pending_cmds.append(Pending(addr, time.monotonic() + 1.0, command=M.MAV_CMD_INJECT_FAILURE,
-                                         src=(msg.get_srcSystem(), msg.get_srcComponent())))
+                                         src=(msg.get_srcSystem(), msg.get_srcComponent()),
+                                         params=tuple(p)))
         return None  # the simulator's ACK is relayed
 
     def cmd_request_message(self, p, msg, addr):  # noqa: ANN001, ANN201
@@ -903,106 +962,20 @@ class Autopilot:
         self.send_gcs(self._param_value_msg(name), addr)
 
     # missions
-    def _mission_ack(self, addr, msg, result: int) -> None:  # noqa: ANN001
-        self.send_gcs(M.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                    result, M.MAV_MISSION_TYPE_MISSION), addr)
+    def _gcs_mission(self, msg, addr) -> None:  # noqa: ANN001
+        clear_ok = not (self.nav.mode == Mode.MISSION and self.nav.flying)
+        self._emit(self.missions.handle(msg, addr, time.monotonic(), clear_allowed=clear_ok))
 
-    def _gcs_mission_count(self, msg, addr) -> None:  # noqa: ANN001
-        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
-            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
-            return
-        if msg.count == 0:  # not a way to clear: a truncated upload must not wipe the mission
-            self._mission_ack(addr, msg, M.MAV_MISSION_INVALID)
-            self.text("Empty mission refused: use MISSION_CLEAR_ALL to clear", M.MAV_SEVERITY_WARNING)
-            return
-        if msg.count > MAX_ITEMS:
-            self._mission_ack(addr, msg, M.MAV_MISSION_NO_SPACE)
-            self.text(f"Mission of {msg.count} items refused (max {MAX_ITEMS})", M.MAV_SEVERITY_WARNING)
-            return
-        now = time.monotonic()
-        self.upload = UploadSession(msg.count, (msg.get_srcSystem(), msg.get_srcComponent()), now)
-        self.upload_peer = addr
-        self.send_gcs(self.upload.request(now), addr)
+    _gcs_mission_count = _gcs_mission_item_int = _gcs_mission_item = _gcs_mission
+    _gcs_mission_request_list = _gcs_mission_request_int = _gcs_mission_request = _gcs_mission
+    _gcs_mission_ack = _gcs_mission_clear_all = _gcs_mission
 
-    def _gcs_mission_item_int(self, msg, addr) -> None:  # noqa: ANN001
-        self._on_item(MissionItem.from_msg(msg), msg, addr)
-
-    def _gcs_mission_item(self, msg, addr) -> None:  # noqa: ANN001
-        from ftc_autopilot.mission import GLOBAL_FRAMES
-
-        scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1e4
-        if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
-            it = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
-                             msg.param1, msg.param2, msg.param3, msg.param4, 2**31 - 1, 2**31 - 1,
-                             float("inf"))
-        else:
-            it = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
-                             msg.param1, msg.param2, msg.param3, msg.param4,
-                             int(round(msg.x * scale)), int(round(msg.y * scale)), msg.z)
-        self._on_item(it, msg, addr)
-
-    def _on_item(self, it: MissionItem, msg, addr) -> None:  # noqa: ANN001
-        up = self.upload
-        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
-            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
-            return
-        if up is None or addr != self.upload_peer:
-            self.counters.bump("mission_item_unexpected")
-            return
-        what, result = up.on_item(it, time.monotonic())
-        if what == "request":
-            self.send_gcs(up.request(time.monotonic()), addr)
-        elif what == "ack":
-            self._mission_ack(addr, msg, result)  # type: ignore[arg-type]
-            if result == M.MAV_MISSION_ACCEPTED:
-                self.mission.replace(up.items)
-                self.text(f"Mission of {len(up.items)} items accepted")
+    def _emit(self, out: list[Reply | Notice]) -> None:
+        for o in out:
+            if isinstance(o, Reply):
+                self.send_gcs(o.msg, o.to)
             else:
-                self.text(f"Mission item {it.seq} refused (result {result}); previous kept",
-                          M.MAV_SEVERITY_WARNING)
-            self.upload = None
-
-    def _gcs_mission_request_list(self, msg, addr) -> None:  # noqa: ANN001
-        if getattr(msg, "mission_type", 0) != M.MAV_MISSION_TYPE_MISSION:
-            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
-            return
-        self.send_gcs(M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                      len(self.mission.items),
-                                                      M.MAV_MISSION_TYPE_MISSION), addr)
-
-    def _gcs_mission_request_int(self, msg, addr) -> None:  # noqa: ANN001
-        if not 0 <= msg.seq < len(self.mission.items):
-            self._mission_ack(addr, msg, M.MAV_MISSION_INVALID_SEQUENCE)
-            return
-        self.send_gcs(self.mission.items[msg.seq].to_msg(msg.get_srcSystem(), msg.get_srcComponent()),
-                      addr)
-
-    def _gcs_mission_request(self, msg, addr) -> None:  # noqa: ANN001
-        from ftc_autopilot.mission import GLOBAL_FRAMES
-
-        if not 0 <= msg.seq < len(self.mission.items):
-            self._mission_ack(addr, msg, M.MAV_MISSION_INVALID_SEQUENCE)
-            return
-        it = self.mission.items[msg.seq]
-        scale = 1e-7 if it.frame in GLOBAL_FRAMES else 1e-4
-        self.send_gcs(M.MAVLink_mission_item_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), it.seq, it.frame, it.command, it.current,
-            it.autocontinue, it.param1, it.param2, it.param3, it.param4, it.x * scale,
-            it.y * scale, it.z, M.MAV_MISSION_TYPE_MISSION), addr)
-
-    def _gcs_mission_ack(self, msg, addr) -> None:  # noqa: ANN001
-        pass  # the end of a download: nothing to do
-
-    def _gcs_mission_clear_all(self, msg, addr) -> None:  # noqa: ANN001
-        if getattr(msg, "mission_type", 0) not in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_ALL):
-            self._mission_ack(addr, msg, M.MAV_MISSION_UNSUPPORTED)
-            return
-        if self.nav.mode == Mode.MISSION and self.nav.flying:
-            self._mission_ack(addr, msg, M.MAV_MISSION_DENIED)
-            self.text("Mission clear denied: flying it", M.MAV_SEVERITY_WARNING)
-            return
-        self.mission.replace([])
-        self._mission_ack(addr, msg, M.MAV_MISSION_ACCEPTED)
+                self.text(o.text, o.severity)
 
     def _gcs_mission_set_current(self, msg, addr) -> None:  # noqa: ANN001
         if not 0 <= msg.seq < len(self.mission.items):
@@ -1083,6 +1056,11 @@ class Autopilot:
                 if self.connect_hil(timeout_s=0.2):
                     self.text("Simulator reconnected", M.MAV_SEVERITY_NOTICE)
         return 0
+
+
+def _motor_instances(inst: float) -> range:
+    """INJECT_FAILURE instance: 1..4 one rotor, 0 all of them (0-based indices)."""
+    return range(4) if int(inst) == 0 else range(int(inst) - 1, int(inst))
 
 
 def _param_name(raw) -> str:  # noqa: ANN001

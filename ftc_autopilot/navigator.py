@@ -44,6 +44,7 @@ class Navigator:
         self.piece_t0 = 0.0
         self.plan: list[tuple[str, list[int], dict]] = []
         self.flying = False
+        self.takeoff_alt = float("nan")  # the altitude of the take-off in progress
         self.last_sp: Setpoint | None = None
         self.events: list[Event] = []
         self.landed_since: float | None = None
@@ -89,6 +90,7 @@ class Navigator:
         self.mode = Mode.TAKEOFF
         self.flying = True
         top = (pos[0], pos[1], max(alt, pos[2]))
+        self.takeoff_alt = alt  # asked for (a repeat of the same takeoff is not a new one)
         self._start([Piece(Quintic.rest_to_rest(tuple(pos), top, yaw, self.cfg["tko_spd"], 2.0))], t)
         self._text(f"Takeoff to {top[2]:.1f} m")
 

@@ -40,6 +40,7 @@ class Gcs:
     texts: list[str] = field(default_factory=list)  # every STATUSTEXT seen, in order
     tlog: Any = None
     send_heartbeats: bool = True  # False: play a ground station that has gone away
+    retry_s: float = 1.0  # a request without its answer is sent again after this long
 
     @classmethod
     def open(cls, url: str, source_system: int = 255, source_component: int = 190,
@@ -131,11 +132,21 @@ class Gcs:
 
     # -- commands -------------------------------------------------------------------------------
     def command(self, cmd: int, *params: float, timeout: float = 5.0, retries: int = 2) -> int:
+        """COMMAND_LONG with the command protocol's retries: each attempt waits `timeout` for
+        its COMMAND_ACK and the next one goes out with `confirmation` incremented.
+        IN_PROGRESS is not an answer: the final one follows, so the wait starts again."""
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range(retries + 1):
-            self.conn.mav.command_long_send(*self.target, cmd, attempt, *p)
-            ack = self.recv("COMMAND_ACK", timeout, lambda m: m.command == cmd)
-            if ack is not None:
+            self.conn.mav.command_long_send(*self.target, cmd, min(attempt, 255), *p)
+            end = time.monotonic() + timeout
+            while True:
+                ack = self.recv("COMMAND_ACK", max(0.0, end - time.monotonic()),
+                                lambda m: m.command == cmd)
+                if ack is None:
+                    break
+                if ack.result == M.MAV_RESULT_IN_PROGRESS:
+                    end = time.monotonic() + timeout
+                    continue
                 return int(ack.result)
         raise GcsError(f"command {cmd} not acknowledged")
 
@@ -168,69 +179,126 @@ class Gcs:
 
     # -- parameters ------------------------------------------------------------------------------
     def param_set(self, name: str, value: float, timeout: float = 3.0) -> float:
-        """Set and return the value the vehicle reports back (equal to value when accepted)."""
+        """Set and return the value the vehicle reports back (equal to value when accepted).
+
+        The PARAM_SET is sent again every `retry_s` until the PARAM_VALUE echo comes (a set
+        is idempotent), for up to `timeout`."""
         is_int = float(value).is_integer() and name in ("FTC_CTRL", "FTC_GCS_ACT", "SIM_ENGINE_FAIL",
                                                          "SIM_GUST_ENA")
         ptype = M.MAV_PARAM_TYPE_INT32 if is_int else M.MAV_PARAM_TYPE_REAL32
-        self.conn.mav.param_set_send(*self.target, name.encode(), float(value), ptype)
-        m = self.recv("PARAM_VALUE", timeout, lambda m: m.param_id == name)
-        if m is None:
-            raise GcsError(f"no PARAM_VALUE for {name}")
-        return float(m.param_value)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.conn.mav.param_set_send(*self.target, name.encode(), float(value), ptype)
+            m = self.recv("PARAM_VALUE", min(self.retry_s, max(0.0, end - time.monotonic())),
+                          lambda m: m.param_id == name)
+            if m is not None:
+                return float(m.param_value)
+        raise GcsError(f"no PARAM_VALUE for {name}")
 
     def param_get(self, name: str, timeout: float = 3.0) -> float:
-        self.conn.mav.param_request_read_send(*self.target, name.encode(), -1)
-        m = self.recv("PARAM_VALUE", timeout, lambda m: m.param_id == name)
-        if m is None:
-            raise GcsError(f"parameter {name} not answered")
-        return float(m.param_value)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.conn.mav.param_request_read_send(*self.target, name.encode(), -1)
+            m = self.recv("PARAM_VALUE", min(self.retry_s, max(0.0, end - time.monotonic())),
+                          lambda m: m.param_id == name)
+            if m is not None:
+                return float(m.param_value)
+        raise GcsError(f"parameter {name} not answered")
 
     def param_list(self, timeout: float = 5.0) -> dict[str, float]:
+        """The whole list, as QGC reads it: PARAM_REQUEST_LIST, then each index the stream
+        lost asked for by PARAM_REQUEST_READ until all are in or `timeout` has passed."""
         self.conn.mav.param_request_list_send(*self.target)
-        out: dict[str, float] = {}
-        count = None
+        by_index: dict[int, tuple[str, float]] = {}
+        count: int | None = None
         end = time.monotonic() + timeout
-        while time.monotonic() < end and (count is None or len(out) < count):
-            m = self.recv("PARAM_VALUE", 1.0)
+        quiet = min(self.retry_s, 1.0)
+        while time.monotonic() < end and (count is None or len(by_index) < count):
+            m = self.recv("PARAM_VALUE", quiet)
             if m is not None:
-                out[m.param_id] = float(m.param_value)
+                by_index[m.param_index] = (m.param_id, float(m.param_value))
                 count = m.param_count
-        return out
+                continue
+            if count is None:  # the request itself, or every answer, was lost
+                self.conn.mav.param_request_list_send(*self.target)
+                continue
+            for idx in [i for i in range(count) if i not in by_index][:8]:
+                self.conn.mav.param_request_read_send(*self.target, b"", idx)
+        return dict(by_index.values())
 
     # -- missions ---------------------------------------------------------------------------------
     def upload(self, items: Sequence[MissionItem], timeout: float = 5.0) -> int:
-        """Upload with the standard handshake; returns the MISSION_ACK result."""
-        self.conn.mav.mission_count_send(*self.target, len(items), M.MAV_MISSION_TYPE_MISSION)
+        """Upload with the standard handshake; returns the MISSION_ACK result.
+
+        As QGC does on a lossy link: whatever was sent last (MISSION_COUNT before the first
+        request, else the item last asked for) is sent again after `retry_s` without an
+        answer, so a lost request, item or final ACK costs a retry, not the upload; after
+        `timeout` without a useful answer it gives up. An ACCEPTED ACK counts only once the
+        last item has been sent (a late copy of an earlier upload's ACK is not this one's).
+        """
+        n = len(items)
+        self.conn.mav.mission_count_send(*self.target, n, M.MAV_MISSION_TYPE_MISSION)
+        last_seq: int | None = None
+        sent_last = False
+        deadline = time.monotonic() + timeout
         while True:
-            m = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout)
+            m = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"],
+                          min(self.retry_s, max(0.0, deadline - time.monotonic())),
+                          lambda m: getattr(m, "mission_type", 0) == M.MAV_MISSION_TYPE_MISSION)
             if m is None:
-                raise GcsError("mission upload: the vehicle stopped answering")
+                if time.monotonic() >= deadline:
+                    raise GcsError("mission upload: the vehicle stopped answering"
+                                   + (" after the last item; it may hold the new mission"
+                                      if sent_last else ""))
+                if last_seq is None:
+                    self.conn.mav.mission_count_send(*self.target, n, M.MAV_MISSION_TYPE_MISSION)
+                else:
+                    self.conn.mav.send(items[last_seq].to_msg(*self.target))
+                continue
             if m.get_type() == "MISSION_ACK":
-                return int(m.type)
-            it = items[m.seq]
-            self.conn.mav.send(it.to_msg(*self.target))
+                if m.type != M.MAV_MISSION_ACCEPTED or sent_last:
+                    return int(m.type)
+                continue
+            if not 0 <= m.seq < n:
+                continue
+            deadline = time.monotonic() + timeout
+            last_seq = m.seq
+            sent_last = sent_last or m.seq == n - 1
+            self.conn.mav.send(items[m.seq].to_msg(*self.target))
 
     def download(self, timeout: float = 5.0) -> list[MissionItem]:
-        self.conn.mav.mission_request_list_send(*self.target, M.MAV_MISSION_TYPE_MISSION)
-        m = self.recv("MISSION_COUNT", timeout)
+        """MISSION_REQUEST_LIST, then each item by MISSION_REQUEST_INT, every request sent
+        again after `retry_s` without its answer, for up to `timeout` each."""
+        m = self._ask(lambda: self.conn.mav.mission_request_list_send(
+            *self.target, M.MAV_MISSION_TYPE_MISSION), "MISSION_COUNT", timeout,
+            lambda x: getattr(x, "mission_type", 0) == M.MAV_MISSION_TYPE_MISSION)
         if m is None:
             raise GcsError("mission download: no MISSION_COUNT")
         out = []
         for seq in range(m.count):
-            for _ in range(3):
-                self.conn.mav.mission_request_int_send(*self.target, seq, M.MAV_MISSION_TYPE_MISSION)
-                it = self.recv("MISSION_ITEM_INT", timeout / 3, lambda x, s=seq: x.seq == s)
-                if it is not None:
-                    out.append(MissionItem.from_msg(it))
-                    break
-            else:
+            it = self._ask(lambda s=seq: self.conn.mav.mission_request_int_send(
+                *self.target, s, M.MAV_MISSION_TYPE_MISSION), "MISSION_ITEM_INT", timeout,
+                lambda x, s=seq: x.seq == s)
+            if it is None:
                 raise GcsError(f"mission download: item {seq} not received")
+            out.append(MissionItem.from_msg(it))
         self.conn.mav.mission_ack_send(*self.target, M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION)
         return out
 
+    def _ask(self, send: Callable[[], None], answer: str, timeout: float,
+             cond: Callable | None = None):  # noqa: ANN202
+        """Send a request every retry_s until its answer comes or timeout passes."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            send()
+            m = self.recv(answer, min(self.retry_s, max(0.0, end - time.monotonic())), cond)
+            if m is not None:
+                return m
+        return None
+
     def clear(self, timeout: float = 5.0) -> int:
-        self.conn.mav.mission_clear_all_send(*self.target, M.MAV_MISSION_TYPE_MISSION)
-        m = self.recv("MISSION_ACK", timeout)
+        m = self._ask(lambda: self.conn.mav.mission_clear_all_send(
+            *self.target, M.MAV_MISSION_TYPE_MISSION), "MISSION_ACK", timeout)
         if m is None:
             raise GcsError("mission clear: no MISSION_ACK")
         return int(m.type)

@@ -198,9 +198,16 @@ def test_abandoned_upload_keeps_previous_mission(vehicle):
         g.conn.mav.send(second[req.seq].to_msg(*g.target))
     g.recv("MISSION_REQUEST_INT", 5)  # ... and then the GCS goes silent
     t0 = time.monotonic()
-    ack = g.recv("MISSION_ACK", 10)
-    assert ack.type == M.MAV_MISSION_OPERATION_CANCELLED
-    assert time.monotonic() - t0 >= 1.0  # 5 retries 250 ms apart
+    requests = 0
+    while True:
+        m = g.recv(["MISSION_ACK", "MISSION_REQUEST_INT"], 10)
+        if m.get_type() == "MISSION_ACK":
+            break
+        requests += 1
+    assert m.type == M.MAV_MISSION_OPERATION_CANCELLED
+    # PX4's rule: re-requested every 250 ms until the ground station has been silent 5 s
+    assert time.monotonic() - t0 >= 4.5
+    assert requests >= 10
     assert same_items(g.download(), first)
 
 
