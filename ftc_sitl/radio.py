@@ -302,10 +302,18 @@ class _Trial:
 
     def _cmd(self, name: str, cmd: int, *params: float, effect: Callable[[], bool]) -> bool:
         self.res.commands_total += 1
-        try:
-            result = self.gcs.command(cmd, *params, timeout=QGC_RETRY_S, retries=15)
-        except GcsError:
-            return False  # never acknowledged: the ground station says it does not know
+        end = time.monotonic() + 10.0
+        while True:
+            mark = len(self.gcs.texts)
+            try:
+                result = self.gcs.command(cmd, *params, timeout=QGC_RETRY_S, retries=15)
+            except GcsError:
+                return False  # never acknowledged: the ground station says it does not know
+            # "denied: retry ..." (real time, link still being measured): as an operator would
+            if (result != M.MAV_RESULT_DENIED or time.monotonic() > end
+                    or self.gcs.text_since(mark, "retry", 0.3) is None):
+                break
+            time.sleep(0.3)
         ok = result == M.MAV_RESULT_ACCEPTED
         if ok and effect():
             self.res.commands_ok += 1

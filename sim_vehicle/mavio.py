@@ -129,7 +129,12 @@ class Codec:
             # pymavlink only adds 1 per frame; keep the stamp on the wall clock, or a ground
             # station joining later finds this stream "more than a minute old" and drops it
             sg.timestamp = max(sg.timestamp + 1, _stamp_now())
-        return msg.pack(self.tx)
+        data = msg.pack(self.tx)
+        # pymavlink advances the packet sequence in MAVLink.send(), not in pack(): without
+        # this every frame went out as seq 0, and a ground station's link-loss count (QGC,
+        # MAVProxy) or a receiver's duplicate detection had nothing to go on
+        self.tx.seq = (self.tx.seq + 1) % 256
+        return data
 
     def feed_datagram(self, data: bytes) -> list[MAVLinkMessage]:
         """Decode one UDP datagram: whatever it leaves half-parsed is dropped with it.
