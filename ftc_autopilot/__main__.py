@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 
 from ftc_autopilot.autopilot import Autopilot, AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
+from ftc_autopilot.links import PortInUse
 from sim_vehicle.mavio import prepare_process
 from sim_vehicle.params import ProfileError, load_profile
 
@@ -19,7 +21,21 @@ def parse_endpoint(text: str, default_kind: str) -> tuple[str, str, int]:
         parts = [default_kind, *parts]
     if len(parts) != 3 or parts[0] not in ("udpout", "udpin", "udp", "tcp"):
         raise ValueError(f"endpoint {text!r}: expected KIND:HOST:PORT (udpout, udpin, tcp)")
+    if not parts[2].isdigit() or not 0 <= int(parts[2]) <= 65535:
+        raise ValueError(f"endpoint {text!r}: the port must be a number in 0..65535")
     return parts[0], parts[1], int(parts[2])
+
+
+def parse_host_port(text: str, option: str) -> tuple[str, int]:
+    """'HOST:PORT' (or a bare PORT on 127.0.0.1) for a local bind."""
+    host, _, port = text.rpartition(":")
+    try:
+        num = int(port)
+    except ValueError:
+        raise ValueError(f"{option} {text!r}: expected HOST:PORT, e.g. 127.0.0.1:18570") from None
+    if not 0 <= num <= 65535:
+        raise ValueError(f"{option} {text!r}: port outside 0..65535")
+    return host or "127.0.0.1", num
 
 
 def read_key(path: str) -> bytes:
@@ -39,20 +55,33 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-autopilot", description=__doc__)
     ap.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator (HIL) endpoint")
     ap.add_argument("--gcs", default="udpout:127.0.0.1:14550",
-                    help="ground station: udpout:HOST:PORT (send there, answer senders) or "
-                         "udpin:HOST:PORT (listen there)")
+                    help="GCS instance: udpout:HOST:PORT (stream there and to every peer that "
+                         "talks to --gcs-bind) or udpin:HOST:PORT (listen there, answer peers); "
+                         "default %(default)s, where QGroundControl listens")
+    ap.add_argument("--gcs-bind", default="127.0.0.1:18570",
+                    help="local HOST:PORT of the GCS instance (PX4's 18570; 0: any free port); "
+                         "ftc-gcs commands connect here. Default %(default)s")
+    ap.add_argument("--api", default="udpout:127.0.0.1:14540",
+                    help="API/offboard instance as PX4's (MAVSDK listens on 14540), or 'none'. "
+                         "Default %(default)s")
+    ap.add_argument("--api-bind", default="127.0.0.1:14580",
+                    help="local HOST:PORT of the API instance (PX4's 14580). Default %(default)s")
     ap.add_argument("--profile", default="quad_tw5", help="nominal vehicle model")
     ap.add_argument("--controller", choices=CONTROLLERS, default="mpso_rbf",
                     help="initial FTC_CTRL")
     ap.add_argument("--shapes", default="tuned", help="RBF shapes: tuned, grid or a YAML path")
     ap.add_argument("--state-source", choices=("odometry", "hil_state"), default="odometry")
-    ap.add_argument("--home", default="47.397742,8.545594,488.0", help="lat,lon,alt_amsl")
+    ap.add_argument("--home", default=None,
+                    help="lat,lon,alt_amsl of home (default: from the simulator's first GPS "
+                         "fix, as PX4; PX4's 47.397742,8.545594,488 until then)")
     ap.add_argument("--sysid", type=int, default=1)
     ap.add_argument("--signing-key", default=None,
                     help="MAVLink 2 signing key file (64 hex digits or 32 raw bytes) for the GCS "
                          "link; SETUP_SIGNING writes new keys there")
-    ap.add_argument("--exit-on-sim-close", action="store_true")
-    ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--exit-on-sim-close", action="store_true",
+                    help="exit when the simulator closes the link (default: reconnect)")
+    ap.add_argument("--verbose", action="store_true",
+                    help="print every STATUSTEXT (arming, refusals, failsafes) on stderr")
     args = ap.parse_args(argv)
     try:
         kind, host, port = parse_endpoint(args.sim, "tcp")
@@ -61,22 +90,34 @@ def main(argv: list[str] | None = None) -> int:
         gkind, ghost, gport = parse_endpoint(args.gcs, "udpout")
         if gkind == "tcp":
             raise ValueError("--gcs must be udpout:... or udpin:...")
-        home = tuple(float(v) for v in args.home.split(","))
+        gbind = parse_host_port(args.gcs_bind, "--gcs-bind")
+        api = None if args.api == "none" else parse_endpoint(args.api, "udpout")
+        if api is not None and api[0] != "udpout":
+            raise ValueError("--api must be udpout:HOST:PORT or none")
+        abind = parse_host_port(args.api_bind, "--api-bind")
+        home = tuple(float(v) for v in (args.home or "47.397742,8.545594,488.0").split(","))
+        if len(home) != 3 or not all(math.isfinite(v) for v in home):
+            raise ValueError(f"--home {args.home!r}: expected lat,lon,alt_amsl")
         params = load_profile(args.profile)
         key = read_key(args.signing_key) if args.signing_key and os.path.exists(args.signing_key) else None
     except (ValueError, ProfileError, OSError) as exc:
         print(f"ftc-autopilot: {exc}", file=sys.stderr)
         return 2
+    target: tuple[str, int] | None = (ghost, gport)
     if gkind == "udpin":
-        target, bind = (ghost, gport), (ghost, gport)
-    else:
-        target, bind = (ghost, gport), ("127.0.0.1" if ghost.startswith("127.") else "0.0.0.0", 0)
-    opts = AutopilotOptions(hil=(host, port), gcs_target=target, gcs_bind=bind, sysid=args.sysid,
-                            home=home, state_source=args.state_source,  # type: ignore[arg-type]
+        target, gbind = None, (ghost, gport)
+    opts = AutopilotOptions(hil=(host, port), gcs_target=target, gcs_bind=gbind,
+                            api_target=None if api is None else (api[1], api[2]), api_bind=abind,
+                            sysid=args.sysid,
+                            home=home, home_from_sim=args.home is None, state_source=args.state_source,  # type: ignore[arg-type]
                             controller=args.controller, shapes=args.shapes, verbose=args.verbose,
                             exit_on_hil_close=args.exit_on_sim_close, signing_key=key,
                             signing_key_file=args.signing_key)
-    ap_ = Autopilot(params, opts)
+    try:
+        ap_ = Autopilot(params, opts)
+    except PortInUse as exc:
+        print(f"ftc-autopilot: {exc}", file=sys.stderr)
+        return 2
 
     prepare_process(ap_)
     return ap_.run()

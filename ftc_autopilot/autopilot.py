@@ -22,6 +22,7 @@ from ftc_autopilot.commands import CommandLedger
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
+from ftc_autopilot.links import GcsLink
 from ftc_autopilot.mission import MissionService, Notice, Reply
 from ftc_autopilot.modes import Mode, custom_mode, decode_custom_mode
 from ftc_autopilot.navigator import Navigator
@@ -60,11 +61,14 @@ UNSIGNED_OK = frozenset({
 @dataclass
 class AutopilotOptions:
     hil: tuple[str, int] = ("127.0.0.1", 4560)
-    gcs_target: tuple[str, int] = ("127.0.0.1", 14550)
+    gcs_target: tuple[str, int] | None = ("127.0.0.1", 14550)  # None: answer peers only
     gcs_bind: tuple[str, int] = ("127.0.0.1", 0)
+    api_target: tuple[str, int] | None = None  # PX4's API/offboard instance (14540)
+    api_bind: tuple[str, int] = ("127.0.0.1", 0)
     sysid: int = 1
     compid: int = 1
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    home_from_sim: bool = False  # take home from the simulator's first GPS fix (no --home)
     state_source: str = "odometry"  # odometry | hil_state
     controller: str = "mpso_rbf"
     shapes: str = "tuned"
@@ -101,9 +105,11 @@ class Autopilot:
         self.params.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.sim_values = simparams.defaults()
         self.sim_confirmed: set[str] = set()  # names the simulator has reported
-        unused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
+        unused = {M.MAVLINK_MSG_ID_HIL_SENSOR,
                   M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION if opts.state_source == "odometry"
                   else M.MAVLINK_MSG_ID_ODOMETRY}
+        if not opts.home_from_sim:
+            unused.add(M.MAVLINK_MSG_ID_HIL_GPS)
         self.hil_codec = Codec(opts.sysid, opts.compid, frozenset(unused))
         self.pred = DelayPredictor(params, build_config(opts.controller, params.name).dt_s)
         self.next_timesync_wall = 0.0
@@ -125,7 +131,6 @@ class Autopilot:
         self.sp_t = 0.0
         self.last_state_wall: float | None = None
         self.hil_lost = False
-        self.gcs_peers: dict[tuple[str, int], float] = {}
         self.last_gcs_hb_wall: float | None = None
         self.gcs_lost = False
         self.gcs_lost_t: float | None = None
@@ -136,12 +141,17 @@ class Autopilot:
         self.pending_params: dict[str, Pending] = {}
         self.pending_cmds: list[Pending] = []
         self.ledger = CommandLedger()
+        self._armed_idle_t: float | None = None  # since when armed on the ground
         self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # INJECT_FAILURE state the simulator confirmed
         self.counters = Counters()
         self.hil: socket.socket | None = None
-        self.gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.gcs.bind(opts.gcs_bind)
-        self.gcs.setblocking(False)
+        self.links = [GcsLink("GCS", opts.gcs_bind, opts.gcs_target, "--gcs-bind")]
+        if opts.api_target is not None:
+            try:
+                self.links.append(GcsLink("API", opts.api_bind, opts.api_target, "--api-bind"))
+            except OSError:
+                self.links[0].close()
+                raise
         self.stop = False
         self.status_emergency = False
         self.last_rotor = (0.0, 0.0, 0.0, 0.0)
@@ -159,30 +169,28 @@ class Autopilot:
     # -- sending ------------------------------------------------------------------------------
     def send_gcs(self, msg: mavlink.MAVLink_message, to: tuple[str, int] | None = None) -> None:
         data = self.gcs_codec.pack(msg)
-        if to is None and self._batch is not None:
+        if to is not None:  # an answer: to the peer that asked, on the link it asked on
+            link = next((lk for lk in self.links if to in lk.peers), self.links[0])
+            link.sendto(data, to)
+            return
+        if self._batch is not None:
             self._batch.append(data)  # one datagram per tick for the streams
             return
-        targets = [to] if to is not None else (list(self.gcs_peers) or [self.o.gcs_target])
-        for addr in targets:
-            self._sendto(data, addr)
-
-    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
-        try:
-            self.gcs.sendto(data, addr)
-        except OSError:
-            pass  # a ground station that is not there yet is not an error
+        for link in self.links:
+            for addr in link.stream_targets():
+                link.sendto(data, addr)
 
     def _flush(self) -> None:
         batch, self._batch = self._batch, None
         if not batch:
             return
-        targets = list(self.gcs_peers) or [self.o.gcs_target]
+        targets = [(lk, a) for lk in self.links for a in lk.stream_targets()]
         chunk: list[bytes] = []
         size = 0
         for data in batch + [b""]:
             if (not data or size + len(data) > 1400) and chunk:
-                for addr in targets:
-                    self._sendto(b"".join(chunk), addr)
+                for link, addr in targets:
+                    link.sendto(b"".join(chunk), addr)
                 chunk, size = [], 0
             if data:
                 chunk.append(data)
@@ -296,10 +304,26 @@ class Autopilot:
                 self.pred.add_rtt((time.monotonic_ns() - msg.ts1) * 1e-9)
         elif t == "STATUSTEXT":
             self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
-        elif t in ("HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION", "ODOMETRY"):
+        elif t == "HIL_GPS":
+            self._home_from_gps(msg)
+        elif t in ("HIL_SENSOR", "HIL_STATE_QUATERNION", "ODOMETRY"):
             pass
         else:
             self.counters.bump(f"hil:{t}")
+
+    def _home_from_gps(self, msg: mavlink.MAVLink_message) -> None:
+        """Home (the local frame's geodetic origin) from the simulator's GPS, as PX4 takes it:
+        the fix less the local position at that moment, so that `sim-vehicle --home` alone
+        moves what every ground station sees."""
+        if not self.o.home_from_sim or self.x is None or msg.fix_type < 3:
+            return
+        here = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+        x = self.x
+        self.o.home = fr.enu_to_geodetic((-x[0], -x[2], -x[4]), here)
+        self.o.home_from_sim = False
+        self.hil_codec.skip_ids = self.hil_codec.skip_ids | {M.MAVLINK_MSG_ID_HIL_GPS}
+        lat, lon, alt = self.o.home
+        self.text(f"Home from GPS: {lat:.7f} {lon:.7f} {alt:.1f} m")
 
     # -- the control tick ----------------------------------------------------------------------
     def tick(self, t: float) -> None:
@@ -348,8 +372,24 @@ class Autopilot:
             self._nav_events()
             self._telemetry(t)
             self._gcs_loss_check(t)
+            self._preflight_disarm(t)
         finally:
             self._flush()
+
+    def _preflight_disarm(self, t: float) -> None:
+        """PX4's COM_DISARM_PRFLT: armed on the ground without taking off for FTC_DISARM_PRE
+        (simulated) seconds: disarm. 0 switches it off."""
+        limit = self.params.values["FTC_DISARM_PRE"]
+        if not self.armed or self.nav.flying:
+            self._armed_idle_t = None
+            return
+        if self._armed_idle_t is None:
+            self._armed_idle_t = t
+        elif limit > 0.0 and t - self._armed_idle_t >= limit:
+            self.armed = False
+            self._armed_idle_t = None
+            self.text(f"Disarmed: no takeoff within {limit:g} s (FTC_DISARM_PRE)",
+                      M.MAV_SEVERITY_NOTICE)
 
     def _playout_request(self, comp: bool) -> None:
         """Ask the simulator for a playout delay that covers the measured round trip (only
@@ -439,9 +479,8 @@ class Autopilot:
                 self.send_gcs(M.MAVLink_command_ack_message(pend.command, M.MAV_RESULT_FAILED, 0, 0,
                                                             pend.src[0], pend.src[1]), pend.reply_to)
         self._emit(self.missions.on_timer(now))
-        for addr, seen in list(self.gcs_peers.items()):
-            if now - seen > 30.0:
-                del self.gcs_peers[addr]
+        for link in self.links:
+            link.expire(now)
         refused = self.gcs_codec.refused
         if refused > self._refused_seen and now - self._refused_told > 5.0:
             self.text(f"Signing: refused {refused - self._refused_seen} unsigned/bad frame(s)",
@@ -544,7 +583,6 @@ class Autopilot:
 
     # -- GCS side -------------------------------------------------------------------------------------
     def on_gcs(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
-        self.gcs_peers[addr] = time.monotonic()
         t = msg.get_type()
         if t == "HEARTBEAT":
             if msg.type == M.MAV_TYPE_GCS or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
@@ -1010,16 +1048,25 @@ class Autopilot:
         self.text("MAVLink signing on", M.MAV_SEVERITY_NOTICE)
 
     # -- the loop ------------------------------------------------------------------------------------
+    def _read_gcs(self, link: GcsLink) -> None:
+        for _ in range(64):
+            try:
+                data, addr = link.sock.recvfrom(65536)
+            except OSError:  # nothing more (or a refused earlier send reported here)
+                break
+            link.heard(addr, time.monotonic())
+            for m in self.gcs_codec.feed_datagram(data):
+                self.on_gcs(m, addr)
+
     def run(self, max_wall_s: float | None = None) -> int:
-        print(f"ftc-autopilot: connecting to simulator tcp:{self.o.hil[0]}:{self.o.hil[1]}; GCS "
-              f"udpout {self.o.gcs_target[0]}:{self.o.gcs_target[1]} from port "
-              f"{self.gcs.getsockname()[1]}", flush=True)
+        print(f"ftc-autopilot: connecting to simulator tcp:{self.o.hil[0]}:{self.o.hil[1]}; "
+              + "; ".join(lk.describe() for lk in self.links), flush=True)
         if not self.connect_hil():
             print("ftc-autopilot: simulator not reachable", flush=True)
             return 1
         end = None if max_wall_s is None else time.monotonic() + max_wall_s
         while not self.stop and (end is None or time.monotonic() < end):
-            socks = [self.gcs] + ([self.hil] if self.hil is not None else [])
+            socks = [lk.sock for lk in self.links] + ([self.hil] if self.hil is not None else [])
             r, _, _ = select.select(socks, [], [], 0.05)
             if self.hil is not None and self.hil in r:
                 try:
@@ -1038,16 +1085,9 @@ class Autopilot:
                             self.on_hil(m)
                         except (ValueError, OverflowError, TypeError, IndexError, KeyError):
                             self.counters.bump(f"hil_error:{m.get_type()}")
-            if self.gcs in r:
-                for _ in range(64):
-                    try:
-                        data, addr = self.gcs.recvfrom(65536)
-                    except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                        break
-                    except OSError:
-                        break
-                    for m in self.gcs_codec.feed_datagram(data):
-                        self.on_gcs(m, addr)
+            for link in self.links:
+                if link.sock in r:
+                    self._read_gcs(link)
             now = time.monotonic()
             if now - self._last_checks >= 0.01:  # wall-clock timers need no finer grain
                 self._last_checks = now

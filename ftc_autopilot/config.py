@@ -23,11 +23,16 @@ _GAIN_FIELDS = {f.name for f in fields(ChannelGains)}
 
 
 def _read_yaml(path: str | Path | None, default: str) -> dict[str, Any]:
-    if path is None:
-        text = (resources.files("ftc_autopilot") / default).read_text()
-    else:
-        text = Path(path).read_text()
-    data = yaml.safe_load(text)
+    try:
+        if path is None:
+            text = (resources.files("ftc_autopilot") / default).read_text()
+        else:
+            text = Path(path).read_text()
+        data = yaml.safe_load(text)
+    except OSError as exc:
+        raise ConfigError(f"{path or default}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path or default}: not YAML ({exc})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path or default}: expected a mapping at the top level")
     return data

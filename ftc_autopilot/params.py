@@ -38,7 +38,12 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_XY_SPD", 1.0, 0.1, 10.0, doc="transit speed between legs, m/s"),
         ParamDef("FTC_RTL_ALT", 3.0, 0.5, 100.0, doc="return altitude above home, m"),
         ParamDef("FTC_GCS_TO", 5.0, 1.0, 60.0, doc="GCS heartbeat loss timeout, s (wall)"),
-        ParamDef("FTC_GCS_ACT", 1, 0, 2, True, doc="GCS loss: 0 none, 1 hold then land, 2 RTL"),
+        ParamDef("FTC_GCS_ACT", 0, 0, 2, True,
+                 doc="GCS heartbeat lost while flying: 0 nothing (default, as PX4 NAV_DLL_ACT and "
+                     "ArduPilot FS_GCS_ENABLE ship), 1 hold then land, 2 RTL"),
+        ParamDef("FTC_DISARM_PRE", 10.0, 0.0, 600.0,
+                 doc="armed on the ground without a takeoff this long: disarm, s (PX4's "
+                     "COM_DISARM_PRFLT; 0 off)"),
         ParamDef("FTC_GCS_HOLD", 10.0, 0.0, 600.0, doc="hold this long before landing, s"),
         ParamDef("FTC_HIL_TO", 0.5, 0.05, 5.0, doc="simulator state timeout, s"),
         ParamDef("FTC_DLY_COMP", 1, 0, 1, True,

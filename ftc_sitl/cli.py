@@ -20,11 +20,14 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ftc_autopilot.config import ConfigError, build_config
 from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_sitl.flightlog import FlightLog
+from ftc_sitl.gcs import GcsError
 from ftc_sitl.metrics import Metrics, format_table, score
 from ftc_sitl.plot import plot_flight
 from ftc_sitl.scenario import Scenario, ScenarioError, load_scenario
+from ftc_sitl.sitl import SitlError
 from sim_vehicle.simulator import InitialState
 
 
@@ -58,7 +61,8 @@ def fly(sc: Scenario, controller: str, offline: bool, workdir: Path,
         return run_offline(sc, controller, shapes=args.shapes)
     from ftc_sitl.sitl import run_sitl
 
-    return run_sitl(sc, controller, workdir, realtime=args.realtime, verbose=args.verbose)
+    return run_sitl(sc, controller, workdir, realtime=args.realtime, verbose=args.verbose,
+                    shapes=args.shapes, speed=args.speed)
 
 
 def _outputs(args: argparse.Namespace, sc: Scenario, tag: str) -> Path:
@@ -85,10 +89,18 @@ def _report(rows: list[Metrics], scs: list[Scenario], json_path: Path) -> int:
 def _run(args: argparse.Namespace, controllers: list[str]) -> int:
     sc = load_scenario(args.mission)
     if args.duration is not None:
-        sc = replace(sc, duration_s=args.duration)
+        if not (math.isfinite(args.duration) and 0.0 < args.duration <= 3600.0):
+            raise ScenarioError(f"--duration {args.duration:g}: give seconds in (0, 3600]")
+        # the flight and its scoring both: SITL flies the helix the mission items describe
+        sc = replace(sc, duration_s=args.duration,
+                     helix=replace(sc.helix, duration_s=args.duration))
     if args.start_on_path:
         start = sc.helix.setpoint(0.0).pos_enu_m
         sc = replace(sc, initial=InitialState(start, sc.helix.yaw_rad, airborne=True))
+    if args.speed is not None and not (math.isfinite(args.speed) and 0.01 <= args.speed <= 1000):
+        raise ScenarioError(f"--speed {args.speed:g}: give a factor in [0.01, 1000]")
+    for c in controllers:  # a wrong --shapes file is an input error, found before flying
+        build_config(c, sc.vehicle, shapes=args.shapes)
     mode = "offline" if args.offline else "sitl"
     out = _outputs(args, sc, mode if len(controllers) > 1 else f"{controllers[0]}_{mode}")
     logs, rows = {}, []
@@ -118,15 +130,23 @@ def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
     shown = argv if argv is not None else sys.argv[1:]
     command = "ftc-sitl " + " ".join(shown)
 
+    failed: list[str] = []
+
     def progress(f) -> None:  # noqa: ANN001
         m = f.metrics
         res = f"CRASH {m.crash_t_s:.2f} s" if m.crashed else f"RMSE after {m.rmse_pos_after:.4f} m"
         print(f"{f.scenario.name:20s} {f.label:14s} {res:28s} {f.wall_s:5.1f} s", flush=True)
+        # the baselines are expected to lose some (the paper's point); the mission's own
+        # controller failing its mission's criteria is a failed reproduction
+        if f.controller == f.scenario.controller and f.failures:
+            failed.append(f"{f.scenario.name} {f.label}: {'; '.join(f.failures)}")
 
     path = reproduce(Path(args.out), names, sitl=args.sitl, duration_s=args.duration,
                      command=command, progress=progress)
     print(f"report: {path}")
-    return 0
+    for line in failed:
+        print(f"FAIL {line}")
+    return 1 if failed else 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -146,11 +166,16 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--plot", default=None, help="write the plot PNG here")
         p.add_argument("--out", default=None, help="output folder (default out/<mission>_...)")
         p.add_argument("--duration", type=float, default=None, help="override duration_s")
-        p.add_argument("--realtime", action="store_true", help="SITL: pace to the wall clock")
+        p.add_argument("--realtime", action="store_true",
+                       help="SITL: free-running real time (no lockstep), as a real vehicle")
+        p.add_argument("--speed", type=float, default=None,
+                       help="SITL: lockstep paced at this many times the wall clock "
+                            "(default: as fast as it goes)")
         p.add_argument("--start-on-path", action="store_true",
                        help="offline: start hovering at the helix start instead of the paper's "
                             "offset (no initial transient to pre-train the networks)")
-        p.add_argument("--verbose", action="store_true")
+        p.add_argument("--verbose", action="store_true",
+                       help="SITL: the children print every STATUSTEXT and event on stderr")
     rp = sub.add_parser("reproduce", help="every SPEC 6 scenario x controller, offline and "
                         "SITL; writes OUT/results.md and OUT/figures/")
     rp.add_argument("--out", default="docs")
@@ -174,9 +199,12 @@ def main(argv: list[str] | None = None) -> int:
                 raise ScenarioError(f"controller {sc_ctl!r} not in {CONTROLLERS}")
             return _run(args, [sc_ctl])
         return _run(args, list(CONTROLLERS))
-    except ScenarioError as exc:
+    except (ScenarioError, ConfigError) as exc:
         print(f"ftc-sitl: {exc}", file=sys.stderr)
         return 2
+    except (SitlError, GcsError) as exc:  # the flight could not be flown to its end
+        print(f"ftc-sitl: SITL flight failed: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

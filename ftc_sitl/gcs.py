@@ -41,6 +41,7 @@ class Gcs:
     tlog: Any = None
     send_heartbeats: bool = True  # False: play a ground station that has gone away
     retry_s: float = 1.0  # a request without its answer is sent again after this long
+    tlog_base_us: int = 0  # the tlog's epoch base; stamps add simulated time to it
 
     @classmethod
     def open(cls, url: str, source_system: int = 255, source_component: int = 190,
@@ -53,9 +54,22 @@ class Gcs:
         if tlog:
             # pymavlink's setup_logfile() writes nothing on UDP links (mavudp.recv_msg skips
             # it), so the standard tlog framing is written here: 8-byte big-endian
-            # microseconds since the epoch, then the message's raw bytes.
+            # microseconds, then the message's raw bytes; both directions, received frames
+            # stamped with the low two bits clear and sent ones with them set (MAVProxy's
+            # convention). The stamp is simulated time (from the vehicle's time_boot_ms) on
+            # an epoch base, so a 79 s flight spans 79 s in MAVExplorer even when lockstep
+            # flew it in 8.
             g.tlog = open(tlog, "wb")  # noqa: SIM115
+            g.tlog_base_us = int(time.time() * 1e6)
+            conn.mav.set_send_callback(g._log_sent)
         return g
+
+    def _stamp_us(self) -> int:
+        return self.tlog_base_us + int(round(self.t_sim * 1e6))
+
+    def _log_sent(self, m, *_args: object, **_kw: object) -> None:  # noqa: ANN001
+        if self.tlog is not None:
+            self.tlog.write(struct.pack(">Q", self._stamp_us() | 3) + m.get_msgbuf())
 
     @property
     def local_port(self) -> int:
@@ -93,12 +107,12 @@ class Gcs:
         return None
 
     def _track(self, m) -> None:  # noqa: ANN001
-        if self.tlog is not None and m.get_type() != "BAD_DATA":
-            self.tlog.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + m.get_msgbuf())
-        if m.get_type() == "STATUSTEXT":
-            self.texts.append(m.text)
         if m.get_srcSystem() == self.target[0] and hasattr(m, "time_boot_ms"):
             self.t_sim = max(self.t_sim, m.time_boot_ms * 1e-3)
+        if self.tlog is not None and m.get_type() != "BAD_DATA":
+            self.tlog.write(struct.pack(">Q", self._stamp_us() & ~3) + m.get_msgbuf())
+        if m.get_type() == "STATUSTEXT":
+            self.texts.append(m.text)
         if self.on_message is not None:
             self.on_message(m, self)
 

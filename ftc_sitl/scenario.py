@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +12,7 @@ import yaml
 
 from ftc_autopilot.reference import Helix
 from sim_vehicle.faults import Event, FaultError, parse_event
+from sim_vehicle.params import ProfileError, load_profile
 from sim_vehicle.simulator import InitialState
 
 
@@ -44,11 +46,47 @@ def load_scenario(path: str | Path) -> Scenario:
     return scenario_from_dict(raw, path)
 
 
+TOP_KEYS = ("name", "description", "vehicle", "controller", "trajectory", "duration_s",
+            "initial", "events", "seed", "onset_s", "pass", "expect_crash")
+REQUIRED_KEYS = ("trajectory", "duration_s")
+TRAJECTORY_KEYS = ("type", "radius_m", "omega_rad_s", "z0_m", "climb_m_s", "yaw_rad", "centre_m")
+INITIAL_KEYS = ("pos_enu_m", "yaw_rad", "airborne")
+
+
+def _check_keys(raw: dict, known: tuple[str, ...], where: str, path: Path) -> None:
+    """An unknown key is an error naming it and the nearest valid one (a typo must not run
+    a different experiment than the one written down)."""
+    for key in raw:
+        if key not in known:
+            near = difflib.get_close_matches(str(key), known, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(known)}"
+            raise ScenarioError(f"{path}: unknown key {key!r} in {where}{hint}")
+
+
+def _pass_keys() -> tuple[str, ...]:
+    from dataclasses import fields
+
+    from ftc_sitl.metrics import Metrics
+
+    return tuple(f.name for f in fields(Metrics))
+
+
 def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
     """A Scenario from a mission mapping (what a mission YAML holds); path names it in errors."""
     path = Path(path)
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{path}: expected a mapping")
+        raise ScenarioError(f"{path}: expected a mapping of mission keys")
+    _check_keys(raw, TOP_KEYS, "the mission", path)
+    for key in REQUIRED_KEYS:
+        if key not in raw:
+            raise ScenarioError(f"{path}: missing {key!r} (every mission needs "
+                                f"{' and '.join(REQUIRED_KEYS)}; see missions/nominal.yaml)")
+    for key, known in (("trajectory", TRAJECTORY_KEYS), ("initial", INITIAL_KEYS),
+                       ("pass", _pass_keys())):
+        sub = raw.get(key, {})
+        if not isinstance(sub, dict):
+            raise ScenarioError(f"{path}: {key!r} must be a mapping")
+        _check_keys(sub, known, f"'{key}'", path)
     try:
         tr = raw["trajectory"]
         if tr.get("type", "helix") != "helix":
@@ -65,13 +103,20 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
             pos_enu_m=tuple(float(v) for v in ini.get("pos_enu_m", (0.15, 0.15, 0.1))),  # type: ignore[arg-type]
             yaw_rad=float(ini.get("yaw_rad", 0.0)), airborne=bool(ini.get("airborne", True)))
         events = tuple(sorted((parse_event(e) for e in raw.get("events", [])), key=lambda e: e.t_s))
-    except (KeyError, TypeError, ValueError, FaultError) as exc:
+    except KeyError as exc:
+        raise ScenarioError(f"{path}: missing key {exc}") from exc
+    except (TypeError, ValueError, FaultError) as exc:
         raise ScenarioError(f"{path}: {exc}") from exc
     if not (duration > 0.0 and math.isfinite(duration)):
         raise ScenarioError(f"{path}: duration_s must be positive")
+    vehicle = str(raw.get("vehicle", "quad_tw5"))
+    try:
+        load_profile(vehicle)
+    except ProfileError as exc:
+        raise ScenarioError(f"{path}: vehicle: {exc}") from None
     onset = raw.get("onset_s", events[0].t_s if events else None)
     return Scenario(
-        name=str(raw.get("name", path.stem)), vehicle=str(raw.get("vehicle", "quad_tw5")),
+        name=str(raw.get("name", path.stem)), vehicle=vehicle,
         controller=str(raw.get("controller", "mpso_rbf")), helix=helix, duration_s=duration,
         initial=initial, events=events, seed=int(raw.get("seed", 0)),
         onset_s=None if onset is None else float(onset), criteria=dict(raw.get("pass", {})),

@@ -28,6 +28,7 @@ import numpy as np
 from ftc_autopilot.modes import Mode
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import Gcs, GcsError, helix_mission
+from ftc_sitl.offline import FLY_AWAY_M
 from ftc_sitl.scenario import Scenario
 from sim_vehicle import frames as fr
 from sim_vehicle.dynamics import mixer
@@ -37,6 +38,8 @@ from sim_vehicle.params import load_profile
 
 M = mavlink
 HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
+SILENT_S = 1.5  # wall seconds without a word from the autopilot: it is stuck or gone
+STALLED_S = 2.0  # wall seconds of simulated time standing still in flight: the simulator
 
 
 class SitlError(RuntimeError):
@@ -52,12 +55,14 @@ class Processes:
     controller: str
     seed: int = 0
     realtime: bool = False
+    speed: float | None = None  # paced at this factor; None: --fast (lockstep) or 1x (real time)
     verbose: bool = False
     sim: subprocess.Popen | None = None
     ap: subprocess.Popen | None = None
     sim_port: int = 0
     ap_gcs_port: int = 0
     extra_ap_args: list[str] = field(default_factory=list)
+    api_port: int | None = None  # the autopilot's API instance streams here (None: no API link)
     extra_sim_args: list[str] = field(default_factory=list)
     pin: bool = True
     # sim port -> port the autopilot connects to (a proxy in between); None: direct
@@ -76,6 +81,10 @@ class Processes:
                    "--exit-on-disconnect", *self.extra_sim_args]
         if self.realtime:
             sim_cmd.append("--realtime")
+        if self.speed is not None:
+            sim_cmd += ["--speed", f"{self.speed:g}"]
+        elif not self.realtime:
+            sim_cmd.append("--fast")  # lockstep, as fast as it goes
         if self.verbose:
             sim_cmd.append("--verbose")
         self.sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=None, env=env, text=True)
@@ -83,7 +92,10 @@ class Processes:
         hil_port = self.hil_via(self.sim_port) if self.hil_via is not None else self.sim_port
         ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{hil_port}",
                   "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--profile", self.vehicle,
-                  "--controller", self.controller, "--exit-on-sim-close", *self.extra_ap_args]
+                  "--controller", self.controller, "--exit-on-sim-close",
+                  "--gcs-bind", "127.0.0.1:0",  # any free port: several vehicles at once
+                  "--api", "none" if self.api_port is None else f"udpout:127.0.0.1:{self.api_port}",
+                  "--api-bind", "127.0.0.1:0", *self.extra_ap_args]
         if self.verbose:
             ap_cmd.append("--verbose")
         self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True)
@@ -139,6 +151,12 @@ class Processes:
         line = cls._read_line(proc, "serving HIL on tcp:")
         return int(line.split("tcp:")[1].split()[0].rsplit(":", 1)[1])
 
+    def check_alive(self) -> None:
+        """Raise SitlError naming a child that has exited."""
+        for proc, name in ((self.sim, "sim-vehicle"), (self.ap, "ftc-autopilot")):
+            if proc is not None and proc.poll() is not None:
+                raise SitlError(f"{name} exited (status {proc.returncode}) during the flight")
+
     def stop(self) -> None:
         """Autopilot first (the simulator then sees the disconnect and writes its log)."""
         for proc in (self.ap, self.sim):
@@ -193,11 +211,20 @@ class FlightRecord:
     t0: float | None = None
     landed: bool = False
     crash: str | None = None
+    last_pos_ned: tuple[float, float, float] | None = None
 
     def on_message(self, m, gcs: Gcs) -> None:  # noqa: ANN001
         t = m.get_type()
         if t == "POSITION_TARGET_LOCAL_NED":
             self.setpoints.append((m.time_boot_ms * 1e-3, m.x, m.y, m.z, m.yaw))
+        elif t == "LOCAL_POSITION_NED":
+            self.last_pos_ned = (m.x, m.y, m.z)
+            if self.setpoints and self.crash is None:
+                sp = self.setpoints[-1]
+                away = math.dist(self.last_pos_ned, sp[1:4])
+                if away > FLY_AWAY_M:  # as offline runs: a lost vehicle, not a flight
+                    self.crash = (f"fly-away: {away:.0f} m from the setpoint at "
+                                  f"t={m.time_boot_ms * 1e-3:.3f} s")
         elif t == "STATUSTEXT":
             self.texts.append((gcs.t_sim, m.text))
             if "CRASH" in m.text:
@@ -209,8 +236,12 @@ class FlightRecord:
 
 
 def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
-                timeout_wall_s: float = 600.0) -> None:
-    """Upload, arm in mission mode, apply events at T0 + t_s, wait for the landing."""
+                timeout_wall_s: float = 600.0, alive: Callable[[], None] | None = None) -> None:
+    """Upload, arm in mission mode, apply events at T0 + t_s, wait for the landing.
+
+    Ends early, with SitlError saying which, when `alive` raises (a child exited), the
+    autopilot says nothing for SILENT_S of wall time, or simulated time stands still for
+    STALLED_S (a lockstep simulator that stopped answering)."""
     items = helix_mission(sc, per_turn)
     res = gcs.upload(items)
     if res != M.MAV_MISSION_ACCEPTED:
@@ -219,10 +250,23 @@ def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
     gcs.arm()
     events = list(sc.events)
     end = time.monotonic() + timeout_wall_s
+    heard = moved = time.monotonic()
+    t_last = gcs.t_sim
     while not rec.landed and rec.crash is None:
-        if time.monotonic() > end:
+        now = time.monotonic()
+        if now > end:
             raise GcsError("mission did not complete in time")
-        gcs.recv(None, 0.2)
+        if alive is not None:
+            alive()
+        if gcs.recv(None, 0.2) is not None:
+            heard = now
+        if gcs.t_sim != t_last:
+            t_last, moved = gcs.t_sim, now
+        if now - heard > SILENT_S:
+            raise SitlError(f"ftc-autopilot silent for {now - heard:.1f} s (wall)")
+        if now - moved > STALLED_S:
+            raise SitlError(f"simulated time stood still for {now - moved:.1f} s at "
+                            f"t={gcs.t_sim:.2f} s: sim-vehicle stopped answering")
         if rec.t0 is not None:
             while events and gcs.t_sim >= rec.t0 + events[0].t_s:
                 apply_event(gcs, events.pop(0), sc.vehicle)
@@ -267,18 +311,20 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
 
 
 def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = False,
-             verbose: bool = False, hil_via: Callable[[int], int] | None = None) -> FlightLog:
+             verbose: bool = False, hil_via: Callable[[int], int] | None = None,
+             shapes: str = "tuned", speed: float | None = None) -> FlightLog:
     """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set)."""
     workdir.mkdir(parents=True, exist_ok=True)
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))
     rec = FlightRecord()
     gcs.on_message = rec.on_message
     procs = Processes(workdir, sc.vehicle, controller, seed=sc.seed, realtime=realtime,
-                      verbose=verbose, hil_via=hil_via)
+                      verbose=verbose, hil_via=hil_via, speed=speed,
+                      extra_ap_args=[] if shapes == "tuned" else ["--shapes", shapes])
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
-        fly_mission(gcs, sc, rec)
+        fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:
         procs.stop()
         gcs.close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -17,8 +18,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", default="quad_tw5", help="vehicle profile name or YAML path")
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=4560, help="TCP port (0: pick a free one)")
-    ap.add_argument("--realtime", action="store_true", help="pace to the wall clock")
-    ap.add_argument("--speed", type=float, default=1.0, help="real-time mode speed factor")
+    ap.add_argument("--speed", type=float, default=1.0,
+                    help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR); default 1")
+    ap.add_argument("--fast", action="store_true",
+                    help="lockstep as fast as the two processes go (ftc-sitl's choice)")
+    ap.add_argument("--realtime", action="store_true",
+                    help="free-running, no lockstep: hold the last command, cut the motors "
+                         "after 0.5 s without one (paced at --speed)")
     ap.add_argument("--no-idle-pacing", action="store_true",
                     help="lockstep: run at full speed even while disarmed")
     ap.add_argument("--rate", type=float, default=250.0, help="control/HIL rate, Hz")
@@ -37,11 +43,16 @@ def main(argv: list[str] | None = None) -> int:
         sx, sy, sz, syaw = (float(v) for v in args.start.split(","))
         if len(home) != 3:
             raise ValueError("--home needs lat,lon,alt")
+        if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 1000.0):
+            raise ValueError(f"--speed {args.speed:g}: give a factor in [0.01, 1000]")
+        if args.fast and args.realtime:
+            raise ValueError("--fast is lockstep, --realtime is not: choose one")
     except (ProfileError, ValueError) as exc:
         print(f"sim-vehicle: {exc}", file=sys.stderr)
         return 2
     opts = ServerOptions(
         host=args.host, port=args.port, lockstep=not args.realtime, speed=args.speed,
+        pace=not args.fast,
         idle_pacing=not args.no_idle_pacing, ctrl_hz=args.rate, physics_hz=args.physics_hz,
         seed=args.seed, home=home,  # type: ignore[arg-type]
         truth_log=Path(args.truth_log) if args.truth_log else None,

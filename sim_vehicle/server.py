@@ -2,10 +2,12 @@
 
 Per control tick the server sends the state bundle stamped with the tick's simulated time,
 then (lockstep) waits for HIL_ACTUATOR_CONTROLS before integrating the next tick, so a run
-is deterministic and as fast as the two processes allow. In real-time mode it paces to the
-wall clock, holds the last command, and cuts the motors when no command came for 0.5 s.
-While the vehicle is disarmed it paces to the wall clock in lockstep too (nothing to speed
-up, and a ground station's protocol timeouts are not eaten by idle ticks).
+is deterministic whatever the wall clock does. Three ways to run, as PX4 SITL users know
+them: lockstep paced to the wall clock at `speed` (the default, 1x: PX4_SIM_SPEED_FACTOR's
+meaning; a tick the autopilot answers late is waited for, never skipped), lockstep as fast
+as the two processes allow (`--fast`; while disarmed it still paces at 1x, so a ground
+station's protocol timeouts are not eaten by idle ticks), and free-running real time
+(`--realtime`): paced, holding the last command, motors cut after 0.5 s without one.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from sim_vehicle.simulator import InitialState, Simulator
 
 SIM_SYSID, SIM_COMPID = 1, mavlink.MAV_COMP_ID_USER1
 LINK_LOST_S = 0.5
+IDLE_MAX = 0.15  # rotor command at or below which an armed vehicle on the ground is idling
+SEND_STALL_S = 5.0  # an autopilot that takes no bytes for this long is taken as gone
 RESEND_S = 0.25  # lockstep: wall time before a tick's state is sent again
 
 
@@ -38,7 +42,8 @@ class ServerOptions:
     host: str = "127.0.0.1"
     port: int = 4560
     lockstep: bool = True
-    speed: float = 1.0  # real-time mode: simulated seconds per wall second
+    speed: float = 1.0  # simulated seconds per wall second when paced (PX4_SIM_SPEED_FACTOR)
+    pace: bool = True  # lockstep: pace to the wall clock at `speed` (False: --fast)
     idle_pacing: bool = True
     ctrl_hz: float = 250.0
     physics_hz: float = 1000.0
@@ -180,7 +185,7 @@ class SimServer:
             return True
         if t == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE:
             res = self._inject(msg)
-            conn.sendall(self.codec.pack(mavlink.MAVLink_command_ack_message(
+            self._send(conn, self.codec.pack(mavlink.MAVLink_command_ack_message(
                 msg.command, res, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())))
         elif t == "PARAM_SET":
             name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
@@ -190,7 +195,7 @@ class SimServer:
                     self._refresh_faults(f"{name} = {self.values[name]:g}")
                 except simparams.ParamError:
                     pass  # the reply carries the unchanged value: the sender sees the refusal
-                conn.sendall(self._param_value(name))
+                self._send(conn, self._param_value(name))
             else:
                 self.counters["ignored"] += 1
         elif t == "TIMESYNC" and msg.tc1 == 0:
@@ -198,23 +203,23 @@ class SimServer:
             # lockstep the link adds no simulated delay by construction (every tick waits for
             # its own answer), so there is nothing for it to measure and no answer
             if not self.o.lockstep:
-                conn.sendall(self.codec.pack(mavlink.MAVLink_timesync_message(
+                self._send(conn, self.codec.pack(mavlink.MAVLink_timesync_message(
                     int(round(self.sim.t_s * 1e9)), msg.ts1)))
         elif t == "PARAM_REQUEST_LIST":
-            conn.sendall(b"".join(self._param_value(n) for n in simparams.BY_NAME))
+            self._send(conn, b"".join(self._param_value(n) for n in simparams.BY_NAME))
         elif t == "PARAM_REQUEST_READ":
             name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
             if name in simparams.BY_NAME:
-                conn.sendall(self._param_value(name))
+                self._send(conn, self._param_value(name))
             elif 0 <= msg.param_index < len(simparams.SIM_PARAMS):
-                conn.sendall(self._param_value(simparams.SIM_PARAMS[msg.param_index].name))
+                self._send(conn, self._param_value(simparams.SIM_PARAMS[msg.param_index].name))
         else:
             self.counters["ignored"] += 1
         return False
 
     def _send_state(self, conn: socket.socket, resend: bool = False) -> None:
         if resend:
-            conn.sendall(self._last_bundle)
+            self._send(conn, self._last_bundle)
             return
         sim = self.sim
         acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond)
@@ -228,7 +233,25 @@ class SimServer:
             data += self.codec.pack(mavlink.MAVLink_statustext_message(
                 mavlink.MAV_SEVERITY_EMERGENCY, f"SIM CRASH: {sim.crash}"[:50].encode()))
         self._last_bundle = data
-        conn.sendall(data)
+        self._send(conn, data)
+
+    @staticmethod
+    def _send(conn: socket.socket, data: bytes) -> None:
+        """All of data on the non-blocking link, waiting while the autopilot's side is full.
+
+        sendall() on a non-blocking socket raises BlockingIOError as soon as the kernel
+        buffer fills (a paced run at 4x with an autopilot that reads late): the simulator
+        died of it. Waiting instead slows the simulation to what the autopilot can take.
+        """
+        view = memoryview(data)
+        end = time.monotonic() + SEND_STALL_S
+        while view:
+            try:
+                view = view[conn.send(view):]
+            except (BlockingIOError, InterruptedError):
+                if time.monotonic() > end:
+                    raise ConnectionError(f"autopilot took no data for {SEND_STALL_S:g} s") from None
+                select.select([], [conn], [], 0.05)
 
     def _run_connection(self, conn: socket.socket) -> None:
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -243,10 +266,11 @@ class SimServer:
             row = self.log.start_row(self.sim, sent_wall)  # built while the autopilot works
             rtt = math.nan
             got = False
-            realtime = not self.o.lockstep or (self.o.idle_pacing and not self.armed)
+            pace = self.o.pace or not self.o.lockstep
+            paced = pace or (self.o.idle_pacing and self._idle())
             deadline = None
-            if realtime:
-                speed = self.o.speed if not self.o.lockstep else 1.0
+            if paced:
+                speed = self.o.speed if pace else 1.0  # --fast: idle ticks at 1x
                 deadline = wall0 + (self.sim.t_s + self.dt - sim0) / max(speed, 1e-6)
             resend_at = time.monotonic() + RESEND_S  # from the last (re)send, whatever else arrives
             while True:
@@ -295,7 +319,8 @@ class SimServer:
                     self.link_lost = True
                     self.log.events.append((self.sim.t_s, "actuator link lost: motors cut"))
                 self.controls = [0.0] * 4
-            if self.o.lockstep and not realtime:
+            if not paced or (deadline is not None and time.monotonic() - deadline > 0.1):
+                # unpaced, or fallen behind the wall clock: pace on from here, no sprint
                 wall0, sim0 = time.monotonic(), self.sim.t_s + self.dt
             cmd = self.controls if self.armed else [0.0] * 4
             self.sim.step(cmd, self.dt)
@@ -305,12 +330,19 @@ class SimServer:
     def serve(self) -> int:
         srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        srv.bind((self.o.host, self.o.port))
+        try:
+            srv.bind((self.o.host, self.o.port))
+        except OSError as exc:
+            srv.close()
+            print(f"sim-vehicle: TCP {self.o.host}:{self.o.port} is in use ({exc.strerror}): "
+                  "another sim-vehicle or PX4 simulator running? choose another with --port "
+                  "(0: any free port)", file=sys.stderr, flush=True)
+            return 2
         srv.listen(1)
         srv.settimeout(0.5)
         if True:  # the parent process reads the port from this line
             print(f"sim-vehicle: {self.p.name} serving HIL on tcp:{self.o.host}:"
-                  f"{srv.getsockname()[1]} ({'lockstep' if self.o.lockstep else 'real time'})",
+                  f"{srv.getsockname()[1]} ({self.mode_text()})",
                   flush=True)
         try:
             while not self.stop:
@@ -323,6 +355,9 @@ class SimServer:
                     self._reset_vehicle()
                 try:
                     self._run_connection(conn)
+                except OSError as exc:  # the link broke under us: that autopilot is gone
+                    self.log.events.append((self.sim.t_s, f"autopilot link error: {exc}"))
+                    print(f"[sim] autopilot link error: {exc}", file=sys.stderr, flush=True)
                 finally:
                     conn.close()
                     self._autopilot_gone()
@@ -333,6 +368,17 @@ class SimServer:
             srv.close()
             self._save()
         return 0
+
+    def _idle(self) -> bool:
+        """Nothing to hurry: disarmed, or armed on the ground with the rotors at idle (a
+        ground station's protocol timeouts and the autopilot's pre-flight disarm timer are
+        then not eaten by ticks run at ten times the wall clock)."""
+        return not self.armed or (self.sim.x[4] <= 0.02 and max(self.controls) <= IDLE_MAX)
+
+    def mode_text(self) -> str:
+        if not self.o.lockstep:
+            return f"real time, free-running at {self.o.speed:g}x"
+        return f"lockstep, paced at {self.o.speed:g}x" if self.o.pace else "lockstep, as fast as it goes"
 
     def _autopilot_gone(self) -> None:
         """The autopilot's link closed (it exited, crashed or was killed): say so; a vehicle

@@ -31,8 +31,11 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v10 import common as mav1  # noqa: E402
 
+from ftc_sitl.report import write_section  # noqa: E402
+
 M = mavutil.mavlink
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+HOLD_ABOVE = 2000  # frames per class beyond which the vehicle holds instead of flying the helix
 
 
 class HilProxy:
@@ -218,6 +221,11 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
         gcs.set_mode(Mode.MISSION)
         gcs.arm()
         gcs.wait_sim_time(gcs.t_sim + 15.0)
+        if per_class > HOLD_ABOVE:
+            # a long run outlasts any helix (lockstep runs ~10x real time): hold position
+            # and fuzz a hovering vehicle instead of a climbing one
+            gcs.set_mode(Mode.LOITER)
+            gcs.wait_sim_time(gcs.t_sim + 2.0)
         before = snapshot(gcs)
         hostile = Gcs.open(f"udpout:127.0.0.1:{procs.ap_gcs_port}", source_system=250)
         hostile.wait_heartbeat()
@@ -318,7 +326,7 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
     diff = [k for k in before.get("params", {}) if before["params"][k] != after["params"].get(k)]
     summary = {"failsafes": failsafes, "crashes": crashes, "changed": sorted(changed) + diff, "flying": bool(flying),
                "max_tilt_deg": float(np.degrees(np.abs(x[:, [6, 8]]).max())),
-               "sim_s": float(t[-1])}
+               "sim_s": float(t[-1]), "held": per_class > HOLD_ABOVE}
     return results, summary
 
 
@@ -348,7 +356,9 @@ def table(results: list[ClassResult], summary: dict) -> str:
                  f"{'changed: ' + ', '.join(summary['changed']) if summary['changed'] else 'unchanged'}. "
                  f"Largest tilt during the run {summary['max_tilt_deg']:.1f} deg; "
                  f"{summary['sim_s']:.0f} s simulated. Failsafes triggered: "
-                 f"{'; '.join(summary['failsafes']) or 'none'}.")
+                 f"{'; '.join(summary['failsafes']) or 'none'}."
+                 + (" The vehicle flew 15 s of the gust helix, then held position (LOITER)"
+                    " while the run lasted." if summary.get("held") else ""))
     return "\n".join(lines)
 
 
@@ -365,10 +375,10 @@ def main(argv: list[str] | None = None) -> int:
     text = table(results, summary)
     print(text)
     if args.out:
-        Path(args.out).write_text(
-            "# Robustness: hostile input while flying\n\n"
-            f"`python tools/fuzz_links.py --per-class {args.per_class} --seed {args.seed} "
-            f"--out {args.out}`\n\n" + text + "\n")
+        write_section(args.out, "fuzz_links",
+                      "## Hostile input while flying\n\n"
+                      f"`python tools/fuzz_links.py --per-class {args.per_class} --seed {args.seed} "
+                      f"--out {args.out}`\n\n" + text, title="Robustness")
     ok = not summary["changed"] and summary["flying"] and all(
         v is None for v in summary["crashes"].values())
     return 0 if ok else 1

@@ -15,13 +15,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ftc_autopilot.config import load_gains, tuned_path
+from ftc_autopilot.config import ConfigError, load_gains, tuned_path
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.tuning.mpso import MpsoOptions, gradient_descent, minimise
 from ftc_autopilot.tuning.rbf_fit import FitTask, subsample
 from ftc_autopilot.tuning.training import collect
 from ftc_sitl.scenario import load_scenario
+from sim_vehicle.params import ProfileError
 
 TRAIN_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
 
@@ -214,9 +215,13 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument("--fly", default=",".join(TRAIN_SCENARIOS),
                     help="fault scenarios to fly with each method's networks ('' for none)")
     args = ap.parse_args(argv)
-    if args.cmd == "study":
-        return _study(args, argv)
-    return _train(args)
+    try:
+        if args.cmd == "study":
+            return _study(args, argv)
+        return _train(args)
+    except (ProfileError, ConfigError) as exc:
+        print(f"ftc-tune: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ def free_port() -> int:
 
 def start_sim(port: int, truth, stderr=None) -> subprocess.Popen:  # noqa: ANN001
     p = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
-                          "--truth-log", str(truth)], stdout=subprocess.PIPE, stderr=stderr,
+                          "--fast", "--truth-log", str(truth)], stdout=subprocess.PIPE, stderr=stderr,
                          text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     Processes._read_port(p)
     return p

@@ -151,12 +151,37 @@ def test_mode_changes_in_flight_hold_and_rtl(tmp_path):
         stop_vehicle(v)
 
 
-def test_gcs_loss_while_flying_holds_then_lands(tmp_path):
-    """No GCS heartbeat for FTC_GCS_TO (wall) seconds in flight: hold, then land after
-    FTC_GCS_HOLD (simulated) seconds; the returning GCS sees the true state."""
+def test_gcs_loss_failsafe_is_off_by_default(tmp_path):
+    """As PX4 (NAV_DLL_ACT) and ArduPilot (FS_GCS_ENABLE) ship: with FTC_GCS_ACT at its
+    default 0, a ground station that stops sending heartbeats (a one-shot `ftc-gcs arm`)
+    changes nothing; the vehicle keeps doing what it was told."""
     v = start_vehicle(tmp_path)
     g = v.gcs
     try:
+        assert g.param_get("FTC_GCS_ACT") == 0.0
+        assert g.param_set("FTC_GCS_TO", 1.0) == 1.0
+        g.arm()
+        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
+        g.wait_sim_time(g.t_sim + 5.0)
+        mark = len(g.texts)
+        g.send_heartbeats = False
+        g.recv(None, 4.0)  # four times the timeout without a heartbeat
+        assert not any("ailsafe" in t for t in g.texts[mark:]), g.texts[mark:]
+        pos = g.recv("LOCAL_POSITION_NED", 5)
+        hb = g.recv("HEARTBEAT", 5, lambda m: m.autopilot != M.MAV_AUTOPILOT_INVALID)
+        assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and -pos.z > 1.5
+    finally:
+        stop_vehicle(v)
+
+
+def test_gcs_loss_while_flying_holds_then_lands(tmp_path):
+    """With the failsafe on (FTC_GCS_ACT 1): no GCS heartbeat for FTC_GCS_TO (wall) seconds
+    in flight: hold, then land after FTC_GCS_HOLD (simulated) seconds; the returning GCS
+    sees the true state."""
+    v = start_vehicle(tmp_path)
+    g = v.gcs
+    try:
+        assert g.param_set("FTC_GCS_ACT", 1) == 1.0
         assert g.param_set("FTC_GCS_TO", 1.0) == 1.0
         assert g.param_set("FTC_GCS_HOLD", 3.0) == 3.0
         g.arm()

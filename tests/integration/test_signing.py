@@ -13,7 +13,7 @@ import pytest
 from pymavlink import mavutil
 
 from ftc_sitl.gcs import Gcs, GcsError
-from tools.gcs import main as gcs_main
+from ftc_sitl.gcs_cli import main as gcs_main
 
 from .conftest import start_vehicle, stop_vehicle
 from .test_protocol import small_mission

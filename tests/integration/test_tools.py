@@ -7,7 +7,7 @@ import pytest
 from pymavlink import mavutil
 
 from ftc_sitl.gcs import read_wpl, write_wpl
-from tools.gcs import main as gcs_main
+from ftc_sitl.gcs_cli import main as gcs_main
 
 from .conftest import MISSIONS, start_vehicle, stop_vehicle
 
@@ -65,7 +65,7 @@ def test_gcs_cli_params_and_faults(vehicle, capsys):
 def test_gcs_cli_monitor_prints_a_status_line(vehicle, capsys):
     assert gcs_main(["--connect", url(vehicle), "monitor", "--seconds", "1.5"]) == 0
     out = capsys.readouterr().out
-    assert "disarmed" in out and "READY" in out or "LOITER" in out
+    assert "disarmed" in out and ("READY" in out or "LOITER" in out)
 
 
 @pytest.mark.parametrize("extra", [["--state-source", "hil_state"]])
