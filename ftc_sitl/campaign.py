@@ -407,9 +407,9 @@ def write_report(spec: dict, summary: dict, results: list[dict], by_index: dict[
 
 
 def _plot(summary: dict, results: list[dict], path: Path) -> Path:
-    from ftc_sitl.plot import plt
+    from ftc_sitl.plot import figure, save
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4), constrained_layout=True)
+    fig, axes = figure(1, 2, (12, 4))
     for c in summary["controllers"]:
         rec = [r["recovery_pos_s"] for r in results if r["controller"] == c and r["success"]]
         rm = [r["rmse_pos_after"] for r in results if r["controller"] == c and not r["crashed"]
@@ -424,9 +424,7 @@ def _plot(summary: dict, results: list[dict], path: Path) -> Path:
         ax.set_ylabel("flights")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 # ---- command line ---------------------------------------------------------------------------

@@ -92,6 +92,7 @@ def _parser() -> tuple[argparse.ArgumentParser, argparse.ArgumentParser]:
     fl.add_argument("--max-seconds", type=float, default=900.0,
                     help="give up after this much wall time (default %(default)s)")
     up = sub.add_parser("upload", help="upload a mission YAML (as a helix) or a QGC WPL file")
+    up.add_argument("file", help="mission YAML or QGC WPL 110 file")
     for p in (up, fl):
         p.add_argument("--per-turn", type=int, default=24, help="helix waypoints per turn")
         p.add_argument("--frame", choices=("local_enu", "global"), default="local_enu")
@@ -426,3 +427,7 @@ def _watch(gcs: Gcs, args: argparse.Namespace) -> int:
     if args.cmd == "record":
         print(f"tlog: {args.tlog}")
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,22 +1,34 @@
-"""Flight plots: position against reference, attitude, U1..U4, fault onset marked."""
+"""Flight plots: position against reference, attitude, U1..U4, tracking error, onset marked.
+
+Figures are built on matplotlib's object API (`Figure`, no pyplot), so importing this module
+changes no global backend: a user's own matplotlib session is left as it was.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
-import matplotlib
 import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from ftc_sitl.flightlog import FlightLog
 
-from ftc_sitl.flightlog import FlightLog  # noqa: E402
+ERR_FLOOR = 1e-5  # error panels: 10 um / 10 urad and below drawn at the floor
+
+
+def figure(rows: int, cols: int, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
+    """A constrained-layout figure and its axes grid (pyplot.subplots without pyplot)."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(rows, cols, **kw)
 
 
 def plot_flight(logs: dict[str, FlightLog], path: str | Path, title: str,
                 onset_s: float | None = None) -> Path:
-    """One figure for one or more controllers' flights of the same scenario."""
-    fig, axes = plt.subplots(3, 2, figsize=(13, 10), constrained_layout=True)
+    """One figure for one or more controllers' flights of the same scenario: x, y, z, the
+    angles, U1..U4, and the tracking error (position |p - p_d| and yaw), on which a
+    millimetre disturbance is visible when the position panels cannot show it."""
+    fig, axes = figure(4, 2, (13, 13))
     first = next(iter(logs.values()))
     t_ref = first.t_s
     for i, (ax, lab) in enumerate(zip(axes[0], ("x", "y"))):
@@ -35,12 +47,21 @@ def plot_flight(logs: dict[str, FlightLog], path: str | Path, title: str,
         axes[2, 0].plot(t, log.wrench_cmd[:, 0], label=f"U1 {name}")
         for j, lab in enumerate(("U2", "U3", "U4"), start=1):
             axes[2, 1].plot(t, log.wrench_cmd[:, j], lw=0.8, label=f"{lab} {name}")
-        if log.crash_t_s is not None:
-            for ax in axes.ravel():
-                ax.axvline(log.crash_t_s, color="r", lw=1.5)
-            axes[1, 0].annotate(f"CRASH {name}", (log.crash_t_s, float(log.x[-1, 4])),
-                                color="r")
-    labels = (("x (m)", "y (m)"), ("z (m)", "angles (rad)"), ("U1 (N)", "U2..U4 (N m)"))
+        # on a log scale from 10 um: metres of a transient and millimetres of a gust both show
+        err = np.linalg.norm(log.x[:, [0, 2, 4]] - log.ref_pos, axis=1)
+        axes[3, 0].semilogy(t, np.maximum(err, ERR_FLOOR), label=name)
+        yaw_err = np.abs(np.angle(np.exp(1j * (log.x[:, 10] - log.ref_yaw))))
+        axes[3, 1].semilogy(t, np.maximum(yaw_err, ERR_FLOOR), label=name)
+    crashed = [(n, lg) for n, lg in logs.items() if lg.crash_t_s is not None]
+    for k, (name, log) in enumerate(crashed):
+        for ax in axes.ravel():
+            ax.axvline(log.crash_t_s, color="r", lw=1.2, alpha=0.7)
+        # one label per crash, stacked down the z panel so several never overprint
+        axes[1, 0].annotate(f"CRASH {name} at {log.crash_t_s:.2f} s", (log.crash_t_s, 0.95 - 0.08 * k),
+                            xycoords=("data", "axes fraction"), color="r", fontsize=8,
+                            ha="right", va="top")
+    labels = (("x (m)", "y (m)"), ("z (m)", "angles (rad)"), ("U1 (N)", "U2..U4 (N m)"),
+              ("|position error| (m, log)", "|yaw error| (rad, log)"))
     for row, labs in zip(axes, labels):
         for ax, lab in zip(row, labs):
             ax.set_ylabel(lab)
@@ -54,7 +75,7 @@ def plot_flight(logs: dict[str, FlightLog], path: str | Path, title: str,
 
 
 def helix_3d(logs: dict[str, FlightLog], path: str | Path, title: str) -> Path:
-    fig = plt.figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     first = next(iter(logs.values()))
     ax.plot(*first.ref_pos.T, "k--", lw=1, label="reference")
@@ -73,20 +94,23 @@ def _style(name: str) -> dict[str, object]:
     return {"ls": "--" if name.endswith("SITL") else "-", "lw": 1.1}
 
 
-def _finish(fig: plt.Figure, path: str | Path, title: str | None, dpi: int = 80) -> Path:
-    """Title (None: the axes carry it), save (making the folder), close; the saved path."""
+def _finish(fig: Figure, path: str | Path, title: str | None, dpi: int = 80) -> Path:
+    """Title (None: the axes carry it), save (making the folder); the saved path."""
     if title is not None:
         fig.suptitle(title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
     return path
+
+
+def save(fig: Figure, path: str | Path, dpi: int = 80) -> Path:
+    return _finish(fig, path, None, dpi)
 
 
 def states_vs_ref(logs: dict[str, FlightLog], path: str | Path, title: str) -> Path:
     """x, y, z and psi of each flight against its reference (the paper's Figs. 5-6)."""
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True, sharex=True)
+    fig, axes = figure(2, 2, (12, 7), sharex=True)
     first = next(iter(logs.values()))
     cols = ((0, 0, "x (m)"), (2, 1, "y (m)"), (4, 2, "z (m)"), (10, None, "psi (rad)"))
     for ax, (xi, ri, lab) in zip(axes.ravel(), cols):
@@ -105,7 +129,7 @@ def states_vs_ref(logs: dict[str, FlightLog], path: str | Path, title: str) -> P
 def error_after(logs: dict[str, FlightLog], path: str | Path, title: str,
                 onset_s: float | None, kind: str) -> Path:
     """Tracking error around the onset: kind pos (|p - p_d|), alt (z - z_d) or yaw (psi)."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
+    fig, axes = figure(1, 2, (12, 4.2))
     t_on = 0.0 if onset_s is None else onset_s
     for name, log in logs.items():
         if kind == "pos":
@@ -136,7 +160,7 @@ def error_after(logs: dict[str, FlightLog], path: str | Path, title: str,
     return _finish(fig, path, title + ("" if onset_s is None else f" (onset {onset_s:g} s)"))
 
 
-def _autoscale_y(ax: plt.Axes, logs: dict[str, FlightLog], kind: str, t0: float,
+def _autoscale_y(ax: Any, logs: dict[str, FlightLog], kind: str, t0: float,
                  t1: float) -> None:
     vals = []
     for log in logs.values():
@@ -160,7 +184,7 @@ def _autoscale_y(ax: plt.Axes, logs: dict[str, FlightLog], kind: str, t0: float,
 def inputs_after(logs: dict[str, FlightLog], path: str | Path, title: str,
                  onset_s: float | None) -> Path:
     """Commanded U1..U4 around the onset (the paper's Fig. 10)."""
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True, sharex=True)
+    fig, axes = figure(2, 2, (12, 7), sharex=True)
     t_on = 0.0 if onset_s is None else onset_s
     for j, (ax, lab) in enumerate(zip(axes.ravel(), ("U1 (N)", "U2 (N m)", "U3 (N m)",
                                                      "U4 (N m)"))):

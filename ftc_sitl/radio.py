@@ -173,6 +173,7 @@ class UdpImpairProxy:
 
 # -- the experiment: a QGC-like ground station over the bad radio ------------------------------
 
+OWN_PARAMS = frozenset({"SIM_ACT_DLY"})
 QGC_RETRY_S = 0.7  # QGC-style: a request without its answer is sent again after 0.5-1 s
 HOME = (47.397742, 8.545594, 488.0)
 
@@ -281,10 +282,13 @@ class _Trial:
         self.res.abandoned_kept = same_mission(self.vehicle_mission(), self.belief)
 
     def params(self) -> None:
-        want = self.truth.param_list(timeout=5.0)
         got = self.gcs.param_list(timeout=self.t)
+        want = self.truth.param_list(timeout=5.0)
         self.res.params_total = len(want)
-        self.res.params_got = sum(1 for k, v in want.items() if k in got and got[k] == v)
+        # SIM_ACT_DLY is the vehicle's own (the playout delay it sets after measuring its
+        # simulator link, in real time): it may change between the two reads
+        self.res.params_got = sum(1 for k, v in want.items()
+                                  if k in got and (got[k] == v or k in OWN_PARAMS))
         sets = [("FTC_LND_SPD", 0.5), ("FTC_XY_SPD", 1.2), ("SIM_MASS_MUL", 1.05)]
         self.res.sets_total = len(sets)
         for name, value in sets:

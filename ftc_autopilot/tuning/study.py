@@ -202,13 +202,12 @@ def fly_methods(runs: list[Run], tasks: dict[str, FitTask], scenarios: list, pro
 
 
 def plot_convergence(runs: list[Run], path: Path) -> Path:
-    from ftc_sitl.plot import plt
+    from ftc_sitl.plot import figure, save
 
     chans = list(dict.fromkeys(r.channel for r in runs))
     cols = min(3, len(chans))
     rows = math.ceil(len(chans) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.6 * rows), squeeze=False,
-                             constrained_layout=True)
+    fig, axes = figure(rows, cols, (5 * cols, 3.6 * rows), squeeze=False)
     for ax, c in zip(axes.ravel(), chans):
         for m in dict.fromkeys(r.method for r in runs):
             rm = [r for r in runs if r.channel == c and r.method == m]
@@ -225,9 +224,7 @@ def plot_convergence(runs: list[Run], path: Path) -> Path:
         ax.legend(fontsize=7)
     for ax in axes.ravel()[len(chans):]:
         ax.set_visible(False)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _json_safe(v: object) -> object:
