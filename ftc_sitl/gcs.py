@@ -106,6 +106,12 @@ class Gcs:
             return m
         return None
 
+    def drain(self) -> None:
+        """Read whatever has queued up (tracking it), so the next answer is not stuck behind
+        a backlog of telemetry, or dropped by a full socket buffer."""
+        while (m := self.conn.recv_match(blocking=False)) is not None:
+            self._track(m)
+
     def _track(self, m) -> None:  # noqa: ANN001
         if m.get_srcSystem() == self.target[0] and hasattr(m, "time_boot_ms"):
             self.t_sim = max(self.t_sim, m.time_boot_ms * 1e-3)

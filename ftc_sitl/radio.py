@@ -233,6 +233,7 @@ class _Trial:
         self.belief: list[MissionItem] = []
 
     def vehicle_mission(self) -> list[MissionItem]:
+        self.truth.drain()
         return self.truth.download(timeout=5.0)
 
     def check_belief(self) -> None:
@@ -282,8 +283,10 @@ class _Trial:
         self.res.abandoned_kept = same_mission(self.vehicle_mission(), self.belief)
 
     def params(self) -> None:
+        self.gcs.drain()
         got = self.gcs.param_list(timeout=self.t)
-        want = self.truth.param_list(timeout=5.0)
+        self.truth.drain()
+        want = self.truth.param_list(timeout=10.0)
         self.res.params_total = len(want)
         # SIM_ACT_DLY is the vehicle's own (the playout delay it sets after measuring its
         # simulator link, in real time): it may change between the two reads
@@ -292,6 +295,8 @@ class _Trial:
         sets = [("FTC_LND_SPD", 0.5), ("FTC_XY_SPD", 1.2), ("SIM_MASS_MUL", 1.05)]
         self.res.sets_total = len(sets)
         for name, value in sets:
+            self.truth.drain()
+            self.gcs.drain()
             old = self.truth.param_get(name)
             try:
                 echo = self.gcs.param_set(name, value, timeout=self.t)
@@ -331,7 +336,7 @@ class _Trial:
         first (in lockstep, streams arrive far faster than this loop reads them)."""
         last = None
         while (m := self.truth.conn.recv_match(blocking=False)) is not None:
-            self.truth._track(m)
+            self.truth._track(m)  # noqa: SLF001 (drain, keeping the newest of one type)
             if m.get_type() == mtype and (cond is None or cond(m)):
                 last = m
         return last if last is not None else self.truth.recv(mtype, 3.0, cond)
@@ -399,6 +404,7 @@ def trial(loss: float, seed: int, workdir: Path, n_items: int = 60, realtime: bo
         run = _Trial(gcs, truth, res, n_items, op_timeout_s)
         run.belief = run.vehicle_mission()
         for step in (run.upload, run.download, run.abandoned_upload, run.params, run.commands):
+            gcs.drain()  # a real ground station reads all the time; this one between steps
             step()
             for proc, name in ((procs.sim, "sim-vehicle"), (procs.ap, "ftc-autopilot")):
                 if proc is not None and proc.poll() is not None:

@@ -98,12 +98,14 @@ def test_a_recorder_keeps_the_whole_flight_while_other_clients_command(tmp_path)
         out, err = mon.communicate(timeout=30)
         assert mon.returncode == 0, err
         assert "\r" not in out and "ARMED" in out  # a pipe gets plain lines
-        rec.wait(timeout=60)
+        _, rec_err = rec.communicate(timeout=60)
+        assert rec.returncode == 0, rec_err
     finally:
         for p in (rec, mon):
             if p is not None and p.poll() is None:
                 p.kill()
-                p.wait()
+            if p is not None:
+                p.communicate()  # reaps it and closes its pipes
         procs.stop()
     n_items = len(helix_mission(load_scenario(mission)))
     log = mavutil.mavlink_connection(str(tlog), dialect="common")
