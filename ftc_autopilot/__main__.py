@@ -52,20 +52,20 @@ def read_key(path: str) -> bytes:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="ftc-autopilot", description=__doc__)
+    ap = argparse.ArgumentParser(prog="ftc-autopilot", description=__doc__,
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator (HIL) endpoint")
     ap.add_argument("--gcs", default="udpout:127.0.0.1:14550",
                     help="GCS instance: udpout:HOST:PORT (stream there and to every peer that "
                          "talks to --gcs-bind) or udpin:HOST:PORT (listen there, answer peers); "
-                         "default %(default)s, where QGroundControl listens")
+                         "QGroundControl listens on 14550")
     ap.add_argument("--gcs-bind", default="127.0.0.1:18570",
                     help="local HOST:PORT of the GCS instance (PX4's 18570; 0: any free port); "
-                         "ftc-gcs commands connect here. Default %(default)s")
+                         "ftc-gcs commands connect here")
     ap.add_argument("--api", default="udpout:127.0.0.1:14540",
-                    help="API/offboard instance as PX4's (MAVSDK listens on 14540), or 'none'. "
-                         "Default %(default)s")
+                    help="API/offboard instance as PX4's (MAVSDK listens on 14540), or 'none'")
     ap.add_argument("--api-bind", default="127.0.0.1:14580",
-                    help="local HOST:PORT of the API instance (PX4's 14580). Default %(default)s")
+                    help="local HOST:PORT of the API instance (PX4's 14580)")
     ap.add_argument("--profile", default="quad_tw5", help="nominal vehicle model")
     ap.add_argument("--controller", choices=CONTROLLERS, default="mpso_rbf",
                     help="initial FTC_CTRL")
@@ -79,9 +79,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="MAVLink 2 signing key file (64 hex digits or 32 raw bytes) for the GCS "
                          "link; SETUP_SIGNING writes new keys there")
     ap.add_argument("--exit-on-sim-close", action="store_true",
-                    help="exit when the simulator closes the link (default: reconnect)")
-    ap.add_argument("--verbose", action="store_true",
-                    help="print every STATUSTEXT (arming, refusals, failsafes) on stderr")
+                    help="exit when the simulator closes the link (otherwise: reconnect)")
+    ap.add_argument("--quiet", action="store_true",
+                    help="do not print the STATUSTEXTs (arming, refusals, failsafes) on stderr")
+    ap.add_argument("--verbose", action="store_true", help=argparse.SUPPRESS)  # the old default
     args = ap.parse_args(argv)
     try:
         kind, host, port = parse_endpoint(args.sim, "tcp")
@@ -110,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
                             api_target=None if api is None else (api[1], api[2]), api_bind=abind,
                             sysid=args.sysid,
                             home=home, home_from_sim=args.home is None, state_source=args.state_source,  # type: ignore[arg-type]
-                            controller=args.controller, shapes=args.shapes, verbose=args.verbose,
+                            controller=args.controller, shapes=args.shapes,
+                            verbose=args.verbose or not args.quiet,
                             exit_on_hil_close=args.exit_on_sim_close, signing_key=key,
                             signing_key_file=args.signing_key)
     try:

@@ -197,7 +197,7 @@ class Autopilot:
                 size += len(data)
 
     def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
-        if self.o.verbose:
+        if self.o.verbose:  # the console sees what the ground stations are told
             print(f"[ap] t={self.t_sim:.2f} {text}", file=sys.stderr, flush=True)
         self.send_gcs(M.MAVLink_statustext_message(severity, text[:50].encode()))
 

@@ -154,7 +154,9 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name in ("run", "compare"):
-        p = sub.add_parser(name)
+        p = sub.add_parser(name, formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                           help="fly one controller" if name == "run"
+                           else "fly SMC, ASMC and MPSO-RBF and compare them")
         p.add_argument("mission", help="mission YAML (see missions/)")
         p.add_argument("--offline", action="store_true", help="fly in-process, no MAVLink")
         if name == "run":
@@ -164,19 +166,20 @@ def main(argv: list[str] | None = None) -> int:
                        help="MPSO-RBF networks: tuned (shipped file), grid, or a YAML path")
         p.add_argument("--json", default=None, help="write the metrics JSON here")
         p.add_argument("--plot", default=None, help="write the plot PNG here")
-        p.add_argument("--out", default=None, help="output folder (default out/<mission>_...)")
+        p.add_argument("--out", default=None, help="output folder (unset: out/<mission>_...)")
         p.add_argument("--duration", type=float, default=None, help="override duration_s")
         p.add_argument("--realtime", action="store_true",
                        help="SITL: free-running real time (no lockstep), as a real vehicle")
         p.add_argument("--speed", type=float, default=None,
                        help="SITL: lockstep paced at this many times the wall clock "
-                            "(default: as fast as it goes)")
+                            "(unset: as fast as it goes)")
         p.add_argument("--start-on-path", action="store_true",
                        help="offline: start hovering at the helix start instead of the paper's "
                             "offset (no initial transient to pre-train the networks)")
         p.add_argument("--verbose", action="store_true",
                        help="SITL: the children print every STATUSTEXT and event on stderr")
-    rp = sub.add_parser("reproduce", help="every SPEC 6 scenario x controller, offline and "
+    rp = sub.add_parser("reproduce", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                        help="every SPEC 6 scenario x controller, offline and "
                         "SITL; writes OUT/results.md and OUT/figures/")
     rp.add_argument("--out", default="docs")
     rp.add_argument("--scenarios", default=None, help="comma list (default: all eight)")

@@ -96,8 +96,7 @@ class Processes:
                   "--gcs-bind", "127.0.0.1:0",  # any free port: several vehicles at once
                   "--api", "none" if self.api_port is None else f"udpout:127.0.0.1:{self.api_port}",
                   "--api-bind", "127.0.0.1:0", *self.extra_ap_args]
-        if self.verbose:
-            ap_cmd.append("--verbose")
+        ap_cmd.append("--verbose" if self.verbose else "--quiet")
         self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True)
         self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
         if self.pin:

@@ -14,12 +14,13 @@ from sim_vehicle.simulator import InitialState
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="sim-vehicle", description=__doc__)
+    ap = argparse.ArgumentParser(prog="sim-vehicle", description=__doc__,
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--profile", default="quad_tw5", help="vehicle profile name or YAML path")
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=4560, help="TCP port (0: pick a free one)")
     ap.add_argument("--speed", type=float, default=1.0,
-                    help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR); default 1")
+                    help="simulated seconds per wall second (PX4_SIM_SPEED_FACTOR)")
     ap.add_argument("--fast", action="store_true",
                     help="lockstep as fast as the two processes go (ftc-sitl's choice)")
     ap.add_argument("--realtime", action="store_true",
@@ -34,8 +35,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--start", default="0,0,0,0", help="start x,y,z (ENU m), yaw (rad)")
     ap.add_argument("--truth-log", default=None, help="write every tick's truth here (npz)")
     ap.add_argument("--max-sim-s", type=float, default=None, help="stop after this long")
-    ap.add_argument("--exit-on-disconnect", action="store_true")
-    ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--exit-on-disconnect", action="store_true",
+                    help="exit when the autopilot disconnects (otherwise: serve the next one)")
+    ap.add_argument("--verbose", action="store_true",
+                    help="print every fault change and link event on stderr")
     args = ap.parse_args(argv)
     try:
         params = load_profile(args.profile)

@@ -25,6 +25,16 @@ def isa_temperature_c(alt_amsl_m: float) -> float:
     return 15.0 - 6.5e-3 * alt_amsl_m
 
 
+def _i16(v: float) -> int:
+    """An int16 MAVLink field: clipped (a fast or falling vehicle must not kill the
+    simulator with struct.error), NaN as 0."""
+    return 0 if v != v else max(-32767, min(32767, round(v)))
+
+
+def _i32(v: float) -> int:
+    return 0 if v != v else max(-(2**31) + 1, min(2**31 - 1, round(v)))
+
+
 def due(tick: int, tick_hz: float, rate_hz: float) -> bool:
     """Whether a rate_hz stream has a sample at this tick (exact average rate, any tick_hz)."""
     return tick == 0 or math.floor(tick * rate_hz / tick_hz) > math.floor((tick - 1) * rate_hz / tick_hz)
@@ -57,14 +67,14 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
         ground = math.hypot(vel_ned[0], vel_ned[1])
         cog = (math.degrees(math.atan2(vel_ned[1], vel_ned[0])) % 360.0) if ground > 0.05 else 0.0
         out.append(mavlink.MAVLink_hil_gps_message(
-            t_us, 3, round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 50, 80,
-            min(65534, round(ground * 100)), round(vel_ned[0] * 100), round(vel_ned[1] * 100),
-            round(vel_ned[2] * 100), min(35999, round(cog * 100)), 14, 0, 0))
-    acc_mg = [max(-32767, min(32767, round(a / 9.80665 * 1000))) for a in acc]
+            t_us, 3, _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000), 50, 80,
+            0 if ground != ground else min(65534, round(ground * 100)),
+            *(_i16(v * 100) for v in vel_ned),
+            min(35999, round(cog * 100)), 14, 0, 0))
+    acc_mg = [_i16(a / 9.80665 * 1000) for a in acc]
     out.append(mavlink.MAVLink_hil_state_quaternion_message(
-        t_us, list(q), gyro[0], gyro[1], gyro[2], round(lat * 1e7), round(lon * 1e7),
-        round(alt * 1000), *(max(-32767, min(32767, round(v * 100))) for v in vel_ned),
-        0, 0, *acc_mg))
+        t_us, list(q), gyro[0], gyro[1], gyro[2], _i32(lat * 1e7), _i32(lon * 1e7),
+        _i32(alt * 1000), *(_i16(v * 100) for v in vel_ned), 0, 0, *acc_mg))
     vel_frd = fr.world_ned_to_body(q, vel_ned)  # ODOMETRY's twist is in child_frame_id
     out.append(mavlink.MAVLink_odometry_message(
         t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *pos_ned, list(q),

@@ -22,7 +22,7 @@ from ftc_autopilot.tuning.mpso import MpsoOptions, gradient_descent, minimise
 from ftc_autopilot.tuning.rbf_fit import FitTask, subsample
 from ftc_autopilot.tuning.training import collect
 from ftc_sitl.scenario import load_scenario
-from sim_vehicle.params import ProfileError
+from sim_vehicle.params import ProfileError, load_profile
 
 TRAIN_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
 
@@ -124,14 +124,20 @@ def write_shapes(path: Path, shapes: dict[str, RbfShape], meta: dict) -> None:
 def _train(args: argparse.Namespace) -> int:
     mdir = Path(args.missions)
     scenarios = [load_scenario(mdir / f"{n}.yaml") for n in args.scenarios.split(",")]
+    load_profile(args.profile)  # a wrong profile is an input error, found before any work
     t0 = time.perf_counter()
+    print(f"1/3 flying {len(scenarios)} training scenarios to collect samples ...", flush=True)
     samples = collect(scenarios, vehicle=args.profile)
     t1 = time.perf_counter()
+    print(f"2/3 tuning 6 channels ({args.method}, swarm {args.swarm}, {args.iters} iterations) "
+          "...", flush=True)
     opts = MpsoOptions(swarm=args.swarm, iters=args.iters)
     shapes, report = tune_all(samples, args.method, args.seed, opts, args.samples)
     t2 = time.perf_counter()
     gate: dict = {}
     if args.gate:
+        print(f"3/3 acceptance gate: each tuned channel flown on {len(scenarios)} scenarios "
+              "against the grid ...", flush=True)
         shapes, gate = acceptance_gate(shapes, scenarios, args.profile)
         for c in CHANNELS:
             report[c].update(gate[c])  # type: ignore[arg-type]

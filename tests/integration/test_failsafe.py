@@ -15,6 +15,7 @@ from ftc_sitl.gcs import Gcs
 from ftc_sitl.sitl import Processes
 
 M = mavutil.mavlink
+ANY_PORTS = ("--gcs-bind", "127.0.0.1:0", "--api", "none", "--quiet")  # never PX4's fixed ports
 
 
 def free_port() -> int:
@@ -48,7 +49,7 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
     gcs = Gcs.open("udpin:127.0.0.1:0")
     sim = start_sim(port, tmp_path / "a.npz")
     ap = subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{port}",
-                           "--gcs", f"udpout:127.0.0.1:{gcs.local_port}"],
+                           "--gcs", f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS],
                           stdout=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     sim2 = None
     try:
@@ -107,7 +108,7 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
     def autopilot() -> subprocess.Popen:
         return subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
                                  f"tcp:127.0.0.1:{port}", "--gcs",
-                                 f"udpout:127.0.0.1:{gcs.local_port}"],
+                                 f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS],
                                 stdout=subprocess.DEVNULL,
                                 env=dict(os.environ, PYTHONUNBUFFERED="1"))
     ap = autopilot()

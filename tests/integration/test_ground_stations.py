@@ -78,10 +78,24 @@ def _assert_flew_the_helix(procs: Processes, helix: Helix, tol_m: float = 0.05) 
 
 # ---- MAVSDK ------------------------------------------------------------------------------------
 
+def mavsdk_round_trip(mis, plan: list) -> None:  # noqa: ANN001
+    """Upload a MAVSDK mission plan, download it back, compare item by item."""
+    from mavsdk.plugins.mission import MissionPlan
+
+    mis.upload_mission(MissionPlan(plan))
+    back = mis.download_mission().mission_items
+    assert len(back) == len(plan)
+    for a, b in zip(plan, back):
+        assert abs(a.latitude_deg - b.latitude_deg) < 2e-7
+        assert abs(a.longitude_deg - b.longitude_deg) < 2e-7
+        assert abs(a.relative_altitude_m - b.relative_altitude_m) < 1e-3
+        assert abs(a.speed_m_s - b.speed_m_s) < 1e-3
+
+
 def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(tmp_path):
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
-    from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
+    from mavsdk.plugins.mission import Mission, MissionItem
     from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
 
     sc = _short_helix()
@@ -108,14 +122,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(tmp_path):
 
         # upload, then download and compare item by item (MAVSDK sends a DO_CHANGE_SPEED
         # after every waypoint; the autopilot must keep them and give them back)
-        mis.upload_mission(MissionPlan(plan))
-        back = mis.download_mission().mission_items
-        assert len(back) == len(plan)
-        for a, b in zip(plan, back):
-            assert abs(a.latitude_deg - b.latitude_deg) < 2e-7
-            assert abs(a.longitude_deg - b.longitude_deg) < 2e-7
-            assert abs(a.relative_altitude_m - b.relative_altitude_m) < 1e-3
-            assert abs(a.speed_m_s - b.speed_m_s) < 1e-3
+        mavsdk_round_trip(mis, plan)
 
         assert tel.flight_mode() == FlightMode.READY and not tel.armed()
         act.arm()

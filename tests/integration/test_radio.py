@@ -23,7 +23,7 @@ from ftc_autopilot.modes import Mode
 from ftc_sitl.radio import Impairment, TrialResult, UdpImpairProxy, same_mission, trial
 from ftc_sitl.sitl import Processes
 
-from .test_ground_stations import _free_udp_port, _until
+from .test_ground_stations import _free_udp_port, _until, mavsdk_round_trip
 from .test_protocol import small_mission
 
 M = mavutil.mavlink
@@ -135,7 +135,7 @@ def test_mavsdk_mission_upload_and_download_through_20_percent_loss(tmp_path):
     """MAVSDK's own mission transfer (its retries, its timeouts) through the impairment
     proxy at 20 % loss each way: the plan goes up and comes back item for item."""
     from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
+    from mavsdk.plugins.mission import Mission, MissionItem
 
     from ftc_sitl.radio import HOME
     from sim_vehicle import frames as fr
@@ -155,13 +155,7 @@ def test_mavsdk_mission_upload_and_download_through_20_percent_loss(tmp_path):
             lat, lon, _ = fr.enu_to_geodetic((0.5 * k, 0.2 * k, 2.0), HOME)
             plan.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=2.0,
                                     speed_m_s=1.0, is_fly_through=True))
-        mis = Mission(system)
-        mis.upload_mission(MissionPlan(plan))
-        back = mis.download_mission().mission_items
-        assert len(back) == len(plan)
-        for a, b in zip(plan, back):
-            assert abs(a.latitude_deg - b.latitude_deg) < 2e-7
-            assert abs(a.longitude_deg - b.longitude_deg) < 2e-7
+        mavsdk_round_trip(Mission(system), plan)
         assert _until(lambda: proxy.tally_up.dropped > 0 and proxy.tally_down.dropped > 0, 1.0)
     finally:
         sdk.destroy()

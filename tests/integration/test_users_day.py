@@ -48,13 +48,15 @@ def _free_udp() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("speed, label", [(1.0, "1x"), (4.0, "4x"), (None, "fast")])
-def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, label):
-    """Lockstep paced at 1x (sim-vehicle's default, PX4_SIM_SPEED_FACTOR=1), at 4x, and as
-    fast as it goes: the same short helix with rotor 1 degraded mid-way is flown, landed and
+@pytest.mark.parametrize("speed, realtime, label", [
+    (1.0, False, "1x"), (4.0, False, "4x"), (None, False, "fast"), (4.0, True, "realtime-4x")])
+def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, realtime, label):
+    """Lockstep paced at 1x (sim-vehicle's default, PX4_SIM_SPEED_FACTOR=1), at 4x, as fast
+    as it goes, and free-running real time at 4x (which used to kill the simulator with
+    BlockingIOError): the same short helix with rotor 1 degraded mid-way is flown, landed and
     scored, and a paced run never runs ahead of the wall clock it was asked for."""
     sc = load_scenario(short_mission(tmp_path))
-    log = run_sitl(sc, "mpso_rbf", tmp_path / label, speed=speed)
+    log = run_sitl(sc, "mpso_rbf", tmp_path / label, speed=speed, realtime=realtime)
     assert log.crash is None
     assert log.meta["onset_s"] != ""  # the fault reached the simulator
     with np.load(tmp_path / label / "truth.npz") as z:
@@ -287,3 +289,21 @@ def test_a_sitl_flight_far_from_its_setpoint_is_a_fly_away():
     far.pack(mav)
     rec.on_message(far, None)  # type: ignore[arg-type]
     assert rec.crash is not None and rec.crash.startswith("fly-away: 25 m")
+
+
+def test_sim_vehicle_home_is_the_home_every_ground_station_sees(tmp_path):
+    """`sim-vehicle --home` alone moves home: the autopilot takes it from the simulator's
+    first GPS fix (as PX4 does), and HOME_POSITION says so."""
+    gcs = Gcs.open("udpin:127.0.0.1:0")
+    procs = Processes(tmp_path, "quad_tw5", "mpso_rbf", extra_sim_args=["--home", "46.5,6.6,372"])
+    try:
+        procs.start(gcs.local_port)
+        gcs.wait_heartbeat()
+        assert gcs.text_since(0, "Home from GPS", timeout=10) is not None
+        assert gcs.command(M.MAV_CMD_GET_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
+        h = gcs.recv("HOME_POSITION", 5)
+        assert abs(h.latitude - 465000000) <= 2 and abs(h.longitude - 66000000) <= 2
+        assert abs(h.altitude - 372000) <= 5
+    finally:
+        procs.stop()
+        gcs.close()
