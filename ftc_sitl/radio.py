@@ -384,17 +384,22 @@ class _Trial:
         self._until(lambda: not self._armed(), 60.0)
 
 
-def trial(loss: float, seed: int, workdir: Path, n_items: int = 60, realtime: bool = False,
+def trial(loss: float, seed: int, workdir: Path, n_items: int = 60, speed: float | None = 1.0,
           duplicate: float = 0.05, reorder: float = 0.05, delay_s: float = 0.02,
           op_timeout_s: float = 20.0) -> TrialResult:
-    """Every ground-station operation over one seeded impaired link; see docs/robustness.md."""
+    """Every ground-station operation over one seeded impaired link; see docs/robustness.md.
+
+    `speed` paces the lockstep simulator (1x: several trials share the two cores without
+    touching each other's control loops)."""
     res = TrialResult(loss, seed)
     t0 = time.monotonic()
     imp = Impairment(loss, duplicate, reorder, delay_s)
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "radio.tlog"))
     gcs.retry_s = QGC_RETRY_S
     proxy = UdpImpairProxy(("127.0.0.1", gcs.local_port), imp, imp, seed).start()
-    procs = Processes(workdir, "quad_tw5", "mpso_rbf", realtime=realtime, pin=not realtime)
+    # lockstep paced at `speed` (None: as fast as it goes): the GCS link sees a vehicle on the
+    # wall clock, while the control loop waits for its simulator whatever the machine's load
+    procs = Processes(workdir, "quad_tw5", "mpso_rbf", speed=speed, pin=speed is None)
     truth: Gcs | None = None
     try:
         procs.start(proxy.vehicle_port)

@@ -3,8 +3,9 @@
     python tools/radio_link.py [--losses 0,0.1,0.3,0.5] [--seeds 20] [--items 60] [--jobs 6]
                                [--out docs/robustness.md]
 
-Each run starts sim-vehicle and ftc-autopilot (real-time mode, so that several runs share
-the two cores without slowing each other's clocks), puts the seeded UDP impairment proxy of
+Each run starts sim-vehicle and ftc-autopilot (lockstep paced at 1x: the ground station
+meets a vehicle on the wall clock, several runs share the two cores, and no run's control
+loop depends on the machine's load), puts the seeded UDP impairment proxy of
 `ftc_sitl/radio.py` between the autopilot and a QGC-like ground station (re-sends after
 0.7 s, command retries with `confirmation` incremented), with the given loss each way plus
 5 % duplication, 5 % reordering and 20 ms delay, and does: a 60-item helix upload in frame 6,
@@ -32,7 +33,7 @@ from ftc_sitl.report import write_section
 def _one(job: tuple[float, int, int]) -> TrialResult:
     loss, seed, items = job
     with tempfile.TemporaryDirectory() as d:
-        return trial(loss, seed, Path(d), n_items=items, realtime=True, op_timeout_s=30.0)
+        return trial(loss, seed, Path(d), n_items=items, speed=1.0, op_timeout_s=30.0)
 
 
 def table(results: list[TrialResult], items: int) -> str:
@@ -73,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--losses", default="0,0.1,0.3,0.5", help="loss each way, comma-separated")
     ap.add_argument("--seeds", type=int, default=20, help="seeded runs per loss level")
     ap.add_argument("--items", type=int, default=60, help="mission size")
-    ap.add_argument("--jobs", type=int, default=6, help="runs at once (real time: mostly idle)")
+    ap.add_argument("--jobs", type=int, default=6, help="runs at once (paced at 1x: mostly idle)")
     ap.add_argument("--out", default=None, help="also write the table into this markdown file")
     args = ap.parse_args(argv)
     try:

@@ -111,7 +111,7 @@ def test_a_repeated_failure_injection_reaches_the_simulator_once(fresh_vehicle):
 def _trial(job: tuple[float, int]) -> TrialResult:
     loss, seed = job
     with tempfile.TemporaryDirectory() as d:
-        return trial(loss, seed, Path(d), n_items=20, realtime=True, op_timeout_s=30.0)
+        return trial(loss, seed, Path(d), n_items=20, speed=1.0, op_timeout_s=30.0)
 
 
 @pytest.mark.slow
@@ -143,7 +143,7 @@ def test_mavsdk_mission_upload_and_download_through_20_percent_loss(tmp_path):
     port = _free_udp_port()
     imp = Impairment(loss=0.2, duplicate=0.05, reorder=0.05, delay_s=0.02)
     proxy = UdpImpairProxy(("127.0.0.1", port), imp, imp, seed=7).start()
-    procs = Processes(tmp_path, "quad_tw5", "mpso_rbf", realtime=True, pin=False)
+    procs = Processes(tmp_path, "quad_tw5", "mpso_rbf", speed=1.0, pin=False)
     procs.start(proxy.vehicle_port)
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
