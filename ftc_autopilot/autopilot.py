@@ -4,8 +4,10 @@ Clocks. Simulated time (from the simulator's time_usec) drives the control loop,
 rates, mission legs and failsafe delays. Three timers run on the wall clock instead, because
 their peer lives on it: the ground station's heartbeat loss (a GCS sends 1 Hz wall-clock
 heartbeats; under lockstep at 15x a simulated-time timer would fire between two of them),
-the mission protocol's retries (same peer), and the simulator link loss (when the simulator
-stops, simulated time stops with it).
+the mission protocol's retries (same peer), and, in real-time mode only, the simulator link
+loss. In lockstep a slow simulator tick is waited for however long it takes, as PX4 waits
+for its simulator; a simulator that answers no PARAM request (PX4's own) is taken as
+lockstep after 2 s.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from sim_vehicle.mavio import Codec, mavlink
 from sim_vehicle.params import VehicleParams
 
 M = mavlink
+SIM_PARAMS_WAIT_S = 2.0  # a simulator that answers no PARAM_REQUEST_LIST by then has no SIM_*
 IDLE_FRAC = 0.1  # rotor command while armed on the ground (props spinning, no lift)
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -142,6 +145,7 @@ class Autopilot:
         self.pending_cmds: list[Pending] = []
         self.ledger = CommandLedger()
         self._armed_idle_t: float | None = None  # since when armed on the ground
+        self._hil_connected_wall = 0.0
         self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # INJECT_FAILURE state the simulator confirmed
         self.counters = Counters()
         self.hil: socket.socket | None = None
@@ -227,6 +231,7 @@ class Autopilot:
             self._last_state_us = None  # a (re)started simulator counts time from zero
             self.pred.rtts.clear()  # a new link: its round trip is measured anew
             self.sim_confirmed.clear()
+            self._hil_connected_wall = time.monotonic()
             self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
             self.send_hil(M.MAVLink_param_request_list_message(0, 0))
             return True
@@ -461,7 +466,10 @@ class Autopilot:
     def wall_checks(self) -> None:
         now = time.monotonic()
         to = self.params.values["FTC_HIL_TO"]
-        if self.last_state_wall is not None and now - self.last_state_wall > to and not self.hil_lost:
+        # lockstep: simulated time stands still with the simulator, so a slow tick is waited
+        # for (as PX4 waits for its simulator); the wall-clock timeout is real time's alone
+        if (self._realtime_sim() and self.last_state_wall is not None
+                and now - self.last_state_wall > to and not self.hil_lost):
             self._hil_failsafe(f"no simulator state for {to:g} s")
         # keep the ground station informed when no tick has (link lost, or lockstep stalled)
         if now >= self.next_hb_wall:
@@ -701,10 +709,16 @@ class Autopilot:
             if len(result) > 2:  # the requested message follows its ACK, as PX4 does
                 result[2]()
 
+    def _realtime_sim(self) -> bool:
+        """The simulator said it runs free (SIM_LOCKSTEP 0). One that says nothing is a plain
+        PX4-style simulator: lockstep, as PX4's are by default."""
+        return "SIM_LOCKSTEP" in self.sim_confirmed and self.sim_values["SIM_LOCKSTEP"] < 0.5
+
     def _ready(self) -> str:
         if self.hil is None or self.hil_lost or self.x is None:
             return "no simulator state"
-        if "SIM_LOCKSTEP" not in self.sim_confirmed:  # lockstep or real time: not known yet
+        if ("SIM_LOCKSTEP" not in self.sim_confirmed
+                and time.monotonic() - self._hil_connected_wall < SIM_PARAMS_WAIT_S):
             return "retry: simulator parameters pending"
         if (self.params.values["FTC_DLY_COMP"] >= 0.5
                 and self.sim_values.get("SIM_LOCKSTEP", 1.0) < 0.5):

@@ -145,3 +145,88 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
     assert any("vehicle reset" in e for e in events)
     assert np.all(np.diff(t) > 0)  # one clock across both autopilots
     assert alt.max() > 1.9 and abs(alt[-1] - 1.5) < 0.05  # the second flight flew
+
+
+def test_a_plain_px4_simulator_that_stalls_a_tick_is_waited_for(tmp_path):
+    """A minimal PX4-style HIL simulator written here: HIL_SENSOR, HIL_GPS, ODOMETRY out,
+    HIL_ACTUATOR_CONTROLS in, lockstep, no answer to any PARAM request (PX4's simulators
+    answer none) and one tick, mid-climb, that takes 1 s of wall time. The autopilot arms
+    without the SIM_* extension, takes off and lands, and never cuts the motors: in lockstep
+    it waits for its simulator, as PX4 does."""
+    import threading
+    import time
+
+    from sim_vehicle.dynamics import specific_force_body
+    from sim_vehicle.hil import state_messages
+    from sim_vehicle.mavio import Codec
+    from sim_vehicle.params import load_profile
+    from sim_vehicle.simulator import InitialState, Simulator
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+    srv.settimeout(30)
+    seen = {"z_max": 0.0, "stalled": False, "ignored": set(), "cut": False}
+    stop_flag = threading.Event()
+
+    def simulate() -> None:
+        p = load_profile("quad_tw5")
+        sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 0.0), 0.0, False))
+        conn, _ = srv.accept()
+        codec, dt, tick = Codec(1, 51), 0.004, 0
+        with conn:
+            conn.settimeout(30)
+            while not stop_flag.is_set() and tick < 250 * 120:
+                t_us = tick * 4000
+                acc = specific_force_body(sim.x, sim.x[12:16], p, sim._cond)
+                msgs = [m for m in state_messages(sim.x[:12], acc, t_us, (47.397742, 8.545594, 488.0),
+                                                  tick, 250.0, tick % 25 == 0)
+                        if m.get_type() != "HIL_STATE_QUATERNION"]
+                if not seen["stalled"] and sim.x[4] > 0.8:
+                    seen["stalled"] = True
+                    time.sleep(1.0)  # one slow tick
+                conn.sendall(b"".join(codec.pack(m) for m in msgs))
+                cmd = None
+                while cmd is None:
+                    try:
+                        data = conn.recv(65536)
+                    except OSError:
+                        return
+                    if not data:
+                        return
+                    for m in codec.feed(data):
+                        if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
+                            armed = bool(m.mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+                            cmd = list(m.controls[:4]) if armed else [0.0] * 4
+                            if seen["z_max"] > 0.5 and max(cmd) == 0.0 and sim.x[4] > 0.3:
+                                seen["cut"] = True  # motors off in the air
+                        elif m.get_type() != "HIL_ACTUATOR_CONTROLS":
+                            seen["ignored"].add(m.get_type())  # PARAM_*, TIMESYNC: no answer
+                sim.step(cmd, dt)
+                seen["z_max"] = max(seen["z_max"], float(sim.x[4]))
+                tick += 1
+
+    thread = threading.Thread(target=simulate, daemon=True)
+    thread.start()
+    gcs = Gcs.open("udpin:127.0.0.1:0")
+    ap = subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
+                           f"tcp:127.0.0.1:{srv.getsockname()[1]}", "--gcs",
+                           f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS],
+                          stdout=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        gcs.wait_heartbeat(30)
+        gcs.arm()  # retries while "simulator parameters pending" (2 s, then plain PX4)
+        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
+        gcs.wait_sim_time(gcs.t_sim + 8.0)
+        assert seen["stalled"]
+        gcs.expect(M.MAV_CMD_NAV_LAND)
+        assert gcs.text_since(0, "Landed", timeout=60) is not None
+        assert not any("EMERGENCY" in t for t in gcs.texts), gcs.texts
+    finally:
+        stop_flag.set()
+        stop(ap)
+        gcs.close()
+        srv.close()
+        thread.join(timeout=5)
+    assert not seen["cut"] and seen["z_max"] > 1.4
+    assert "PARAM_REQUEST_LIST" in seen["ignored"]
