@@ -38,8 +38,8 @@ from sim_vehicle.params import load_profile
 
 M = mavlink
 HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
-SILENT_S = 1.5  # wall seconds without a word from the autopilot: it is stuck or gone
-STALLED_S = 2.0  # wall seconds of simulated time standing still in flight: the simulator
+SILENT_S = 5.0  # wall seconds without a word from the autopilot: stuck (it sends 1 Hz at least)
+STALLED_S = 10.0  # wall seconds of simulated time standing still in flight: the simulator
 
 
 class SitlError(RuntimeError):
