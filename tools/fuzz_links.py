@@ -271,7 +271,7 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
             hostile.conn.mav.send(M.MAVLink_mission_item_int_message(
                 1, 1, seq, M.MAV_FRAME_LOCAL_ENU, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0,
                 1.0, 0))
-            hostile.conn.mav.mission_request_int_send(1, 1, 60000 + k, M.MAV_MISSION_TYPE_MISSION)
+            hostile.conn.mav.mission_request_int_send(1, 1, 60000 + k % 5536, M.MAV_MISSION_TYPE_MISSION)
             res.sent += 2
             ack = hostile.recv("MISSION_ACK", 0.5)
             res.refused += ack is not None
