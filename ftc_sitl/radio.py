@@ -309,8 +309,15 @@ class _Trial:
                 self.res.lies.append(f"{name}: set took effect, echo {echo}")
             self.truth.param_set(name, old)
 
-    def _cmd(self, name: str, cmd: int, *params: float, effect: Callable[[], bool]) -> bool:
+    def _cmd(self, name: str, cmd: int, *params: float, effect: Callable[[], bool],
+             own: Callable[[], bool] | None = None) -> bool:
+        """Send a command as a QGC-like ground station; count it ok when ACCEPTED and its
+        effect shows on the loss-free link. A refusal is untrue when the effect shows anyway
+        and could only be this command's: `own` (checked before sending) says whether it
+        could (a DISARM sent while the vehicle is still descending is refused, truly, and the
+        landing then disarms it)."""
         self.res.commands_total += 1
+        attributable = own() if own is not None else True
         end = time.monotonic() + 10.0
         while True:
             mark = len(self.gcs.texts)
@@ -327,7 +334,7 @@ class _Trial:
         if ok and effect():
             self.res.commands_ok += 1
             return True
-        if not ok and effect():
+        if not ok and attributable and effect():
             self.res.lies.append(f"{name}: answered {result}, but it took effect")
         return False
 
@@ -370,6 +377,7 @@ class _Trial:
         self._cmd("LAND", M.MAV_CMD_NAV_LAND,
                   effect=lambda: self._until(lambda: not self._armed(), 60.0))
         self._cmd("DISARM", M.MAV_CMD_COMPONENT_ARM_DISARM, 0.0,
+                  own=lambda: not self._armed() or self._alt() < 0.05,
                   effect=lambda: self._until(lambda: not self._armed(), 3.0))
 
     def make_safe(self) -> None:
