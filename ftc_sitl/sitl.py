@@ -163,7 +163,9 @@ class Processes:
                 continue
             proc.terminate()
             try:
-                proc.wait(timeout=10)
+                # the simulator writes its truth log on the way out: a long flight's takes a
+                # while on a loaded machine, and killing it then loses the log
+                proc.wait(timeout=10 if proc is self.ap else 120)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=5)
