@@ -146,6 +146,8 @@ class Autopilot:
         self.ledger = CommandLedger()
         self._armed_idle_t: float | None = None  # since when armed on the ground
         self._hil_connected_wall = 0.0
+        self._sync_prev: tuple[int, int] | None = None  # last TIMESYNC (tc1, ts1), ns
+        self._sim_speed = 1.0  # simulated seconds per wall second, from TIMESYNC answers
         self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # INJECT_FAILURE state the simulator confirmed
         self.counters = Counters()
         self.hil: socket.socket | None = None
@@ -230,6 +232,7 @@ class Autopilot:
             self.hil = s
             self._last_state_us = None  # a (re)started simulator counts time from zero
             self.pred.rtts.clear()  # a new link: its round trip is measured anew
+            self._sync_prev, self._sim_speed = None, 1.0
             self.sim_confirmed.clear()
             self._hil_connected_wall = time.monotonic()
             self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
@@ -306,7 +309,7 @@ class Autopilot:
                     break
         elif t == "TIMESYNC":
             if msg.tc1 != 0:  # the simulator's answer to ours: ts1 is our send time
-                self.pred.add_rtt((time.monotonic_ns() - msg.ts1) * 1e-9)
+                self._timesync(msg.tc1, msg.ts1, time.monotonic_ns())
         elif t == "STATUSTEXT":
             self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
         elif t == "HIL_GPS":
@@ -315,6 +318,19 @@ class Autopilot:
             pass
         else:
             self.counters.bump(f"hil:{t}")
+
+    def _timesync(self, tc1_ns: int, ts1_ns: int, now_ns: int) -> None:
+        """A TIMESYNC answer: the round trip in wall seconds, converted to simulated seconds
+        with the simulator's speed measured from the answers themselves (its tc1 is its
+        simulated time): at `--realtime --speed 4` a 5 ms round trip is 20 ms of simulated
+        loop delay, and a playout sized on the wall figure left MPSO-RBF a quarter of it."""
+        prev = self._sync_prev
+        self._sync_prev = (tc1_ns, ts1_ns)
+        if prev is not None and ts1_ns - prev[1] > 50_000_000:
+            factor = (tc1_ns - prev[0]) / (ts1_ns - prev[1])
+            if 0.01 <= factor <= 1000.0:
+                self._sim_speed = 0.8 * self._sim_speed + 0.2 * factor
+        self.pred.add_rtt((now_ns - ts1_ns) * 1e-9 * self._sim_speed)
 
     def _home_from_gps(self, msg: mavlink.MAVLink_message) -> None:
         """Home (the local frame's geodetic origin) from the simulator's GPS, as PX4 takes it:

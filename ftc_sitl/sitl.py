@@ -99,7 +99,7 @@ class Processes:
         ap_cmd.append("--verbose" if self.verbose else "--quiet")
         self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True)
         self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
-        if self.pin:
+        if self.pin and not self.realtime:  # lockstep only: free-running, the two overlap
             self._pin()
 
     def _pin(self) -> None:

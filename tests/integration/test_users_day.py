@@ -48,15 +48,13 @@ def _free_udp() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("speed, realtime, label", [
-    (1.0, False, "1x"), (4.0, False, "4x"), (None, False, "fast"), (4.0, True, "realtime-4x")])
-def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, realtime, label):
-    """Lockstep paced at 1x (sim-vehicle's default, PX4_SIM_SPEED_FACTOR=1), at 4x, as fast
-    as it goes, and free-running real time at 4x (which used to kill the simulator with
-    BlockingIOError): the same short helix with rotor 1 degraded mid-way is flown, landed and
+@pytest.mark.parametrize("speed, label", [(1.0, "1x"), (4.0, "4x"), (None, "fast")])
+def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, label):
+    """Lockstep paced at 1x (sim-vehicle's default, PX4_SIM_SPEED_FACTOR=1), at 4x, and as
+    fast as it goes: the same short helix with rotor 1 degraded mid-way is flown, landed and
     scored, and a paced run never runs ahead of the wall clock it was asked for."""
     sc = load_scenario(short_mission(tmp_path))
-    log = run_sitl(sc, "mpso_rbf", tmp_path / label, speed=speed, realtime=realtime)
+    log = run_sitl(sc, "mpso_rbf", tmp_path / label, speed=speed)
     assert log.crash is None
     assert log.meta["onset_s"] != ""  # the fault reached the simulator
     with np.load(tmp_path / label / "truth.npz") as z:
@@ -68,6 +66,37 @@ def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, realtime, lab
     rate = (t[k[-1]] - t[k[0]]) / (wall[k[-1]] - wall[k[0]])
     if speed is not None:
         assert 0.5 * speed < rate < 1.1 * speed, rate
+
+
+def test_the_simulator_waits_for_a_slow_autopilot_instead_of_dying():
+    """`sim-vehicle --realtime --speed 4` died of BlockingIOError in sendall() as soon as the
+    autopilot read late and the socket filled. Here the peer reads nothing for 0.5 s while
+    the simulator's send helper pushes 8 MB through a non-blocking socket: every byte
+    arrives, in order, and nothing raises."""
+    from sim_vehicle.server import SimServer
+
+    a, b = socket.socketpair()
+    a.setblocking(False)
+    data = bytes(range(256)) * (8 * 4096)
+    errors: list[BaseException] = []
+
+    def send() -> None:
+        try:
+            SimServer._send(a, data)  # noqa: SLF001
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    th = threading.Thread(target=send)
+    th.start()
+    time.sleep(0.5)  # a slow autopilot: the buffer is full long before this
+    got = bytearray()
+    b.settimeout(5.0)
+    while len(got) < len(data):
+        got += b.recv(1 << 20)
+    th.join(timeout=5.0)
+    a.close()
+    b.close()
+    assert not errors and bytes(got) == data
 
 
 def test_a_recorder_keeps_the_whole_flight_while_other_clients_command(tmp_path):
