@@ -309,8 +309,8 @@ def _param(gcs: Gcs, args: argparse.Namespace) -> int:
     if abs(got - args.value) <= 1e-6 * max(1.0, abs(args.value)):
         print(f"{args.name} = {got:g}")
         return 0
-    print(f"{args.name} = {args.value:g} refused, kept at {got:g}"
-          + (f": {_said(gcs, mark)}" if _said(gcs, mark) else ""))
+    why = _said(gcs, mark)
+    print(f"{args.name} = {args.value:g} refused, kept at {got:g}" + (f": {why}" if why else ""))
     return 1
 
 
