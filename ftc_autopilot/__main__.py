@@ -10,8 +10,9 @@ import sys
 from ftc_autopilot.autopilot import Autopilot, AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_autopilot.links import PortInUse
-from sim_vehicle.mavio import prepare_process
-from sim_vehicle.params import ProfileError, load_profile
+from ftc_core.mavlink.codec import prepare_process
+from ftc_core.mavlink.signing import read_key
+from ftc_core.vehicle import ProfileError, load_profile
 
 
 def parse_endpoint(text: str, default_kind: str) -> tuple[str, str, int]:
@@ -36,19 +37,6 @@ def parse_host_port(text: str, option: str) -> tuple[str, int]:
     if not 0 <= num <= 65535:
         raise ValueError(f"{option} {text!r}: port outside 0..65535")
     return host or "127.0.0.1", num
-
-
-def read_key(path: str) -> bytes:
-    """A signing key file: 64 hex digits, or exactly 32 raw bytes."""
-    with open(path, "rb") as fh:
-        raw = fh.read().strip()
-    try:
-        key = bytes.fromhex(raw.decode("ascii")) if len(raw) == 64 else raw
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise ValueError(f"{path}: not a signing key (64 hex digits or 32 bytes)") from exc
-    if len(key) != 32:
-        raise ValueError(f"{path}: a signing key is 32 bytes, got {len(key)}")
-    return key
 
 
 def main(argv: list[str] | None = None) -> int:

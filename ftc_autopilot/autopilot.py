@@ -26,15 +26,15 @@ from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeControll
 from ftc_autopilot.control.predictor import DelayPredictor
 from ftc_autopilot.links import GcsLink
 from ftc_autopilot.mission import MissionService, Notice, Reply
-from ftc_autopilot.modes import Mode, custom_mode, decode_custom_mode
+from ftc_core.mavlink.modes import Mode, custom_mode, decode_custom_mode
 from ftc_autopilot.navigator import Navigator
 from ftc_autopilot.params import ParamRefused, ParamTable, definitions
-from ftc_autopilot.state import StateError, x12_from_hil_state, x12_from_odometry
+from ftc_core.mavlink.hil import StateError, x12_from_hil_state, x12_from_odometry
 from ftc_autopilot.config import load_gains
-from sim_vehicle import frames as fr
-from sim_vehicle import simparams
-from sim_vehicle.mavio import Codec, mavlink
-from sim_vehicle.params import VehicleParams
+from ftc_core import frames as fr
+from ftc_core import simparams
+from ftc_core.mavlink.codec import Codec, mavlink
+from ftc_core.vehicle import VehicleParams
 
 M = mavlink
 SIM_PARAMS_WAIT_S = 2.0  # a simulator that answers no PARAM_REQUEST_LIST by then has no SIM_*

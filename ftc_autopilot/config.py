@@ -64,7 +64,7 @@ def load_shapes(path: str | Path) -> dict[str, RbfShape]:
         out = {}
         for c in CHANNELS:
             row = raw["channels"][c]
-            out[c] = RbfShape(tuple(tuple(map(float, mu)) for mu in row["centres"]),
+            out[c] = RbfShape(tuple((float(mu[0]), float(mu[1])) for mu in row["centres"]),
                               tuple(map(float, row["widths"])))
         return out
     except (KeyError, TypeError, ValueError) as exc:

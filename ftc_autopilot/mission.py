@@ -15,114 +15,16 @@ a download never mixes two missions.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from sim_vehicle import frames as fr
-from sim_vehicle.mavio import mavlink
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.mission_items import MissionItem, item_error, item_from_msg, item_to_float_msg
 
 M = mavlink
-SUPPORTED_COMMANDS = {
-    M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND,
-    M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_CHANGE_SPEED,
-}
-NAV_WITH_POSITION = {M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND}
-GLOBAL_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT,
-                 M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
-LOCAL_FRAMES = {M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_ENU}
 MAX_ITEMS = 2000
 RETRY_S = 0.25  # re-request an item the ground station has not sent (PX4's action timeout)
 SILENCE_S = 5.0  # give a transfer up after this long without a word from its ground station
 REPEAT_WINDOW_S = 5.0  # a copy of a finished upload's last message is answered this long
-
-
-@dataclass(frozen=True, slots=True)
-class MissionItem:
-    """A MISSION_ITEM_INT as received (x, y raw integers, z float)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-
-    @classmethod
-    def from_msg(cls, m: mavlink.MAVLink_mission_item_int_message) -> MissionItem:
-        return cls(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1, m.param2,
-                   m.param3, m.param4, m.x, m.y, m.z)
-
-    def to_msg(self, target_sys: int, target_comp: int) -> mavlink.MAVLink_mission_item_int_message:
-        return mavlink.MAVLink_mission_item_int_message(
-            target_sys, target_comp, self.seq, self.frame, self.command, self.current,
-            self.autocontinue, self.param1, self.param2, self.param3, self.param4, self.x,
-            self.y, self.z, M.MAV_MISSION_TYPE_MISSION)
-
-
-def item_error(it: MissionItem) -> int | None:
-    """MAV_MISSION_RESULT for an invalid item, or None when it can be flown."""
-    if it.command not in SUPPORTED_COMMANDS:
-        return M.MAV_MISSION_UNSUPPORTED
-    floats = (it.param1, it.param2, it.param3, it.z)
-    if any(math.isinf(v) for v in floats):
-        return M.MAV_MISSION_INVALID
-    # NaN in param7 is MAVLink's "unused" for items without a position (MAVSDK sends it on
-    # DO_CHANGE_SPEED); an item that flies somewhere needs a real altitude
-    if math.isnan(it.z) and it.command in NAV_WITH_POSITION:
-        return M.MAV_MISSION_INVALID
-    if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
-        if not (math.isfinite(it.param2) and 0.0 < it.param2 <= 20.0):
-            return M.MAV_MISSION_INVALID_PARAM2
-        return None
-    if it.command in NAV_WITH_POSITION or it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-        if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return None
-        if it.frame not in GLOBAL_FRAMES | LOCAL_FRAMES:
-            return M.MAV_MISSION_UNSUPPORTED_FRAME
-        if it.frame in GLOBAL_FRAMES:
-            if not (-900_000_000 <= it.x <= 900_000_000):
-                return M.MAV_MISSION_INVALID_PARAM5_X
-            if not (-1_800_000_000 <= it.y <= 1_800_000_000):
-                return M.MAV_MISSION_INVALID_PARAM6_Y
-        if not -1000.0 <= it.z <= 10000.0:
-            return M.MAV_MISSION_INVALID_PARAM7
-        if not (math.isnan(it.param4) or -360.0 <= it.param4 <= 360.0):
-            return M.MAV_MISSION_INVALID_PARAM4
-    return None
-
-
-def item_position_enu(it: MissionItem, home: tuple[float, float, float]
-                      ) -> tuple[float, float, float] | None:
-    """Local ENU position (m, relative to home) of a positional item; None for 'here'.
-
-    Global frames: x, y in degE7 (lat/lon 0, 0 means the current position, as PX4 reads
-    takeoff and land items); frames 0 and 5 have AMSL altitude, 3 and 6 relative to home.
-    Local frames: x, y in metres * 1e4 (0.1 mm), NED (1) or ENU (4).
-    """
-    if it.frame in GLOBAL_FRAMES:
-        if it.x == 0 and it.y == 0:
-            return None
-        lat, lon = it.x * 1e-7, it.y * 1e-7
-        rel = it.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-        alt = home[2] + it.z if rel else it.z
-        return fr.geodetic_to_enu(lat, lon, alt, home)
-    a, b = it.x * 1e-4, it.y * 1e-4
-    if it.frame == M.MAV_FRAME_LOCAL_NED:
-        return fr.ned_to_enu((a, b, it.z))
-    return (a, b, it.z)
-
-
-def item_yaw_enu(it: MissionItem) -> float | None:
-    """param4 is yaw in degrees, NED (from north, clockwise); NaN: keep the current yaw."""
-    if math.isnan(it.param4):
-        return None
-    return fr.yaw_ned_to_enu(math.radians(it.param4))
 
 
 class MissionStore:
@@ -412,26 +314,3 @@ class MissionService:
             if now_s - dl.last_heard_s > SILENCE_S:
                 del self.downloads[a]
         return out
-
-
-def item_from_msg(msg: mavlink.MAVLink_message) -> MissionItem:
-    """A MissionItem from MISSION_ITEM_INT, or from the float MISSION_ITEM (scaled)."""
-    if msg.get_type() == "MISSION_ITEM_INT":
-        return MissionItem.from_msg(msg)
-    scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1e4
-    if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
-        x = y = 2**31 - 1
-        z = float("inf")
-    else:
-        x, y, z = int(round(msg.x * scale)), int(round(msg.y * scale)), msg.z
-    return MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
-                       msg.param1, msg.param2, msg.param3, msg.param4, x, y, z)
-
-
-def item_to_float_msg(it: MissionItem, target_sys: int, target_comp: int
-                      ) -> mavlink.MAVLink_mission_item_message:
-    scale = 1e-7 if it.frame in GLOBAL_FRAMES else 1e-4
-    return M.MAVLink_mission_item_message(
-        target_sys, target_comp, it.seq, it.frame, it.command, it.current, it.autocontinue,
-        it.param1, it.param2, it.param3, it.param4, it.x * scale, it.y * scale, it.z,
-        M.MAV_MISSION_TYPE_MISSION)

@@ -12,10 +12,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from ftc_autopilot.mission import MissionItem, item_position_enu, item_yaw_enu
-from ftc_autopilot.modes import Mode
+from ftc_core.mavlink.mission_items import MissionItem, item_position_enu, item_yaw_enu
+from ftc_core.mavlink.modes import Mode
 from ftc_autopilot.reference import Hold, Quintic, Setpoint, SplinePath, Trajectory
-from sim_vehicle.mavio import mavlink
+from ftc_core.mavlink.codec import mavlink
 
 M = mavlink
 LAND_BELOW_M = 0.3  # land by aiming this far below the ground: contact, then detect it
@@ -224,7 +224,7 @@ class Navigator:
         # plan finished without landing: hold where we are
         self.mode = Mode.LOITER
         self._text("Mission complete: holding")
-        self._start([Piece(Hold(self.last_sp.pos_enu_m if self.last_sp else tuple(pos), yaw))], t)
+        self._start([Piece(Hold(self.last_sp.pos_enu_m if self.last_sp else (pos[0], pos[1], pos[2]), yaw))], t)
 
     # -- the tick ----------------------------------------------------------------------------
     def step(self, t: float, pos: Sequence[float], vel: Sequence[float], yaw: float,
@@ -255,7 +255,7 @@ class Navigator:
             elif not self.pieces and self.mode == Mode.TAKEOFF:
                 self.hold(t, pos, yaw)
         if not self.pieces:
-            self.pieces = [Piece(Hold(tuple(pos), yaw))]
+            self.pieces = [Piece(Hold((pos[0], pos[1], pos[2]), yaw))]
             self.piece_t0 = t
         piece = self.pieces[0]
         sp = piece.traj.setpoint(t - self.piece_t0)

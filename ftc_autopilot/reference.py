@@ -20,7 +20,8 @@ class Setpoint:
 
 
 class Trajectory(Protocol):
-    duration_s: float
+    @property
+    def duration_s(self) -> float: ...
 
     def setpoint(self, t_s: float) -> Setpoint: ...
 

@@ -154,7 +154,7 @@ def draws(spec: dict[str, Any], n: int | None = None) -> list[Draw]:
                 "type": "helix", "radius_m": 2.0, "omega_rad_s": 0.3, "z0_m": 1.0,
                 "climb_m_s": 0.05, "yaw_rad": 0.13})),
             "initial": {"pos_enu_m": pos, "yaw_rad": yaw},
-            "events": sorted(events, key=lambda e: e["t_s"]),
+            "events": sorted(events, key=lambda e: float(e["t_s"])),  # type: ignore[arg-type]
             "onset_s": onset,
             "pass": dict(spec.get("success", DEFAULT_SUCCESS)),
         }
@@ -167,7 +167,7 @@ def fly_draw(mission: dict[str, Any], controller: str) -> dict[str, Any]:
 
     Runs in a worker process (local pool or Dask): imports and arguments are plain.
     """
-    from ftc_sitl.cli import check_criteria
+    from ftc_sitl.scenario import check_criteria
     from ftc_sitl.metrics import score
     from ftc_sitl.offline import run_offline
 

@@ -26,31 +26,9 @@ from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import GcsError
 from ftc_sitl.metrics import Metrics, format_table, score
 from ftc_sitl.plot import plot_flight
-from ftc_sitl.scenario import Scenario, ScenarioError, load_scenario
+from ftc_sitl.scenario import Scenario, ScenarioError, check_criteria, load_scenario
 from ftc_sitl.sitl import SitlError
 from sim_vehicle.simulator import InitialState
-
-
-def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
-    """Failures against the mission's pass criteria (an empty list is a pass).
-
-    A mission that expects a crash (physically unrecoverable) passes only if the flight is
-    reported as a crash; any other mission fails on a crash.
-    """
-    if sc.expect_crash:
-        return [] if m.crashed else ["expected a crash (physically unrecoverable) but none reported"]
-    if m.crashed:
-        return [f"CRASH at {m.crash_t_s:.2f} s: {m.crash_cause}"]
-    fails = []
-    for key, limit in sc.criteria.items():
-        v = getattr(m, key, None)
-        if v is None:
-            fails.append(f"unknown pass criterion {key!r}")
-        elif isinstance(v, float) and math.isnan(v):
-            fails.append(f"{key}: not reached (limit {limit})")
-        elif v > float(limit):
-            fails.append(f"{key} = {v:.4g} > {limit}")
-    return fails
 
 
 def fly(sc: Scenario, controller: str, offline: bool, workdir: Path,
@@ -126,7 +104,7 @@ def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
 
     names = args.scenarios.split(",") if args.scenarios else list(SCENARIOS)
     for n in names:  # fail on a typo before flying anything
-        load_scenario(Path(__file__).resolve().parents[1] / "missions" / f"{n}.yaml")
+        load_scenario(n)
     shown = argv if argv is not None else sys.argv[1:]
     command = "ftc-sitl " + " ".join(shown)
 

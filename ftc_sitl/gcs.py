@@ -17,11 +17,11 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from ftc_autopilot.mission import GLOBAL_FRAMES, MissionItem  # noqa: E402
-from ftc_autopilot.modes import PX4_MAIN_AUTO, Mode  # noqa: E402
+from ftc_core.mavlink.mission_items import GLOBAL_FRAMES, MissionItem, read_wpl, write_wpl  # noqa: E402,F401
+from ftc_core.mavlink.modes import PX4_MAIN_AUTO, Mode  # noqa: E402
 from ftc_autopilot.reference import helix_waypoints  # noqa: E402
 from ftc_sitl.scenario import Scenario  # noqa: E402
-from sim_vehicle import frames as fr  # noqa: E402
+from ftc_core import frames as fr  # noqa: E402
 
 M = mavutil.mavlink
 
@@ -296,9 +296,10 @@ class Gcs:
             raise GcsError("mission download: no MISSION_COUNT")
         out = []
         for seq in range(m.count):
-            it = self._ask(lambda s=seq: self.conn.mav.mission_request_int_send(
-                *self.target, s, M.MAV_MISSION_TYPE_MISSION), "MISSION_ITEM_INT", timeout,
-                lambda x, s=seq: x.seq == s)
+            def ask(s: int = seq) -> None:
+                self.conn.mav.mission_request_int_send(*self.target, s, M.MAV_MISSION_TYPE_MISSION)
+
+            it = self._ask(ask, "MISSION_ITEM_INT", timeout, lambda x, s=seq: x.seq == s)
             if it is None:
                 raise GcsError(f"mission download: item {seq} not received")
             out.append(MissionItem.from_msg(it))
@@ -351,31 +352,3 @@ def helix_mission(sc: Scenario, per_turn: int = 24, frame: str = "local_enu",
     return items
 
 
-def read_wpl(path: str) -> list[MissionItem]:
-    """QGroundControl / MAVProxy plain-text 'QGC WPL 110' mission file."""
-    with open(path, encoding="utf-8") as fh:
-        lines = [ln.strip() for ln in fh if ln.strip()]
-    if not lines or not lines[0].startswith("QGC WPL 110"):
-        raise GcsError(f"{path}: not a 'QGC WPL 110' file")
-    out = []
-    for ln in lines[1:]:
-        f = ln.split("\t") if "\t" in ln else ln.split()
-        if len(f) != 12:
-            raise GcsError(f"{path}: line {ln!r} has {len(f)} fields, expected 12")
-        seq, cur, frame, cmd = int(f[0]), int(f[1]), int(f[2]), int(f[3])
-        p1, p2, p3, p4, x, y, z = (float(v) for v in f[4:11])
-        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
-        out.append(MissionItem(seq, frame, cmd, cur, int(f[11]), p1, p2, p3, p4,
-                               int(round(x * scale)), int(round(y * scale)), z))
-    return out
-
-
-def write_wpl(items: Sequence[MissionItem], path: str) -> None:
-    with open(path, "w", encoding="utf-8") as fh:
-        fh.write("QGC WPL 110\n")
-        for it in items:
-            scale = 1e-7 if it.frame in GLOBAL_FRAMES else 1e-4
-            vals = [it.seq, it.current, it.frame, it.command, it.param1, it.param2, it.param3,
-                    it.param4, f"{it.x * scale:.8f}", f"{it.y * scale:.8f}", f"{it.z:.6f}",
-                    it.autocontinue]
-            fh.write("\t".join(str(v) for v in vals) + "\n")

@@ -30,9 +30,9 @@ import sys
 import time
 from pathlib import Path
 
-from ftc_autopilot.__main__ import read_key
-from ftc_autopilot.mission import MissionItem
-from ftc_autopilot.modes import Mode
+from ftc_core.mavlink.signing import read_key
+from ftc_core.mavlink.mission_items import MissionItem
+from ftc_core.mavlink.modes import Mode
 from ftc_sitl.gcs import M, Gcs, GcsError, helix_mission, read_wpl, write_wpl
 from ftc_sitl.scenario import Scenario, ScenarioError, load_scenario
 

@@ -10,7 +10,7 @@ from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CHANNELS, CascadeConfig, CascadeController
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.scenario import Scenario
-from sim_vehicle.params import load_profile
+from ftc_core.vehicle import load_profile
 from sim_vehicle.simulator import Simulator
 
 

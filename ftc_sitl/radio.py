@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ftc_autopilot.mission import MissionItem
+from ftc_core.mavlink.mission_items import MissionItem
 from ftc_sitl.gcs import M, Gcs, GcsError, helix_mission
-from ftc_sitl.scenario import load_scenario
+from ftc_sitl.scenario import load_scenario, missions_dir
 from ftc_sitl.sitl import Processes
 
 Addr = tuple[str, int]
@@ -199,7 +199,7 @@ class TrialResult:
     wall_s: float = 0.0
 
 
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+MISSIONS = missions_dir()
 
 
 def radio_mission(n_items: int = 60, seed: int = 0) -> list[MissionItem]:

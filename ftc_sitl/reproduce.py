@@ -21,9 +21,9 @@ from pathlib import Path
 from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.metrics import Metrics, score
-from ftc_sitl.scenario import Scenario, load_scenario
+from ftc_sitl.scenario import Scenario, load_scenario, missions_dir
 
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+MISSIONS = missions_dir()
 SCENARIOS = ("nominal", "gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded",
              "motor_degraded_tw2", "thrust_loss_tw2")
 FAULT_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
@@ -55,7 +55,7 @@ class Flight:
 
 def fly_one(sc: Scenario, controller: str, mode: str, shapes: str = "tuned") -> Flight:
     """Fly and score one (scenario, controller) offline or through SITL."""
-    from ftc_sitl.cli import check_criteria
+    from ftc_sitl.scenario import check_criteria
 
     t0 = time.perf_counter()
     if mode == "offline":

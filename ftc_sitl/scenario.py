@@ -4,16 +4,20 @@ from __future__ import annotations
 
 import difflib
 import math
+from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from ftc_autopilot.reference import Helix
-from sim_vehicle.faults import Event, FaultError, parse_event
-from sim_vehicle.params import ProfileError, load_profile
+from ftc_core.faults import Event, FaultError, parse_event
+from ftc_core.vehicle import ProfileError, load_profile
 from sim_vehicle.simulator import InitialState
+
+if TYPE_CHECKING:
+    from ftc_sitl.metrics import Metrics
 
 
 class ScenarioError(ValueError):
@@ -37,8 +41,34 @@ class Scenario:
     source: str = ""
 
 
+def missions_dir() -> Path:
+    """The built-in missions, package data (a wheel install has them too)."""
+    return Path(str(resources.files("ftc_sitl") / "missions"))
+
+
+def builtin_missions() -> list[str]:
+    return sorted(p.stem for p in missions_dir().glob("*.yaml"))
+
+
+def mission_path(name_or_path: str | Path) -> Path:
+    """A mission file: a path that exists, else a built-in mission by name ('nominal',
+    'campaigns/faults'), with or without '.yaml'."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    # a name, or a repository path such as missions/nominal.yaml run from elsewhere
+    name = str(name_or_path).removesuffix(".yaml").removeprefix("missions/")
+    cand = missions_dir() / f"{name}.yaml"
+    if cand.is_file():
+        return cand
+    near = difflib.get_close_matches(path.stem, builtin_missions(), n=1)
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    raise ScenarioError(f"{name_or_path}: no such file and no built-in mission of that name"
+                        f"{hint} (built-in: {', '.join(builtin_missions())})")
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    path = Path(path)
+    path = mission_path(path)
     try:
         raw = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
@@ -123,3 +153,25 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
         expect_crash=bool(raw.get("expect_crash", False)),
         description=str(raw.get("description", "")), source=str(path),
     )
+
+
+def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
+    """Failures against the mission's pass criteria (an empty list is a pass).
+
+    A mission that expects a crash (physically unrecoverable) passes only if the flight is
+    reported as a crash; any other mission fails on a crash.
+    """
+    if sc.expect_crash:
+        return [] if m.crashed else ["expected a crash (physically unrecoverable) but none reported"]
+    if m.crashed:
+        return [f"CRASH at {m.crash_t_s:.2f} s: {m.crash_cause}"]
+    fails = []
+    for key, limit in sc.criteria.items():
+        v = getattr(m, key, None)
+        if v is None:
+            fails.append(f"unknown pass criterion {key!r}")
+        elif isinstance(v, float) and math.isnan(v):
+            fails.append(f"{key}: not reached (limit {limit})")
+        elif v > float(limit):
+            fails.append(f"{key} = {v:.4g} > {limit}")
+    return fails

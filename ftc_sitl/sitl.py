@@ -25,16 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ftc_autopilot.modes import Mode
+from ftc_core.mavlink.modes import Mode
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import Gcs, GcsError, helix_mission
 from ftc_sitl.offline import FLY_AWAY_M
 from ftc_sitl.scenario import Scenario
-from sim_vehicle import frames as fr
-from sim_vehicle.dynamics import mixer
-from sim_vehicle.faults import Event
-from sim_vehicle.mavio import mavlink
-from sim_vehicle.params import load_profile
+from ftc_core import frames as fr
+from ftc_core.model import mixer
+from ftc_core.faults import Event
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.vehicle import load_profile
 
 M = mavlink
 HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
@@ -139,7 +139,8 @@ class Processes:
                     return line
             if proc.poll() is not None:
                 break
-        raise SitlError(f"{' '.join(proc.args[1:3])} did not start (no {marker!r} line)")
+        what = " ".join(str(a) for a in proc.args[1:3])  # type: ignore[index]
+        raise SitlError(f"{what} did not start (no {marker!r} line)")
 
     @classmethod
     def _read_line_port(cls, proc: subprocess.Popen, marker: str) -> int:

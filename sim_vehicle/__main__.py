@@ -7,8 +7,8 @@ import math
 import sys
 from pathlib import Path
 
-from sim_vehicle.mavio import prepare_process
-from sim_vehicle.params import ProfileError, load_profile
+from ftc_core.mavlink.codec import prepare_process
+from ftc_core.vehicle import ProfileError, load_profile
 from sim_vehicle.server import ServerOptions, SimServer
 from sim_vehicle.simulator import InitialState
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sim_vehicle.dynamics import Disturbance
+from ftc_core.model import Disturbance
 
 # Channels the gust acts on: x, y, z translation and yaw (SPEC 6).
 _GUST_CHANNELS = (0, 1, 2, 5)

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_vehicle import simparams
-from sim_vehicle.dynamics import specific_force_body
-from sim_vehicle.hil import due, state_messages
-from sim_vehicle.mavio import Codec, mavlink
-from sim_vehicle.params import VehicleParams
+from ftc_core import simparams
+from ftc_core.model import specific_force_body
+from ftc_core.mavlink.hil import due, state_messages
+from ftc_core.mavlink.codec import Codec, mavlink
+from ftc_core.vehicle import VehicleParams
 from sim_vehicle.simulator import InitialState, Simulator
 
 SIM_SYSID, SIM_COMPID = 1, mavlink.MAV_COMP_ID_USER1

@@ -6,20 +6,19 @@ so the same object serves the offline runner and the lockstep HIL server.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim_vehicle.disturbances import Gust
-from sim_vehicle.dynamics import (NO_DISTURBANCE, N_STATE, Disturbance, applied_wrench, make_rhs,
-                                  rk4_rigid_step)
-from sim_vehicle.faults import FaultState
-from sim_vehicle.params import VehicleParams
+from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE,
+                            Disturbance, applied_wrench, ground_and_crash, lag_factors, make_rhs,
+                            substep)
+from ftc_core.faults import FaultState
+from ftc_core.vehicle import VehicleParams
 
-CRASH_TILT_RAD = math.radians(80.0)
-CRASH_DESCENT_M_S = 1.0
+__all__ = ["CRASH_DESCENT_M_S", "CRASH_TILT_RAD", "InitialState", "Simulator"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,46 +86,21 @@ class Simulator:
         n = max(1, round(dt_s / self.dt_phys_s))
         h = dt_s / n
         stuck = cond.rotor_stuck
-        if p.tau_m > 0.0:
-            k_half, k_full = math.exp(-0.5 * h / p.tau_m), math.exp(-h / p.tau_m)
-        else:
-            k_half = k_full = 0.0
+        lag = lag_factors(h, p.tau_m)
         gust = self.faults.gust
         rhs = make_rhs(p, cond, NO_DISTURBANCE)
         for _ in range(n):
-            x = self.x
-            w0 = x[12:16]
-            w_mid = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_half for i in range(4)]
-            w1 = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_full for i in range(4)]
-            if p.tau_m <= 0.0:
-                w0 = w1
             if gust:
                 self.disturbance = self.gust.sample(self.t_s)
                 rhs = make_rhs(p, cond, self.disturbance)
-            self.x = rk4_rigid_step(rhs, x[:12], w0, w_mid, w1, h) + w1
+            self.x = substep(rhs, self.x, w_cmd, stuck, lag, p.tau_m, h)
             self.t_s += h
             self._ground_and_crash()
             if self.crash is not None:
                 return
 
     def _ground_and_crash(self) -> None:
-        x = self.x
-        if not math.isfinite(sum(x)):
-            self.crash = f"numerical divergence at t={self.t_s:.3f} s"
-            return
-        if abs(x[6]) > CRASH_TILT_RAD or abs(x[8]) > CRASH_TILT_RAD:
-            self.crash = (f"attitude beyond 80 deg (roll {math.degrees(x[6]):.0f}, pitch "
-                          f"{math.degrees(x[8]):.0f}) at t={self.t_s:.3f} s")
-            return
-        if x[4] < 0.0:
-            if x[5] < -CRASH_DESCENT_M_S:
-                self.crash = f"ground impact at {-x[5]:.2f} m/s at t={self.t_s:.3f} s"
-                return
-            # resting contact: the ground carries the vehicle, friction stops it sliding
-            x[4] = 0.0
-            x[5] = max(x[5], 0.0)
-            x[1] = x[3] = 0.0
-            x[6] = x[7] = x[8] = x[9] = x[11] = 0.0
-            self.on_ground = True
-        elif x[4] > 0.02:
-            self.on_ground = False
+        crash, on_ground = ground_and_crash(self.x, self.t_s)
+        self.crash = crash
+        if on_ground is not None:
+            self.on_ground = on_ground

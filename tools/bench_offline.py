@@ -18,11 +18,11 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     from ftc_autopilot.config import build_config
     from ftc_autopilot.control.cascade import CascadeController
-    from ftc_autopilot.tuning.mpso import MpsoOptions, minimise
-    from ftc_autopilot.tuning.study import tasks_from_flights
+    from ftc_tune.mpso import MpsoOptions, minimise
+    from ftc_tune.study import tasks_from_flights
     from ftc_sitl.offline import run_offline
     from ftc_sitl.scenario import load_scenario
-    from sim_vehicle.params import load_profile
+    from ftc_core.vehicle import load_profile
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)

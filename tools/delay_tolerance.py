@@ -24,7 +24,7 @@ def fly(controller: str, delay_ticks: int, duration_s: float = 20.0, predict: bo
     from ftc_autopilot.control.cascade import CascadeController
     from ftc_autopilot.control.predictor import DelayPredictor
     from ftc_sitl.scenario import load_scenario
-    from sim_vehicle.params import load_profile
+    from ftc_core.vehicle import load_profile
     from sim_vehicle.simulator import InitialState, Simulator
 
     sc = load_scenario(Path(__file__).resolve().parents[1] / "missions" / f"{mission}.yaml")

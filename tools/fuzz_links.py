@@ -65,7 +65,10 @@ class HilProxy:
         self.srv.close()
 
     def _run(self) -> None:
-        from tools.link_impair import accept_and_connect
+        try:
+            from tools.link_impair import accept_and_connect
+        except ImportError:  # run as a script: tools/ is sys.path[0]
+            from link_impair import accept_and_connect  # type: ignore[no-redef]
 
         pair = accept_and_connect(self.srv, self.sim_port)
         if pair is None:
@@ -191,12 +194,12 @@ def snapshot(g, names: list[str] | None = None) -> dict:  # noqa: ANN001
 
 
 def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], dict]:
-    from ftc_autopilot.modes import Mode
+    from ftc_core.mavlink.modes import Mode
     from ftc_autopilot.reference import Helix
     from ftc_sitl.gcs import Gcs, helix_mission
     from ftc_sitl.scenario import load_scenario
     from ftc_sitl.sitl import Processes
-    from sim_vehicle.mavio import Codec
+    from ftc_core.mavlink.codec import Codec
 
     rng = np.random.default_rng(seed)
     sc = load_scenario(MISSIONS / "gust.yaml")

@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sim_vehicle.dynamics import inverse_mixer, mixer
-from sim_vehicle.params import VehicleParams
+from ftc_core.model import inverse_mixer, mixer
+from ftc_core.vehicle import VehicleParams
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,7 +20,7 @@ from ftc_autopilot.control.channel import ChannelGains, Robustness, SlidingModeC
 from ftc_autopilot.control.filters import CommandFilter
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
-from sim_vehicle.params import VehicleParams
+from ftc_core.vehicle import VehicleParams
 
 CHANNELS = ("z", "x", "y", "phi", "theta", "psi")
 CONTROLLERS = ("smc", "asmc", "mpso_rbf")

@@ -22,10 +22,8 @@ import collections
 import math
 from collections.abc import Sequence
 
-import numpy as np
-
-from sim_vehicle.params import VehicleParams
-from sim_vehicle.simulator import InitialState, Simulator
+from ftc_core.model import NO_DISTURBANCE, TrueConditions, ground_and_crash, lag_factors, make_rhs, substep
+from ftc_core.vehicle import VehicleParams
 
 MAX_TICKS = 50  # 200 ms at 250 Hz: beyond that the link is lost, not slow
 MIN_SAMPLES = 5  # round trips measured before the horizon is trusted
@@ -38,8 +36,9 @@ class DelayPredictor:
 
     def __init__(self, p: VehicleParams, dt_s: float) -> None:
         self.p, self.dt = p, dt_s
-        # the nominal plant at one RK4 step per tick (no gust, no faults, no noise drawn)
-        self.model = Simulator(p, np.random.default_rng(0), InitialState(), physics_hz=1.0 / dt_s)
+        # the core model's nominal plant at one RK4 step per tick (no gust, no faults)
+        self._rhs = make_rhs(p, TrueConditions(mass_kg=p.mass_kg), NO_DISTURBANCE)
+        self._lag = lag_factors(dt_s, p.tau_m)
         self.times: list[float] = []  # state time each command answered, increasing
         self.cmds: list[tuple[float, ...]] = []
         self.w = [0.0] * 4  # rotor speeds at the last measured state, rad/s
@@ -93,13 +92,15 @@ class DelayPredictor:
         d = self.ticks
         if d == 0:
             return list(x)
-        m = self.model
-        m.x = list(x) + list(self.w)
-        # resting on the ground, the model must stay there until its thrust lifts it
-        m.crash, m.on_ground = None, x[4] <= 0.02 and abs(x[5]) < 0.05
+        xs = list(x) + list(self.w)
+        p, dt, stuck = self.p, self.dt, (False,) * 4
         for j in range(d):
-            m.step(self.command_at(t + j * self.dt), self.dt)
-        return m.x[:12] if m.crash is None else list(x)
+            w_cmd = [min(max(float(c), 0.0), 1.0) * p.w_max for c in self.command_at(t + j * dt)]
+            xs = substep(self._rhs, xs, w_cmd, stuck, self._lag, p.tau_m, dt)
+            # resting on the ground, the model stays there until its thrust lifts it
+            if ground_and_crash(xs, t + (j + 1) * dt)[0] is not None:
+                return list(x)
+        return xs[:12]
 
     def record(self, t: float, rotor_frac: Sequence[float]) -> None:
         """The command just sent, answering the state of time t."""

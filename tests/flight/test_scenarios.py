@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from ftc_sitl.cli import check_criteria
+from ftc_sitl.scenario import check_criteria
 from ftc_sitl.metrics import Metrics, score
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import load_scenario

@@ -12,9 +12,9 @@ import re
 import numpy as np
 import pytest
 
-from ftc_autopilot.tuning import study
-from ftc_autopilot.tuning.cli import main as tune_main
-from ftc_autopilot.tuning.rbf_fit import FitTask
+from ftc_tune import study
+from ftc_tune.cli import main as tune_main
+from ftc_tune.rbf_fit import FitTask
 from ftc_sitl import campaign
 from ftc_sitl.cli import main as sitl_main
 from ftc_sitl.reproduce import claims, fly_all, write_report

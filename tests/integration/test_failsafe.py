@@ -156,10 +156,10 @@ def test_a_plain_px4_simulator_that_stalls_a_tick_is_waited_for(tmp_path):
     import threading
     import time
 
-    from sim_vehicle.dynamics import specific_force_body
-    from sim_vehicle.hil import state_messages
-    from sim_vehicle.mavio import Codec
-    from sim_vehicle.params import load_profile
+    from ftc_core.model import specific_force_body
+    from ftc_core.mavlink.hil import state_messages
+    from ftc_core.mavlink.codec import Codec
+    from ftc_core.vehicle import load_profile
     from sim_vehicle.simulator import InitialState, Simulator
 
     srv = socket.socket()

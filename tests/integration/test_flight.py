@@ -9,7 +9,7 @@ import pytest
 import yaml
 from pymavlink import mavutil
 
-from ftc_autopilot.modes import Mode
+from ftc_core.mavlink.modes import Mode
 from ftc_autopilot.reference import Helix
 from ftc_sitl.cli import main as sitl_main
 from ftc_sitl.metrics import score

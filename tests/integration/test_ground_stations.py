@@ -27,7 +27,7 @@ from ftc_autopilot.reference import Helix, helix_waypoints
 from ftc_sitl.gcs import helix_mission, write_wpl
 from ftc_sitl.scenario import load_scenario
 from ftc_sitl.sitl import Processes
-from sim_vehicle import frames as fr
+from ftc_core import frames as fr
 
 pytestmark = pytest.mark.slow
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from ftc_autopilot.mission import MissionItem
-from ftc_autopilot.modes import Mode, custom_mode
+from ftc_core.mavlink.mission_items import MissionItem
+from ftc_core.mavlink.modes import Mode, custom_mode
 from ftc_sitl.gcs import helix_mission
 from ftc_sitl.scenario import load_scenario
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from ftc_autopilot.modes import Mode
+from ftc_core.mavlink.modes import Mode
 from ftc_sitl.radio import Impairment, TrialResult, UdpImpairProxy, same_mission, trial
 from ftc_sitl.sitl import Processes
 
@@ -140,7 +140,7 @@ def test_mavsdk_mission_upload_and_download_through_10_percent_loss(tmp_path):
     from mavsdk.plugins.mission import Mission, MissionItem
 
     from ftc_sitl.radio import HOME
-    from sim_vehicle import frames as fr
+    from ftc_core import frames as fr
 
     port = _free_udp_port()
     imp = Impairment(loss=0.1, duplicate=0.05, reorder=0.05, delay_s=0.02)

@@ -288,7 +288,7 @@ def test_mistakes_get_one_line_and_exit_status_2(tmp_path):
     for bad in (["--duration", "-5"], ["--duration", "0"], ["--shapes", str(tmp_path / "x.yaml")]):
         code, err = run("-m", "ftc_sitl.cli", "run", str(MISSIONS / "nominal.yaml"), "--offline", *bad)
         assert code == 2 and err.count("\n") == 1, err
-    code, err = run("-m", "ftc_autopilot.tuning.cli", "train", "--profile", "nope")
+    code, err = run("-m", "ftc_tune.cli", "train", "--profile", "nope")
     assert code == 2 and "unknown vehicle profile 'nope'" in err
     code, err = run("-m", "sim_vehicle", "--speed", "0")
     assert code == 2 and "--speed" in err

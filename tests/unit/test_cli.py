@@ -8,7 +8,7 @@ from pathlib import Path
 import yaml
 
 from ftc_autopilot.config import load_shapes
-from ftc_autopilot.tuning.cli import main as tune_main
+from ftc_tune.cli import main as tune_main
 from ftc_sitl.cli import main as sitl_main
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"

@@ -12,8 +12,8 @@ from ftc_autopilot.control.allocation import allocate
 from ftc_autopilot.control.channel import ChannelGains, Robustness, SlidingModeChannel
 from ftc_autopilot.control.filters import CommandFilter
 from ftc_autopilot.control.rbf import RbfShape, activations, activations_batch
-from sim_vehicle.dynamics import mixer
-from sim_vehicle.params import load_profile
+from ftc_core.model import mixer
+from ftc_core.vehicle import load_profile
 
 GRID = RbfShape.uniform_grid(0.2, 0.5)
 DT = 0.004

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from sim_vehicle.dynamics import (NO_DISTURBANCE, TrueConditions, derivatives, inverse_mixer,
+from ftc_core.model import (NO_DISTURBANCE, TrueConditions, derivatives, inverse_mixer,
                                   mixer, rk4_step)
-from sim_vehicle.faults import FaultState, set_channel, set_motor
-from sim_vehicle.params import ProfileError, builtin_profiles, load_profile
+from ftc_core.faults import FaultState, set_channel, set_motor
+from ftc_core.vehicle import ProfileError, builtin_profiles, load_profile
 from sim_vehicle.simulator import InitialState, Simulator
 
 
@@ -170,7 +170,7 @@ def test_simulator_step_matches_generic_rk4_of_the_full_model():
 
 
 def test_fast_rhs_equals_reference_equations():
-    from sim_vehicle.dynamics import make_rhs
+    from ftc_core.model import make_rhs
 
     p = load_profile("quad_tw5")
     rng = np.random.default_rng(9)

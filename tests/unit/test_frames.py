@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from sim_vehicle import frames as fr
+from ftc_core import frames as fr
 
 HOME = (47.397742, 8.545594, 488.0)
 
@@ -71,7 +71,7 @@ def test_bad_quaternion_is_an_error():
 
 
 def test_hil_sensor_bits_and_rates():
-    from sim_vehicle.hil import ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, state_messages
+    from ftc_core.mavlink.hil import ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, state_messages
 
     x = [0.0] * 12
     x[4] = 10.0

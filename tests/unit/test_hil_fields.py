@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from sim_vehicle.hil import state_messages
-from sim_vehicle.mavio import Codec
+from ftc_core.mavlink.hil import state_messages
+from ftc_core.mavlink.codec import Codec
 
 
 @pytest.mark.parametrize("speed_m_s", [0.0, 330.0, 5000.0, math.nan])

@@ -17,7 +17,7 @@ from ftc_autopilot.mission import (
     Notice,
     Reply,
 )
-from sim_vehicle.mavio import Codec, mavlink
+from ftc_core.mavlink.codec import Codec, mavlink
 
 M = mavlink
 GCS = ("127.0.0.1", 14550)

@@ -18,3 +18,38 @@ def test_ruff_clean():
         pytest.fail("ruff is a test dependency: pip install -e '.[test]'")
     res = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+PACKAGES = ["ftc_core", "sim_vehicle", "ftc_autopilot", "ftc_sitl", "ftc_tune"]
+
+
+def _tool(name: str) -> str:
+    exe = shutil.which(name) or str(Path(sys.executable).with_name(name))
+    if not Path(exe).exists():
+        pytest.fail(f"{name} is a test dependency: pip install -e '.[test]'")
+    return exe
+
+
+def test_layers_hold():
+    """import-linter's contracts in pyproject.toml: the layers of STYLE.md, the simulator and
+    the autopilot independent, pymavlink only through ftc_core.mavlink, no CLI imported."""
+    res = subprocess.run([_tool("lint-imports"), "--no-cache"], capture_output=True, text=True,
+                         check=False, cwd=ROOT)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr
+    assert "0 broken" in res.stdout
+
+
+def test_mypy_clean():
+    res = subprocess.run([_tool("mypy"), *PACKAGES], capture_output=True, text=True,
+                         check=False, cwd=ROOT)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr
+
+
+def test_typed_and_simple():
+    """Public functions annotated (ANN), no blind excepts (BLE), no function above
+    complexity 12 (C90), in the packages (the tests and tools keep the basic set)."""
+    res = subprocess.run([_tool("ruff"), "check", "--select", "ANN,BLE,C90",
+                          "--config", "lint.mccabe.max-complexity = 12",
+                          "--config", "lint.flake8-annotations.allow-star-arg-any = true",
+                          *PACKAGES], capture_output=True, text=True, check=False, cwd=ROOT)
+    assert res.returncode == 0, res.stdout[-4000:] + res.stderr

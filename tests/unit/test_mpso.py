@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from ftc_autopilot.tuning.mpso import (PLAIN_PSO, MpsoOptions, diversity, gradient_descent,
+from ftc_tune.mpso import (PLAIN_PSO, MpsoOptions, diversity, gradient_descent,
                                        inertia, minimise)
-from ftc_autopilot.tuning.rbf_fit import FitTask
+from ftc_tune.rbf_fit import FitTask
 
 
 def sphere(b):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ftc_autopilot.control.predictor import MIN_SAMPLES, DelayPredictor
-from sim_vehicle.params import load_profile
+from ftc_core.vehicle import load_profile
 from sim_vehicle.simulator import InitialState, Simulator
 
 DT = 0.004

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ftc_autopilot.mission import MissionItem, UploadSession, item_error, item_position_enu
+from ftc_autopilot.mission import UploadSession
+from ftc_core.mavlink.mission_items import MissionItem, item_error, item_position_enu
 from ftc_autopilot.reference import Helix, Quintic, SplinePath, helix_waypoints
-from sim_vehicle.mavio import mavlink as M
+from ftc_core.mavlink.codec import mavlink as M
 
 HOME = (47.397742, 8.545594, 488.0)
 

@@ -15,21 +15,32 @@ OUT/study.json and OUT/convergence.png.
 from __future__ import annotations
 
 import json
+import contextlib
 import logging
 import logging.config
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
-from ftc_autopilot.tuning.mpso import MpsoOptions, MpsoResult, gradient_descent, minimise
-from ftc_autopilot.tuning.rbf_fit import FitTask, subsample
+from ftc_tune.mpso import MpsoOptions, MpsoResult, gradient_descent, minimise
+from ftc_tune.rbf_fit import FitTask, subsample
+
+@contextlib.contextmanager
+def _logging_kept() -> Iterator[None]:
+    """Make logging.config.dictConfig a no-op for the duration (restored after)."""
+    saved = logging.config.dictConfig
+    logging.config.dictConfig = lambda _cfg: None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        logging.config.dictConfig = saved  # type: ignore[assignment]
+
 
 METHODS = ("mpso", "mpso_div", "mpso_stag", "pso", "gd", "pyswarms")
 NEAR = 0.01  # "within 1 % of the best found"
@@ -56,7 +67,7 @@ def _pyswarms(task: FitTask, rng: np.random.Generator, swarm: int, budget: int) 
     # pyswarms' Reporter re-configures the root logger on import and on every optimiser it
     # builds (an INFO console handler plus a report.log in the working directory, which then
     # logs every library's INFO messages, pymavlink's included): keep the process's logging
-    with mock.patch.object(logging.config, "dictConfig", lambda _cfg: None):
+    with _logging_kept():
         try:
             import pyswarms as ps
         except ImportError as exc:
@@ -97,11 +108,12 @@ def run_method(task: FitTask, method: str, rng: np.random.Generator, swarm: int,
 def tasks_from_flights(n_samples: int = 1000, seed: int = 0) -> dict[str, FitTask]:
     """The SPEC 4 fitting task per channel, from the training flights (truth targets)."""
     from ftc_autopilot.config import load_gains
-    from ftc_autopilot.tuning.cli import TRAIN_SCENARIOS, default_missions_dir
-    from ftc_autopilot.tuning.training import collect
+    from ftc_tune.training import TRAIN_SCENARIOS
+    from ftc_sitl.scenario import missions_dir
+    from ftc_tune.training import collect
     from ftc_sitl.scenario import load_scenario
 
-    mdir = default_missions_dir()
+    mdir = missions_dir()
     samples = collect([load_scenario(mdir / f"{n}.yaml") for n in TRAIN_SCENARIOS])
     _, _, spans = load_gains()
     rng = np.random.default_rng(seed)
@@ -187,7 +199,7 @@ def fly_methods(runs: list[Run], tasks: dict[str, FitTask], scenarios: list, pro
     """Closed-loop cost per fault scenario with every channel shaped by one method's run of
     the given seed, and with the hand grid, no acceptance gate (inf = crash)."""
     from ftc_autopilot.config import load_gains
-    from ftc_autopilot.tuning.cli import closed_loop_costs
+    from ftc_tune.training import closed_loop_costs
 
     _, _, spans = load_gains()
     grid = {c: RbfShape.uniform_grid(*spans[c]) for c in CHANNELS}

@@ -1,12 +1,13 @@
-"""Vehicle truth -> the HIL messages PX4's simulators send (SPEC 1)."""
+"""HIL messages both ways: vehicle truth -> what PX4's simulators send (SPEC 1), and those
+messages -> the paper's 12-state on the autopilot side (via frames.py)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 
-from sim_vehicle import frames as fr
-from sim_vehicle.mavio import mavlink
+from ftc_core import frames as fr
+from ftc_core.mavlink.codec import mavlink
 
 # HIL_SENSOR.fields_updated bits (HIL_SENSOR_UPDATED_FLAGS)
 ACCEL_BITS = 0b111
@@ -80,3 +81,51 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
         t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *pos_ned, list(q),
         *vel_frd, *gyro, NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100))
     return out
+
+
+# -- decode (autopilot side) -------------------------------------------------------------
+
+
+class StateError(ValueError):
+    """A state message that cannot be used (non-finite or degenerate); it is dropped."""
+
+
+def _finite(*vals: float) -> None:
+    if not all(math.isfinite(v) for v in vals):
+        raise StateError("non-finite field in a state message")
+
+
+def x12_from_odometry(m) -> list[float]:  # noqa: ANN001
+    """ODOMETRY (LOCAL_NED pose, BODY_FRD twist) -> paper 12-state (ENU, Euler rates)."""
+    q = [float(v) for v in m.q]
+    _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed, *q)
+    if m.frame_id != 1 or m.child_frame_id != 12:  # MAV_FRAME_LOCAL_NED / MAV_FRAME_BODY_FRD
+        raise StateError(f"ODOMETRY frames {m.frame_id}/{m.child_frame_id} not LOCAL_NED/BODY_FRD")
+    try:
+        phi, theta, psi = fr.quat_ned_to_euler_enu(q)
+        vel_ned = fr.body_to_world_ned(q, (m.vx, m.vy, m.vz))
+    except ValueError as exc:
+        raise StateError(str(exc)) from exc
+    pos = fr.ned_to_enu((m.x, m.y, m.z))
+    vel = fr.ned_to_enu(vel_ned)
+    return _assemble(pos, vel, phi, theta, psi, fr.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed)))
+
+
+def x12_from_hil_state(m, home: tuple[float, float, float]) -> list[float]:  # noqa: ANN001
+    """HIL_STATE_QUATERNION (quantised truth: degE7, mm, cm/s) -> 12-state."""
+    q = [float(v) for v in m.attitude_quaternion]
+    _finite(m.rollspeed, m.pitchspeed, m.yawspeed, *q)
+    try:
+        phi, theta, psi = fr.quat_ned_to_euler_enu(q)
+    except ValueError as exc:
+        raise StateError(str(exc)) from exc
+    pos = fr.geodetic_to_enu(m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, home)
+    vel = fr.ned_to_enu((m.vx * 0.01, m.vy * 0.01, m.vz * 0.01))
+    return _assemble(pos, vel, phi, theta, psi, fr.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed)))
+
+
+def _assemble(pos, vel, phi, theta, psi, pqr_flu) -> list[float]:  # noqa: ANN001
+    if abs(math.cos(theta)) < 1e-3:
+        raise StateError("pitch at +-90 deg: Euler rates undefined")
+    dphi, dtheta, dpsi = fr.euler_rates(phi, theta, *pqr_flu)
+    return [pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], phi, dphi, theta, dtheta, psi, dpsi]

@@ -62,7 +62,7 @@ class VehicleParams:
 
 
 def builtin_profiles() -> list[str]:
-    folder = resources.files("sim_vehicle") / "profiles"
+    folder = resources.files("ftc_core") / "profiles"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
@@ -72,7 +72,7 @@ def load_profile(name_or_path: str | Path) -> VehicleParams:
     if path.suffix in (".yaml", ".yml") and path.exists():
         text = path.read_text()
     else:
-        res = resources.files("sim_vehicle") / "profiles" / f"{name_or_path}.yaml"
+        res = resources.files("ftc_core") / "profiles" / f"{name_or_path}.yaml"
         if not res.is_file():
             raise ProfileError(
                 f"unknown vehicle profile {name_or_path!r}; built-in: {', '.join(builtin_profiles())}"

@@ -17,7 +17,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from ftc_autopilot.config import load_gains
 from ftc_autopilot.control.cascade import CHANNELS
+from ftc_autopilot.control.rbf import RbfShape
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import Scenario
@@ -73,3 +75,52 @@ def collect(scenarios: Iterable[Scenario], vehicle: str | None = None,
             pooled[c].append((x_all[idx], y_all[idx]))
     return {c: (np.vstack([p[0] for p in v]), np.concatenate([p[1] for p in v]))
             for c, v in pooled.items()}
+
+
+TRAIN_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
+
+
+def closed_loop_costs(shapes: dict[str, RbfShape], scenarios: list, profile: str
+                      ) -> list[float]:
+    """Per scenario: post-onset position RMSE (m) + 0.1 x max yaw error (rad); crash = inf.
+
+    This is the figure the networks exist to lower.
+    """
+    from dataclasses import replace as dc_replace
+
+    from ftc_autopilot.config import build_config
+    from ftc_sitl.metrics import score
+    from ftc_sitl.offline import run_offline
+
+    cfg = dc_replace(build_config("mpso_rbf", profile, shapes="grid"), shapes=shapes)
+    out = []
+    for sc in scenarios:
+        m = score(run_offline(dc_replace(sc, vehicle=profile), cfg=cfg), sc.onset_s)
+        out.append(float("inf") if m.crashed else m.rmse_pos_after + 0.1 * m.max_yaw_err_after)
+    return out
+
+
+def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
+                    ) -> tuple[dict[str, RbfShape], dict[str, dict[str, float | bool]]]:
+    """Keep each channel's tuned shape only if it flies at least as well as the grid.
+
+    MPSO minimises a static fit of the lumped uncertainty; that fit does not predict how
+    the adaptive loop behaves (tuned shapes with better fits flew worse, see README). So
+    each tuned channel is flown in place of the grid's, one at a time, on the training
+    scenarios the grid survives (a physically unrecoverable one says nothing), and kept only
+    if it does at least as well on every one of them.
+    """
+    _, _, spans = load_gains()
+    grid = {c: RbfShape.uniform_grid(*spans[c]) for c in CHANNELS}
+    base_each = closed_loop_costs(grid, scenarios, profile)
+    valid = [i for i, v in enumerate(base_each) if v != float("inf")]
+    base = sum(base_each[i] for i in valid)
+    final, report = dict(grid), {}
+    for c in CHANNELS:
+        each = closed_loop_costs({**grid, c: tuned[c]}, [scenarios[i] for i in valid], profile)
+        cost = sum(each)
+        keep = bool(valid) and all(e <= base_each[i] for e, i in zip(each, valid))
+        if keep:
+            final[c] = tuned[c]
+        report[c] = {"grid_cost": base, "tuned_cost": cost, "kept": keep}
+    return final, report

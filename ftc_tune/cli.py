@@ -18,19 +18,11 @@ import yaml
 from ftc_autopilot.config import ConfigError, load_gains, tuned_path
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
-from ftc_autopilot.tuning.mpso import MpsoOptions, gradient_descent, minimise
-from ftc_autopilot.tuning.rbf_fit import FitTask, subsample
-from ftc_autopilot.tuning.training import collect
-from ftc_sitl.scenario import load_scenario
-from sim_vehicle.params import ProfileError, load_profile
-
-TRAIN_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
-
-
-def default_missions_dir() -> Path:
-    here = Path(__file__).resolve().parents[2] / "missions"
-    return here if here.is_dir() else Path("missions")
-
+from ftc_tune.mpso import MpsoOptions, gradient_descent, minimise
+from ftc_tune.rbf_fit import FitTask, subsample
+from ftc_tune.training import TRAIN_SCENARIOS, acceptance_gate, collect
+from ftc_sitl.scenario import load_scenario, missions_dir
+from ftc_core.vehicle import ProfileError, load_profile
 
 def tune_channel(task: FitTask, method: str, rng: np.random.Generator, opts: MpsoOptions,
                  x0: np.ndarray | None = None):
@@ -65,52 +57,6 @@ def tune_all(samples: dict[str, tuple[np.ndarray, np.ndarray]], method: str, see
         report[c] = {"rmse": float(res.best_f), "grid_rmse": grid_f,
                      "target_std": float(np.std(y)), "samples": int(len(y))}
     return shapes, report
-
-
-def closed_loop_costs(shapes: dict[str, RbfShape], scenarios: list, profile: str
-                      ) -> list[float]:
-    """Per scenario: post-onset position RMSE (m) + 0.1 x max yaw error (rad); crash = inf.
-
-    This is the figure the networks exist to lower.
-    """
-    from dataclasses import replace as dc_replace
-
-    from ftc_autopilot.config import build_config
-    from ftc_sitl.metrics import score
-    from ftc_sitl.offline import run_offline
-
-    cfg = dc_replace(build_config("mpso_rbf", profile, shapes="grid"), shapes=shapes)
-    out = []
-    for sc in scenarios:
-        m = score(run_offline(dc_replace(sc, vehicle=profile), cfg=cfg), sc.onset_s)
-        out.append(float("inf") if m.crashed else m.rmse_pos_after + 0.1 * m.max_yaw_err_after)
-    return out
-
-
-def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
-                    ) -> tuple[dict[str, RbfShape], dict[str, dict[str, float | bool]]]:
-    """Keep each channel's tuned shape only if it flies at least as well as the grid.
-
-    MPSO minimises a static fit of the lumped uncertainty; that fit does not predict how
-    the adaptive loop behaves (tuned shapes with better fits flew worse, see README). So
-    each tuned channel is flown in place of the grid's, one at a time, on the training
-    scenarios the grid survives (a physically unrecoverable one says nothing), and kept only
-    if it does at least as well on every one of them.
-    """
-    _, _, spans = load_gains()
-    grid = {c: RbfShape.uniform_grid(*spans[c]) for c in CHANNELS}
-    base_each = closed_loop_costs(grid, scenarios, profile)
-    valid = [i for i, v in enumerate(base_each) if v != float("inf")]
-    base = sum(base_each[i] for i in valid)
-    final, report = dict(grid), {}
-    for c in CHANNELS:
-        each = closed_loop_costs({**grid, c: tuned[c]}, [scenarios[i] for i in valid], profile)
-        cost = sum(each)
-        keep = bool(valid) and all(e <= base_each[i] for e, i in zip(each, valid))
-        if keep:
-            final[c] = tuned[c]
-        report[c] = {"grid_cost": base, "tuned_cost": cost, "kept": keep}
-    return final, report
 
 
 def write_shapes(path: Path, shapes: dict[str, RbfShape], meta: dict) -> None:
@@ -162,7 +108,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _study(args: argparse.Namespace, argv: list[str] | None) -> int:
-    from ftc_autopilot.tuning import study
+    from ftc_tune import study
 
     methods = tuple(args.methods.split(",")) if args.methods else study.METHODS
     bad = [m for m in methods if m not in study.METHODS]
@@ -179,7 +125,7 @@ def _study(args: argparse.Namespace, argv: list[str] | None) -> int:
     names = [n for n in args.fly.split(",") if n]
     flights = None
     if names:
-        mdir = default_missions_dir()
+        mdir = missions_dir()
         flights = study.fly_methods(runs, tasks, [load_scenario(mdir / f"{n}.yaml")
                                                   for n in names], "quad_tw5")
     shown = argv if argv is not None else sys.argv[1:]
@@ -205,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     tr.add_argument("--iters", type=int, default=80)
     tr.add_argument("--samples", type=int, default=1000, help="samples per channel fit")
     tr.add_argument("--scenarios", default=",".join(TRAIN_SCENARIOS))
-    tr.add_argument("--missions", default=str(default_missions_dir()))
+    tr.add_argument("--missions", default=str(missions_dir()))
     tr.add_argument("--out", default=None, help="default: the shipped file for the profile")
     tr.add_argument("--no-gate", dest="gate", action="store_false",
                     help="skip the closed-loop acceptance flights (keep every tuned shape)")

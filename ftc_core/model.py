@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from sim_vehicle.params import VehicleParams
+from ftc_core.vehicle import VehicleParams
 
 N_STATE = 16
 Wrench = tuple[float, float, float, float]
@@ -195,3 +195,52 @@ def specific_force_body(x: Sequence[float], w: Sequence[float], p: VehicleParams
     bz = ((cphi * sth * cpsi + sphi * spsi) * fx + (cphi * sth * spsi - sphi * cpsi) * fy
           + cphi * cth * fz)
     return (bx, by, bz + u1 / m)
+
+
+CRASH_TILT_RAD = math.radians(80.0)
+CRASH_DESCENT_M_S = 1.0
+
+
+def lag_factors(h: float, tau_m: float) -> tuple[float, float]:
+    """The motor lag's decay over h/2 and h (0, 0 without a lag: speeds follow at once)."""
+    if tau_m > 0.0:
+        return math.exp(-0.5 * h / tau_m), math.exp(-h / tau_m)
+    return 0.0, 0.0
+
+
+def substep(rhs: Callable[[list[float], Sequence[float]], list[float]], x: list[float],
+            w_cmd: Sequence[float], stuck: Sequence[bool], lag: tuple[float, float],
+            tau_m: float, h: float) -> list[float]:
+    """One physics step of the 16-state: rotor speeds through the lag (stuck ones frozen),
+    the rigid body by RK4 with those speeds at the stage times."""
+    k_half, k_full = lag
+    w0 = x[12:16]
+    w_mid = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_half for i in range(4)]
+    w1 = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_full for i in range(4)]
+    if tau_m <= 0.0:
+        w0 = w1
+    return rk4_rigid_step(rhs, x[:12], w0, w_mid, w1, h) + w1
+
+
+def ground_and_crash(x: list[float], t_s: float) -> tuple[str | None, bool | None]:
+    """Crash checks and resting ground contact, in place on x.
+
+    Returns (crash reason or None, on_ground: True resting, False clear of it, None
+    unchanged: within the 2 cm above the ground where neither is decided)."""
+    if not math.isfinite(sum(x)):
+        return f"numerical divergence at t={t_s:.3f} s", None
+    if abs(x[6]) > CRASH_TILT_RAD or abs(x[8]) > CRASH_TILT_RAD:
+        return (f"attitude beyond 80 deg (roll {math.degrees(x[6]):.0f}, pitch "
+                f"{math.degrees(x[8]):.0f}) at t={t_s:.3f} s"), None
+    if x[4] < 0.0:
+        if x[5] < -CRASH_DESCENT_M_S:
+            return f"ground impact at {-x[5]:.2f} m/s at t={t_s:.3f} s", None
+        # resting contact: the ground carries the vehicle, friction stops it sliding
+        x[4] = 0.0
+        x[5] = max(x[5], 0.0)
+        x[1] = x[3] = 0.0
+        x[6] = x[7] = x[8] = x[9] = x[11] = 0.0
+        return None, True
+    if x[4] > 0.02:
+        return None, False
+    return None, None

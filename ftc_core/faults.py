@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from sim_vehicle.dynamics import TrueConditions
-from sim_vehicle.params import VehicleParams
+from ftc_core.model import TrueConditions
+from ftc_core.vehicle import VehicleParams
 
 Quad = tuple[float, float, float, float]
 

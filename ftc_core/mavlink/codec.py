@@ -15,7 +15,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-MAVLinkMessage = mavlink.MAVLink_message
+MAVLinkMessage = mavlink.MAVLink_message  # an alias for annotations
 
 
 def _stamp_now() -> int:
@@ -123,7 +123,7 @@ class Codec:
         sg.timestamp = max(sg.timestamp, stamp)
         return True
 
-    def pack(self, msg: MAVLinkMessage) -> bytes:
+    def pack(self, msg: mavlink.MAVLink_message) -> bytes:
         sg = self.tx.signing
         if sg.sign_outgoing:
             # pymavlink only adds 1 per frame; keep the stamp on the wall clock, or a ground
@@ -136,7 +136,7 @@ class Codec:
         self.tx.seq = (self.tx.seq + 1) % 256
         return data
 
-    def feed_datagram(self, data: bytes) -> list[MAVLinkMessage]:
+    def feed_datagram(self, data: bytes) -> list[mavlink.MAVLink_message]:
         """Decode one UDP datagram: whatever it leaves half-parsed is dropped with it.
 
         A datagram link carries whole frames per datagram; a stream parser left waiting on
@@ -152,7 +152,7 @@ class Codec:
             rx.expected_length = mavlink.HEADER_LEN_V1 + 2
             rx.have_prefix_error = False
 
-    def feed(self, data: bytes) -> list[MAVLinkMessage]:
+    def feed(self, data: bytes) -> list[mavlink.MAVLink_message]:
         """Decode bytes; returns complete, CRC-valid messages. Bad frames are counted.
 
         Whole MAVLink 2 frames go straight to pymavlink's frame decoder (CRC, signature,
@@ -160,7 +160,7 @@ class Codec:
         lockstep tick; anything else (garbage, MAVLink 1, partial frames) goes through the
         stream parser, which resynchronises.
         """
-        out: list[MAVLinkMessage] = []
+        out: list[mavlink.MAVLink_message] = []
         if self.rx.buf_len() == 0:
             frames, rest = self._frames(data)
             for k, fr in enumerate(frames):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim_vehicle.faults import FaultState
+from ftc_core.faults import FaultState
 
 
 @dataclass(frozen=True, slots=True)
