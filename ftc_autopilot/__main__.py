@@ -9,7 +9,8 @@ import sys
 
 from ftc_autopilot.autopilot import Autopilot, AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
-from ftc_autopilot.links import PortInUse
+from ftc_autopilot.links.gcs import PortInUse
+from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.mavlink.signing import read_key
 from ftc_core.vehicle import ProfileError, load_profile
@@ -61,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--state-source", choices=("odometry", "hil_state"), default="odometry")
     ap.add_argument("--home", default=None,
                     help="lat,lon,alt_amsl of home (default: from the simulator's first GPS "
-                         "fix, as PX4; PX4's 47.397742,8.545594,488 until then)")
+                         "fix, as PX4; PX4's " + HOME_ARG + " until then)")
     ap.add_argument("--sysid", type=int, default=1)
     ap.add_argument("--signing-key", default=None,
                     help="MAVLink 2 signing key file (64 hex digits or 32 raw bytes) for the GCS "
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         if api is not None and api[0] != "udpout":
             raise ValueError("--api must be udpout:HOST:PORT or none")
         abind = parse_host_port(args.api_bind, "--api-bind")
-        home = tuple(float(v) for v in (args.home or "47.397742,8.545594,488.0").split(","))
+        home = tuple(float(v) for v in (args.home or HOME_ARG).split(","))
         if len(home) != 3 or not all(math.isfinite(v) for v in home):
             raise ValueError(f"--home {args.home!r}: expected lat,lon,alt_amsl")
         params = load_profile(args.profile)

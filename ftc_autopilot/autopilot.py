@@ -20,12 +20,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from ftc_autopilot.commands import CommandLedger
+from ftc_autopilot.services.ledger import CommandLedger
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
-from ftc_autopilot.links import GcsLink
-from ftc_autopilot.mission import MissionService, Notice, Reply
+from ftc_autopilot.links.gcs import GcsLink
+from ftc_autopilot.services.mission import MissionService, Notice, Reply
 from ftc_core.mavlink.modes import Mode, custom_mode, decode_custom_mode
 from ftc_autopilot.navigator import Navigator
 from ftc_autopilot.params import ParamRefused, ParamTable, definitions
@@ -778,7 +778,8 @@ class Autopilot:
     def _nav_cfg(self) -> dict[str, float]:
         v = self.params.values
         return {"tko_alt": v["FTC_TKO_ALT"], "tko_spd": v["FTC_TKO_SPD"],
-                "lnd_spd": v["FTC_LND_SPD"], "xy_spd": v["FTC_XY_SPD"], "rtl_alt": v["FTC_RTL_ALT"]}
+                "lnd_spd": v["FTC_LND_SPD"], "xy_spd": v["FTC_XY_SPD"], "rtl_alt": v["FTC_RTL_ALT"],
+                "acc_rad": v["FTC_ACC_RAD"]}
 
     def cmd_takeoff(self, p, msg, addr):  # noqa: ANN001, ANN201
         if not self.armed:

@@ -19,12 +19,32 @@ from ftc_core.mavlink.codec import mavlink
 
 M = mavlink
 LAND_BELOW_M = 0.3  # land by aiming this far below the ground: contact, then detect it
+ALT_ACC_M = 0.8  # PX4's NAV_MC_ALT_RAD: vertical acceptance of a waypoint
+
+
+@dataclass(frozen=True, slots=True)
+class Mark:
+    """An item to report reached: once the reference has got to it (t_s into its piece;
+    inf: at the piece's end) and, for a waypoint, the vehicle is within its acceptance radius
+    (horizontal radius_m, vertical ALT_ACC_M), as PX4 and ArduPilot report MISSION_ITEM_REACHED."""
+
+    t_s: float
+    seq: int
+    pos_enu_m: tuple[float, float, float] | None = None
+    radius_m: float = 0.0
+
+    def holds(self, pos: Sequence[float]) -> bool:
+        if self.pos_enu_m is None:
+            return True
+        p = self.pos_enu_m
+        return (math.hypot(pos[0] - p[0], pos[1] - p[1]) <= self.radius_m
+                and abs(pos[2] - p[2]) <= ALT_ACC_M)
 
 
 @dataclass(slots=True)
 class Piece:
     traj: Trajectory
-    marks: list[tuple[float, int]] = field(default_factory=list)  # (time in piece, seq reached)
+    marks: list[Mark] = field(default_factory=list)  # in time order
     kind: str = "fly"  # fly | land
 
 
@@ -49,8 +69,9 @@ class Navigator:
         self.events: list[Event] = []
         self.landed_since: float | None = None
         self.current_seq = 0
+        self.late: list[Mark] = []  # waypoints the reference passed and the vehicle has not
         self.cfg = {"tko_alt": 2.5, "tko_spd": 0.8, "lnd_spd": 0.4, "xy_spd": 1.0,
-                    "rtl_alt": 3.0}
+                    "rtl_alt": 3.0, "acc_rad": 2.0}
 
     # -- helpers ---------------------------------------------------------------------------
     def _text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
@@ -73,7 +94,7 @@ class Navigator:
         p1 = tuple(p + v * dur / 2.0 for p, v in zip(p0, v0))
         return Piece(Quintic(tuple(p0), tuple(v0), tuple(a0), p1, dur, yaw0))  # type: ignore[arg-type]
 
-    def _land_pieces(self, start: Sequence[float], yaw: float, target_xy=None) -> list[Piece]:
+    def _land_pieces(self, start: Sequence[float], yaw: float, target_xy: Sequence[float] | None = None) -> list[Piece]:
         pieces = []
         p = tuple(start)
         if target_xy is not None and math.dist(p[:2], target_xy) > 0.05:
@@ -120,9 +141,26 @@ class Navigator:
                       pos: Sequence[float], yaw: float, home_geo: tuple[float, float, float],
                       on_ground: bool) -> str | None:
         """Plan and start the mission from item start_seq; returns an error text or None."""
+        plan = self._plan(items[start_seq:], home_geo)
+        if isinstance(plan, str):
+            return plan
+        if not plan:
+            return "mission is empty"
+        if on_ground and plan[0][0] != "takeoff":
+            plan.insert(0, ("takeoff", [], {"alt": self.cfg["tko_alt"]}))
+        self.mode = Mode.MISSION
+        self.plan = plan
+        self.late = []
+        self._next_leg(t, pos, yaw)
+        return None
+
+    def _plan(self, items: Sequence[MissionItem], home_geo: tuple[float, float, float]
+              ) -> list[tuple[str, list[int], dict]] | str:
+        """The items as legs: runs of waypoints become one spline path; an error text for a
+        waypoint without a position."""
         plan: list[tuple[str, list[int], dict]] = []
         speed = self.cfg["xy_spd"]
-        run: list[tuple[int, tuple[float, float, float], float | None]] = []
+        run: list[tuple[int, tuple[float, float, float], float | None, float]] = []
         # items reached together with a waypoint of the run (seq of the waypoint -> seqs)
         riders: dict[int, list[int]] = {}
 
@@ -130,16 +168,18 @@ class Navigator:
             if run:
                 plan.append(("path", [r[0] for r in run], {
                     "points": [r[1] for r in run], "speed": speed,
+                    "radii": [r[3] for r in run],
                     "yaw": next((r[2] for r in run if r[2] is not None), None),
                     "riders": {r[0]: riders.pop(r[0], []) for r in run}}))
                 run.clear()
 
-        for it in items[start_seq:]:
+        for it in items:
             p = item_position_enu(it, home_geo) if it.command != M.MAV_CMD_DO_CHANGE_SPEED else None
             if it.command == M.MAV_CMD_NAV_WAYPOINT:
                 if p is None:
                     return f"waypoint {it.seq} has no position"
-                run.append((it.seq, p, item_yaw_enu(it)))
+                radius = float(it.param2) if it.param2 > 0.0 else self.cfg["acc_rad"]
+                run.append((it.seq, p, item_yaw_enu(it), radius))
                 continue
             if (it.command == M.MAV_CMD_DO_CHANGE_SPEED and run
                     and abs(float(it.param2) - speed) <= 1e-6 * speed):
@@ -150,25 +190,11 @@ class Navigator:
             flush()
             if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
                 speed = float(it.param2)
-                plan.append(("speed", [it.seq], {"speed": speed}))
-            elif it.command == M.MAV_CMD_NAV_TAKEOFF:
-                alt = it.z if p is None else p[2]
-                if it.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT) and p is None:
-                    alt = it.z - home_geo[2]
-                plan.append(("takeoff", [it.seq], {"alt": alt}))
-            elif it.command == M.MAV_CMD_NAV_LAND:
-                plan.append(("land", [it.seq], {"xy": None if p is None else p[:2]}))
-            elif it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                plan.append(("rtl", [it.seq], {}))
+            leg = _leg(it, p, home_geo)
+            if leg is not None:
+                plan.append(leg)
         flush()
-        if not plan:
-            return "mission is empty"
-        if on_ground and plan[0][0] != "takeoff":
-            plan.insert(0, ("takeoff", [], {"alt": self.cfg["tko_alt"]}))
-        self.mode = Mode.MISSION
-        self.plan = plan
-        self._next_leg(t, pos, yaw)
-        return None
+        return plan
 
     def _next_leg(self, t: float, pos: Sequence[float], yaw: float) -> None:
         while self.plan:
@@ -179,52 +205,65 @@ class Navigator:
             if kind == "speed":
                 self.events.append(Event("reached", seqs[0]))
                 continue
-            p0, v0, a0, yaw0 = self._anchor(pos)
-            if kind == "takeoff":
-                if p0[2] >= args["alt"] - 0.05 and self.flying:
-                    for s in seqs:
-                        self.events.append(Event("reached", s))
-                    continue
-                self.flying = True
-                top = (p0[0], p0[1], args["alt"])
-                self._start([Piece(Quintic.rest_to_rest(p0, top, yaw0, self.cfg["tko_spd"], 2.0),
-                                   [(math.inf, s) for s in seqs])], t)
-                return
-            if kind == "path":
-                pts, speed = args["points"], args["speed"]
-                yaw_p = args["yaw"] if args["yaw"] is not None else yaw0
-                riders_of = args.get("riders", {})
-                first = [seqs[0], *riders_of.get(seqs[0], [])]
-                pieces = []
-                if math.dist(p0, pts[0]) > 0.02:
-                    pieces.append(Piece(Quintic(p0, v0, a0, tuple(pts[0]),  # type: ignore[arg-type]
-                                                max(1.5, 1.875 * math.dist(p0, pts[0]) / speed),
-                                                yaw_p), [(math.inf, q) for q in first]))
-                else:
-                    self.events.extend(Event("reached", q) for q in first)
-                if len(pts) >= 2:
-                    path = SplinePath(pts, speed, yaw_p)
-                    marks = []
-                    for s_arc, seq in zip(path.waypoint_s[1:], seqs[1:]):
-                        t_mark = _time_at_arc(path, float(s_arc))
-                        marks += [(t_mark, q) for q in (seq, *riders_of.get(seq, []))]
-                    pieces.append(Piece(path, marks))
-                self._start(pieces, t)
-                return
-            if kind == "land":
-                xy = args["xy"]
-                pieces = self._land_pieces(p0, yaw0, xy)
-                pieces[-1].marks.append((math.inf, seqs[0]))
-                self._start(pieces, t)
-                return
             if kind == "rtl":
                 self.plan = []
                 self.rtl(t, pos, yaw)
+                return
+            pieces = {"takeoff": self._takeoff_leg, "path": self._path_leg,
+                      "land": self._land_leg}[kind](pos, seqs, args)
+            if pieces:
+                self._start(pieces, t)
                 return
         # plan finished without landing: hold where we are
         self.mode = Mode.LOITER
         self._text("Mission complete: holding")
         self._start([Piece(Hold(self.last_sp.pos_enu_m if self.last_sp else (pos[0], pos[1], pos[2]), yaw))], t)
+
+    def _takeoff_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:
+        p0, _, _, yaw0 = self._anchor(pos)
+        if p0[2] >= args["alt"] - 0.05 and self.flying:
+            self.events.extend(Event("reached", s) for s in seqs)
+            return []
+        self.flying = True
+        top = (p0[0], p0[1], args["alt"])
+        return [Piece(Quintic.rest_to_rest(p0, top, yaw0, self.cfg["tko_spd"], 2.0),
+                      [Mark(math.inf, s, top, math.inf) for s in seqs])]
+
+    def _path_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:
+        p0, v0, a0, yaw0 = self._anchor(pos)
+        pts, speed, radii = args["points"], args["speed"], args["radii"]
+        yaw_p = args["yaw"] if args["yaw"] is not None else yaw0
+        riders_of = args.get("riders", {})
+        first = [seqs[0], *riders_of.get(seqs[0], [])]
+        pieces = []
+        if math.dist(p0, pts[0]) > 0.02:
+            pieces.append(Piece(Quintic(p0, v0, a0, tuple(pts[0]),  # type: ignore[arg-type]
+                                        max(1.5, 1.875 * math.dist(p0, pts[0]) / speed),
+                                        yaw_p),
+                                [Mark(math.inf, q, pts[0], radii[0]) for q in first]))
+        else:
+            self.events.extend(Event("reached", q) for q in first)
+        if len(pts) >= 2:
+            path = SplinePath(pts, speed, yaw_p)
+            marks = []
+            for s_arc, seq, pt, rad in zip(path.waypoint_s[1:], seqs[1:], pts[1:], radii[1:]):
+                t_mark = _time_at_arc(path, float(s_arc))
+                marks += [Mark(t_mark, q, pt, rad) for q in (seq, *riders_of.get(seq, []))]
+            pieces.append(Piece(path, marks))
+        return pieces or [Piece(Hold(tuple(pts[0]), yaw_p))]  # type: ignore[arg-type]
+
+    def _land_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:
+        p0, _, _, yaw0 = self._anchor(pos)
+        pieces = self._land_pieces(p0, yaw0, args["xy"])
+        pieces[-1].marks.append(Mark(math.inf, seqs[0]))
+        return pieces
+
+    def follow(self, traj: Trajectory, t: float) -> None:
+        """Fly traj from t on, airborne (a scripted reference: the offline runner's helix)."""
+        self.flying = True
+        self.mode = Mode.MISSION
+        self.plan = []
+        self._start([Piece(traj)], t)
 
     # -- the tick ----------------------------------------------------------------------------
     def step(self, t: float, pos: Sequence[float], vel: Sequence[float], yaw: float,
@@ -233,20 +272,28 @@ class Navigator:
         if not armed or not self.flying:
             self.last_sp = None
             return None
+        while self.late and self.late[0].holds(pos):  # in order, as PX4 reports them
+            self.events.append(Event("reached", self.late.pop(0).seq))
         while self.pieces:
             piece = self.pieces[0]
             local = t - self.piece_t0
             # marks are in time order: only the first can be due
-            while piece.marks and (local >= piece.marks[0][0] or (
-                    piece.marks[0][0] == math.inf and local >= piece.traj.duration_s)):
-                self.events.append(Event("reached", piece.marks.pop(0)[1]))
+            while piece.marks and not self.late and (local >= piece.marks[0].t_s or (
+                    piece.marks[0].t_s == math.inf and local >= piece.traj.duration_s)):
+                if not piece.marks[0].holds(pos):
+                    self.late.append(piece.marks.pop(0))  # due, the vehicle not there yet
+                    break
+                self.events.append(Event("reached", piece.marks.pop(0).seq))
             if local < piece.traj.duration_s or piece.kind == "land":
                 break
-            # a finished piece has reached all its waypoints, the last one included even if
-            # rounding put its mark a hair past the end (MAVSDK needs that last REACHED to
-            # call the mission finished)
-            for _, seq in piece.marks:
-                self.events.append(Event("reached", seq))
+            # a finished piece's waypoints are due, the last one included even if rounding
+            # put its mark a hair past the end (MAVSDK needs that last REACHED to call the
+            # mission finished): reached as the vehicle gets within their radius
+            for mk in piece.marks:
+                if mk.pos_enu_m is None and not self.late:
+                    self.events.append(Event("reached", mk.seq))
+                else:
+                    self.late.append(mk)
             piece.marks.clear()
             self.pieces.pop(0)
             self.piece_t0 += piece.traj.duration_s
@@ -270,8 +317,9 @@ class Navigator:
         if on_ground and t - self.piece_t0 > 0.5 * piece.traj.duration_s:
             self.landed_since = t if self.landed_since is None else self.landed_since
             if t - self.landed_since >= 0.5:
-                for _, seq in piece.marks:
-                    self.events.append(Event("reached", seq))
+                for mk in [*self.late, *piece.marks]:  # on the ground: the mission is over
+                    self.events.append(Event("reached", mk.seq))
+                self.late = []
                 self.events.append(Event("landed"))
                 self.flying = False
                 self.pieces, self.plan = [], []
@@ -279,6 +327,23 @@ class Navigator:
                 self.landed_since = None
         else:
             self.landed_since = None
+
+
+def _leg(it: MissionItem, p: tuple[float, float, float] | None,
+         home_geo: tuple[float, float, float]) -> tuple[str, list[int], dict] | None:
+    """The plan entry of one item that is not a waypoint (None: nothing to fly)."""
+    if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
+        return ("speed", [it.seq], {"speed": float(it.param2)})
+    if it.command == M.MAV_CMD_NAV_TAKEOFF:
+        alt = it.z if p is None else p[2]
+        if it.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT) and p is None:
+            alt = it.z - home_geo[2]
+        return ("takeoff", [it.seq], {"alt": alt})
+    if it.command == M.MAV_CMD_NAV_LAND:
+        return ("land", [it.seq], {"xy": None if p is None else p[:2]})
+    if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        return ("rtl", [it.seq], {})
+    return None
 
 
 def _time_at_arc(path: SplinePath, s: float) -> float:

@@ -37,6 +37,9 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_LND_SPD", 0.4, 0.1, 1.0, doc="average descent speed when landing, m/s"),
         ParamDef("FTC_XY_SPD", 1.0, 0.1, 10.0, doc="transit speed between legs, m/s"),
         ParamDef("FTC_RTL_ALT", 3.0, 0.5, 100.0, doc="return altitude above home, m"),
+        ParamDef("FTC_ACC_RAD", 2.0, 0.05, 200.0,
+                 doc="waypoint acceptance radius when the item's param2 is 0, m (PX4's "
+                     "NAV_ACC_RAD): MISSION_ITEM_REACHED is sent once the vehicle is within it"),
         ParamDef("FTC_GCS_TO", 5.0, 1.0, 60.0, doc="GCS heartbeat loss timeout, s (wall)"),
         ParamDef("FTC_GCS_ACT", 0, 0, 2, True,
                  doc="GCS heartbeat lost while flying: 0 nothing (default, as PX4 NAV_DLL_ACT and "

@@ -94,8 +94,9 @@ class Quintic:
     a1: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
-    def rest_to_rest(cls, p0, p1, yaw_rad: float, avg_speed_m_s: float,
-                     min_duration_s: float = 1.0, v0=(0.0, 0.0, 0.0), a0=(0.0, 0.0, 0.0)
+    def rest_to_rest(cls, p0: Sequence[float], p1: Sequence[float], yaw_rad: float, avg_speed_m_s: float,
+                     min_duration_s: float = 1.0, v0: Sequence[float] = (0.0, 0.0, 0.0),
+                     a0: Sequence[float] = (0.0, 0.0, 0.0)
                      ) -> Quintic:
         dist = math.dist(p0, p1)
         dur = max(min_duration_s, dist / max(avg_speed_m_s, 1e-3))

@@ -17,6 +17,7 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from ftc_core.defaults import HOME_GEO  # noqa: E402
 from ftc_core.mavlink.mission_items import GLOBAL_FRAMES, MissionItem, read_wpl, write_wpl  # noqa: E402,F401
 from ftc_core.mavlink.modes import PX4_MAIN_AUTO, Mode  # noqa: E402
 from ftc_autopilot.reference import helix_waypoints  # noqa: E402
@@ -326,7 +327,7 @@ class Gcs:
 
 
 def helix_mission(sc: Scenario, per_turn: int = 24, frame: str = "local_enu",
-                  home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+                  home: tuple[float, float, float] = HOME_GEO
                   ) -> list[MissionItem]:
     """The scenario's helix as mission items: TAKEOFF, DO_CHANGE_SPEED, WAYPOINTs, LAND.
 

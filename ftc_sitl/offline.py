@@ -1,4 +1,5 @@
-"""Offline flight: simulator and controller in one process, no MAVLink, analytic helix."""
+"""Offline flight: the simulator and the autopilot's FlightCore in one process, no MAVLink,
+the analytic helix as the reference (the same navigator, cascade and predictor as SITL)."""
 
 from __future__ import annotations
 
@@ -6,8 +7,10 @@ import math
 
 import numpy as np
 
-from ftc_autopilot.config import build_config
-from ftc_autopilot.control.cascade import CHANNELS, CascadeConfig, CascadeController
+from ftc_autopilot.config import build_config, load_gains
+from ftc_autopilot.control.cascade import CHANNELS, CascadeConfig
+from ftc_autopilot.flight_core import FlightCore
+from ftc_autopilot.params import ParamTable, definitions
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.scenario import Scenario
 from ftc_core.vehicle import load_profile
@@ -29,7 +32,9 @@ def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConf
         cfg = build_config(controller or sc.controller, p.name, shapes=shapes)
     dt = cfg.dt_s
     sim = Simulator(p, np.random.default_rng(sc.seed), sc.initial, physics_hz=physics_hz)
-    ctl = CascadeController(p, cfg)
+    core = FlightCore(p, ParamTable(definitions(load_gains()[0])), cfg=cfg)
+    core.follow(sc.helix, 0.0)
+    ctl = core.ctl
     n = int(round((duration_s or sc.duration_s) / dt))
     log = FlightLog.allocate(n)
     log.meta = {"scenario": sc.name, "controller": cfg.controller, "vehicle": p.name}
@@ -41,8 +46,9 @@ def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConf
         while events and events[0].t_s <= t + 1e-9:
             sim.set_faults(events.pop(0).apply(sim.faults, p))
         x = sim.x[:12]
-        sp = sc.helix.setpoint(t)
-        alloc = ctl.update(x, sp)
+        rotors = core.step(t, x)
+        sp, alloc = core.nav.last_sp, core.alloc
+        assert sp is not None and alloc is not None  # armed and flying throughout
         log.t_s[k] = t
         log.x[k] = x
         log.ref_pos[k] = sp.pos_enu_m
@@ -52,7 +58,7 @@ def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConf
         log.saturated[k] = any(alloc.saturated)
         log.chan[k] = [(c.e, c.ed, c.u, c.f_nom, c.g_nom) for c in channels]
         log.wrench_true[k] = sim.wrench
-        sim.step(alloc.rotor_frac, dt)
+        sim.step(rotors, dt)
         away = math.dist((x[0], x[2], x[4]), sp.pos_enu_m)
         if sim.crash is None and away > FLY_AWAY_M:
             sim.crash = f"fly-away: {away:.0f} m from the reference at t={sim.t_s:.3f} s"

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ftc_core.defaults import HOME_GEO
 from ftc_core.mavlink.mission_items import MissionItem
 from ftc_sitl.gcs import M, Gcs, GcsError, helix_mission
 from ftc_sitl.scenario import load_scenario, missions_dir
@@ -175,7 +176,7 @@ class UdpImpairProxy:
 
 OWN_PARAMS = frozenset({"SIM_ACT_DLY"})
 QGC_RETRY_S = 0.7  # QGC-style: a request without its answer is sent again after 0.5-1 s
-HOME = (47.397742, 8.545594, 488.0)
+HOME = HOME_GEO
 
 
 @dataclass

@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
 from sim_vehicle.server import ServerOptions, SimServer
@@ -31,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=250.0, help="control/HIL rate, Hz")
     ap.add_argument("--physics-hz", type=float, default=1000.0)
     ap.add_argument("--seed", type=int, default=0, help="seed of the gust noise")
-    ap.add_argument("--home", default="47.397742,8.545594,488.0", help="lat,lon,alt_amsl")
+    ap.add_argument("--home", default=HOME_ARG, help="lat,lon,alt_amsl")
     ap.add_argument("--start", default="0,0,0,0", help="start x,y,z (ENU m), yaw (rad)")
     ap.add_argument("--truth-log", default=None, help="write every tick's truth here (npz)")
     ap.add_argument("--max-sim-s", type=float, default=None, help="stop after this long")

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_core import simparams
+from ftc_core.defaults import HOME_GEO
 from ftc_core.model import specific_force_body
 from ftc_core.mavlink.hil import due, state_messages
 from ftc_core.mavlink.codec import Codec, mavlink
@@ -48,7 +49,7 @@ class ServerOptions:
     ctrl_hz: float = 250.0
     physics_hz: float = 1000.0
     seed: int = 0
-    home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    home: tuple[float, float, float] = HOME_GEO
     truth_log: Path | None = None
     init: InitialState = field(default_factory=lambda: InitialState((0.0, 0.0, 0.0), 0.0, False))
     max_sim_s: float | None = None

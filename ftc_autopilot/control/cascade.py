@@ -20,10 +20,11 @@ from ftc_autopilot.control.channel import ChannelGains, Robustness, SlidingModeC
 from ftc_autopilot.control.filters import CommandFilter
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
+from ftc_core.defaults import CONTROLLERS
 from ftc_core.vehicle import VehicleParams
+__all__ = ["CHANNELS", "CONTROLLERS", "CascadeConfig", "CascadeController"]
 
 CHANNELS = ("z", "x", "y", "phi", "theta", "psi")
-CONTROLLERS = ("smc", "asmc", "mpso_rbf")
 
 
 @dataclass(frozen=True, slots=True)

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from ftc_autopilot.commands import CommandLedger
-from ftc_autopilot.mission import (
+from ftc_autopilot.services.ledger import CommandLedger
+from ftc_autopilot.services.mission import (
     SILENCE_S,
     MissionItem,
     MissionService,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ftc_autopilot.mission import UploadSession
+from ftc_autopilot.services.mission import UploadSession
 from ftc_core.mavlink.mission_items import MissionItem, item_error, item_position_enu
 from ftc_autopilot.reference import Helix, Quintic, SplinePath, helix_waypoints
 from ftc_core.mavlink.codec import mavlink as M

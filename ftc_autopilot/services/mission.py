@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ftc_autopilot.services.out import Addr, Notice, Reply
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.mission_items import MissionItem, item_error, item_from_msg, item_to_float_msg
 
@@ -41,23 +42,6 @@ class MissionStore:
         self.complete = False
 
 
-Addr = tuple[str, int]
-
-
-@dataclass(frozen=True, slots=True)
-class Reply:
-    """A message for one ground station (``to``), the answer to what it sent."""
-
-    msg: mavlink.MAVLink_message
-    to: Addr
-
-
-@dataclass(frozen=True, slots=True)
-class Notice:
-    """A STATUSTEXT for every ground station."""
-
-    text: str
-    severity: int = M.MAV_SEVERITY_INFO
 
 
 Out = Reply | Notice

@@ -1,0 +1,326 @@
+"""One flight logic for the autopilot process and the offline runner: the mode machine, the
+navigator, the delay predictor and the cascade.
+
+`FlightCore.step(t_s, x)` turns a state into rotor commands; the mode machine's methods
+(arm, takeoff, switch, start_mission, ...) return a MAVLink result and the reason a ground
+station is told. What the core has to say (STATUSTEXT, MISSION_ITEM_REACHED, MISSION_CURRENT)
+collects in `outbox`; the caller sends it. No socket, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from ftc_autopilot.config import build_config
+from ftc_autopilot.control.allocation import Allocation
+from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeConfig, CascadeController
+from ftc_autopilot.control.predictor import DelayPredictor
+from ftc_autopilot.navigator import Navigator
+from ftc_autopilot.params import ParamTable
+from ftc_autopilot.reference import Setpoint, Trajectory
+from ftc_autopilot.services.mission import MissionStore
+from ftc_autopilot.services.out import Notice, Out, Reply
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.modes import Mode
+from ftc_core.vehicle import VehicleParams
+
+M = mavlink
+IDLE_FRAC = 0.1  # rotor command while armed on the ground (props spinning, no lift)
+FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
+Result = tuple[int, str]  # (MAV_RESULT, what the ground station is told; "" nothing)
+OK: Result = (M.MAV_RESULT_ACCEPTED, "")
+
+
+@dataclass(frozen=True, slots=True)
+class Endless:
+    """A trajectory flown past its own end (the offline runner's scripted reference)."""
+
+    traj: Trajectory
+
+    @property
+    def duration_s(self) -> float:
+        return math.inf
+
+    def setpoint(self, t_s: float) -> Setpoint:
+        return self.traj.setpoint(t_s)
+
+
+class FlightCore:
+    """Modes, navigator, predictor and controller for one vehicle.
+
+    cfg: a fixed controller configuration (the offline runner's, the tuner's); None: built
+    from the parameter table (FTC_CTRL and the gain overrides), as the autopilot does.
+    """
+
+    def __init__(self, p: VehicleParams, params: ParamTable, *, cfg: CascadeConfig | None = None,
+                 shapes: str = "tuned", home_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                 ) -> None:
+        self.p, self.params, self.cfg, self.shapes = p, params, cfg, shapes
+        self.home_geo = home_geo
+        self.pred = DelayPredictor(p, (cfg or self._config()).dt_s)
+        self.nav = Navigator()
+        self.mission = MissionStore()
+        self.ctl = self.build_controller()
+        self.armed = False
+        self.emergency = False  # the motors were cut in flight (HEARTBEAT says EMERGENCY)
+        self.x: list[float] | None = None
+        self.t_s = 0.0
+        self.sp_t_s = 0.0  # the time the last setpoint is for (ahead of t_s when predicting)
+        self.alloc: Allocation | None = None
+        self.rotor: tuple[float, ...] = (0.0,) * 4
+        self._idle_since: float | None = None
+        self.outbox: list[Out] = []
+
+    # -- configuration ------------------------------------------------------------------------
+    def _config(self) -> CascadeConfig:
+        name = CONTROLLERS[int(self.params.values["FTC_CTRL"])]
+        cfg = build_config(name, self.p.name, shapes=self.shapes)
+        ov = self.params.gain_overrides()
+        return replace(cfg, gains={c: replace(cfg.gains[c], **ov[c]) for c in CHANNELS})
+
+    def build_controller(self) -> CascadeController:
+        """A fresh controller (adaptive states zeroed) from cfg or the parameters."""
+        self.ctl = CascadeController(self.p, self.cfg or self._config())
+        return self.ctl
+
+    def nav_cfg(self) -> dict[str, float]:
+        v = self.params.values
+        return {"tko_alt": v["FTC_TKO_ALT"], "tko_spd": v["FTC_TKO_SPD"],
+                "lnd_spd": v["FTC_LND_SPD"], "xy_spd": v["FTC_XY_SPD"],
+                "rtl_alt": v["FTC_RTL_ALT"], "acc_rad": v["FTC_ACC_RAD"]}
+
+    def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        self.outbox.append(Notice(text, severity))
+
+    @property
+    def pos(self) -> tuple[float, float, float]:
+        x = self.x or [0.0] * 12
+        return (x[0], x[2], x[4])
+
+    @property
+    def yaw(self) -> float:
+        return self.x[10] if self.x else 0.0
+
+    @property
+    def flying(self) -> bool:
+        return self.nav.flying
+
+    # -- the tick -----------------------------------------------------------------------------
+    def step(self, t_s: float, x: list[float], *, predict: bool = False) -> tuple[float, ...]:
+        """Rotor commands (fractions of W_max) answering the state x measured at t_s.
+
+        predict: control the state the command will meet d = pred.ticks ticks later (a slow
+        real-time link), not the one measured."""
+        self.pred.advance(t_s)
+        self.t_s, self.x = t_s, x
+        t_c = t_s
+        if predict and self.nav.flying and self.armed and self.pred.ticks:
+            x, t_c = self.pred.predict(x, t_s), t_s + self.pred.ticks * self.pred.dt
+        self.sp_t_s = t_c
+        sp = self.nav.step(t_c, (x[0], x[2], x[4]), (x[1], x[3], x[5]), x[10], self.armed)
+        if sp is None:
+            rotors: tuple[float, ...] = (IDLE_FRAC,) * 4 if self.armed else (0.0,) * 4
+            if self.armed:
+                self.ctl.reset()
+            self.alloc = None
+        else:
+            self.alloc = self.ctl.update(x, sp)
+            rotors = tuple(self.alloc.rotor_frac)
+        self.rotor = rotors
+        self.pred.record(t_s, rotors)
+        self._nav_events()
+        self._preflight_disarm(t_s)
+        return rotors
+
+    def follow(self, traj: Trajectory, t_s: float = 0.0) -> None:
+        """Armed and flying a given reference from t_s on (the offline runner's helix): the
+        same navigator, cascade and predictor the autopilot flies with."""
+        self.armed = True
+        self.nav.follow(Endless(traj), t_s)
+
+    def _nav_events(self) -> None:
+        for ev in self.nav.events:
+            if ev.kind == "reached":
+                self.outbox.append(Reply(M.MAVLink_mission_item_reached_message(ev.seq)))
+                # as PX4 does: the current item moves on as each one is reached, and the
+                # mission is complete with its last one
+                n = len(self.mission.items)
+                if ev.seq >= self.mission.current and ev.seq + 1 < n:
+                    self.mission.current = ev.seq + 1
+                    self.outbox.append(Reply(self.mission_current_msg()))
+                elif ev.seq == n - 1 and not self.mission.complete:
+                    self.mission.complete = True
+                    self.outbox.append(Reply(self.mission_current_msg()))
+            elif ev.kind == "current":
+                self.mission.current = ev.seq
+                self.outbox.append(Reply(self.mission_current_msg()))
+            elif ev.kind == "text":
+                self.text(ev.text, ev.severity)
+            elif ev.kind == "landed":
+                self.armed = False
+                self.text("Landed: disarmed")
+        self.nav.events.clear()
+
+    def _preflight_disarm(self, t_s: float) -> None:
+        """PX4's COM_DISARM_PRFLT: armed on the ground without taking off for FTC_DISARM_PRE
+        (simulated) seconds: disarm. 0 switches it off."""
+        limit = self.params.values["FTC_DISARM_PRE"]
+        if not self.armed or self.nav.flying:
+            self._idle_since = None
+            return
+        if self._idle_since is None:
+            self._idle_since = t_s
+        elif limit > 0.0 and t_s - self._idle_since >= limit:
+            self.armed = False
+            self._idle_since = None
+            self.text(f"Disarmed: no takeoff within {limit:g} s (FTC_DISARM_PRE)",
+                      M.MAV_SEVERITY_NOTICE)
+
+    def mission_current_msg(self) -> mavlink.MAVLink_message:
+        n = len(self.mission.items)
+        if not n:
+            state = M.MISSION_STATE_NO_MISSION
+        elif self.mission.complete:
+            state = M.MISSION_STATE_COMPLETE
+        elif self.nav.mode == Mode.MISSION:
+            state = M.MISSION_STATE_ACTIVE
+        else:
+            state = M.MISSION_STATE_NOT_STARTED
+        return M.MAVLink_mission_current_message(self.mission.current, n, state, 0)
+
+    # -- the mode machine ---------------------------------------------------------------------
+    def cut_motors(self, why: str) -> None:
+        """The simulator link is gone: disarm now, forget the flight (a failsafe)."""
+        self.emergency = self.armed
+        if self.armed:
+            self.text(f"EMERGENCY: {why}: motors cut", M.MAV_SEVERITY_EMERGENCY)
+        self.armed = False
+        self.nav = Navigator(self.nav.home)
+        self.nav.cfg.update(self.nav_cfg())
+
+    def arm(self, not_ready: str) -> Result:
+        """Arm, unless not_ready names what is missing (the pre-arm checks' verdict)."""
+        if self.armed:
+            return OK
+        if not_ready:
+            return M.MAV_RESULT_DENIED, f"Arming denied: {not_ready}"
+        self.armed = True
+        self.emergency = False
+        self.build_controller()
+        self.text("Armed")
+        if self.nav.mode == Mode.MISSION:  # PX4: arming in mission mode starts it
+            err = self.start_mission()
+            if err:
+                self.armed = False
+                return M.MAV_RESULT_DENIED, f"Arming denied: {err}"
+        return OK
+
+    def disarm(self, force: float) -> Result:
+        if not self.armed:
+            return OK
+        if self.nav.flying and force != FORCE_DISARM:  # (NaN: not forced)
+            return M.MAV_RESULT_DENIED, "Disarm denied: flying (force with 21196)"
+        self.armed = False
+        self.nav.flying = False
+        self.nav.mode = Mode.READY if self.nav.mode != Mode.MISSION else Mode.MISSION
+        self.text("Disarmed")
+        return OK
+
+    def takeoff(self, alt_param: float) -> Result:
+        """MAV_CMD_NAV_TAKEOFF param7: altitude above home (NaN or 0: FTC_TKO_ALT)."""
+        if not self.armed:
+            return M.MAV_RESULT_DENIED, "Takeoff denied: disarmed"
+        if math.isinf(alt_param):
+            return M.MAV_RESULT_DENIED, "Takeoff denied: infinite altitude"
+        alt = alt_param if math.isfinite(alt_param) and alt_param > 0.0 else None
+        if self.nav.flying:
+            target = self.nav.cfg["tko_alt"] if alt is None else alt
+            if self.nav.mode == Mode.TAKEOFF and abs(target - self.nav.takeoff_alt) < 0.01:
+                return OK  # already climbing there: not started twice
+            return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
+        if alt is not None and not 0.3 <= alt <= 100.0:
+            return M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]"
+        self.build_controller()
+        self.nav.cfg.update(self.nav_cfg())
+        self.nav.takeoff(self.t_s, self.pos, self.yaw, alt)
+        return OK
+
+    def start_mission(self) -> str:
+        """Fly the stored mission from its current item; an error text, or ""."""
+        if not self.mission.items:
+            return "no mission"
+        if self.mission.complete:  # a finished mission starts again from the top
+            self.mission.current, self.mission.complete = 0, False
+        self.nav.cfg.update(self.nav_cfg())
+        if not self.nav.flying:
+            self.build_controller()
+        err = self.nav.start_mission(self.t_s, self.mission.items, self.mission.current,
+                                     self.pos, self.yaw, self.home_geo,
+                                     on_ground=not self.nav.flying)
+        return err or ""
+
+    def mission_start(self, first: int) -> Result:
+        """MAV_CMD_MISSION_START from item `first`: now if armed, else on arming."""
+        if not self.mission.items:
+            return M.MAV_RESULT_DENIED, "Mission start denied: no mission"
+        if not 0 <= first < len(self.mission.items):
+            return M.MAV_RESULT_DENIED, f"Mission start denied: item {first} does not exist"
+        self.mission.current = first
+        if not self.armed:
+            self.nav.mode = Mode.MISSION
+            return M.MAV_RESULT_ACCEPTED, "Mission mode: arm to start"
+        err = self.start_mission()
+        if err:
+            return M.MAV_RESULT_FAILED, f"Mission start failed: {err}"
+        return OK
+
+    def switch(self, mode: Mode) -> Result:
+        """A mode change as DO_SET_MODE, NAV_LAND and NAV_RETURN_TO_LAUNCH ask for it."""
+        if mode == Mode.MISSION:
+            return self._switch_mission()
+        if mode == Mode.TAKEOFF:
+            return self.takeoff(0.0)
+        if not self.nav.flying:
+            if mode in (Mode.LOITER, Mode.READY):
+                self.nav.mode = Mode.READY if not self.armed else mode
+                return OK
+            return M.MAV_RESULT_DENIED, f"{mode.name} denied: not flying"
+        if mode == self.nav.mode:
+            return OK  # already so: a hold point or a descent kept
+        self.nav.cfg.update(self.nav_cfg())
+        go = {Mode.LOITER: self.nav.hold, Mode.LAND: self.nav.land, Mode.RTL: self.nav.rtl}
+        if mode not in go:
+            return M.MAV_RESULT_DENIED, f"{mode.name} denied while flying"
+        go[mode](self.t_s, self.pos, self.yaw)
+        return OK
+
+    def _switch_mission(self) -> Result:
+        if not self.mission.items:
+            return M.MAV_RESULT_DENIED, "Mission mode denied: no mission"
+        if self.armed and self.nav.flying and self.nav.mode == Mode.MISSION:
+            return OK  # flying it already: not restarted
+        if not self.armed:
+            self.nav.mode = Mode.MISSION
+            return OK
+        err = self.start_mission()
+        return (M.MAV_RESULT_FAILED, f"Mission failed: {err}") if err else OK
+
+    def set_current(self, seq: int) -> Result:
+        """DO_SET_MISSION_CURRENT / MISSION_SET_CURRENT: fly on from item seq."""
+        if not 0 <= seq < len(self.mission.items):
+            return M.MAV_RESULT_DENIED, f"mission item {seq} does not exist"
+        self.mission.current = seq
+        self.mission.complete = False
+        if self.nav.mode == Mode.MISSION and self.armed and self.nav.flying:
+            self.start_mission()
+        self.outbox.append(Reply(self.mission_current_msg()))
+        return OK
+
+    def landed_state(self) -> int:
+        if not self.nav.flying:
+            return M.MAV_LANDED_STATE_ON_GROUND
+        return {Mode.TAKEOFF: M.MAV_LANDED_STATE_TAKEOFF,
+                Mode.LAND: M.MAV_LANDED_STATE_LANDING}.get(self.nav.mode,
+                                                            M.MAV_LANDED_STATE_IN_AIR)
+
