@@ -7,7 +7,8 @@ import math
 import os
 import sys
 
-from ftc_autopilot.autopilot import Autopilot, AutopilotOptions
+from ftc_autopilot.autopilot import Autopilot
+from ftc_autopilot.options import AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_autopilot.links.gcs import PortInUse
 from ftc_core.defaults import HOME_ARG

@@ -277,13 +277,7 @@ class Navigator:
         while self.pieces:
             piece = self.pieces[0]
             local = t - self.piece_t0
-            # marks are in time order: only the first can be due
-            while piece.marks and not self.late and (local >= piece.marks[0].t_s or (
-                    piece.marks[0].t_s == math.inf and local >= piece.traj.duration_s)):
-                if not piece.marks[0].holds(pos):
-                    self.late.append(piece.marks.pop(0))  # due, the vehicle not there yet
-                    break
-                self.events.append(Event("reached", piece.marks.pop(0).seq))
+            self._report_due(piece, local, pos)
             if local < piece.traj.duration_s or piece.kind == "land":
                 break
             # a finished piece's waypoints are due, the last one included even if rounding
@@ -310,6 +304,17 @@ class Navigator:
         if piece.kind == "land":
             self._detect_landing(t, pos, vel, piece)
         return sp
+
+    def _report_due(self, piece: Piece, local: float, pos: Sequence[float]) -> None:
+        """Report the piece's marks the reference has got to, in order, while the vehicle is
+        within their radius; the first one it is not within waits in `late`."""
+        # marks are in time order: only the first can be due
+        while piece.marks and not self.late and (local >= piece.marks[0].t_s or (
+                piece.marks[0].t_s == math.inf and local >= piece.traj.duration_s)):
+            if not piece.marks[0].holds(pos):
+                self.late.append(piece.marks.pop(0))  # due, the vehicle not there yet
+                return
+            self.events.append(Event("reached", piece.marks.pop(0).seq))
 
     def _detect_landing(self, t: float, pos: Sequence[float], vel: Sequence[float],
                         piece: Piece) -> None:

@@ -42,8 +42,8 @@ class FaultState:
         )
 
 
-def _rotors(rotor: int) -> range:
-    """Rotor instance as MAVLink's INJECT_FAILURE numbers it: 1..4, 0 = all."""
+def motor_indices(rotor: int) -> range:
+    """Rotor instance as MAVLink's INJECT_FAILURE numbers it: 1..4, 0 = all (0-based out)."""
     if rotor == 0:
         return range(4)
     if 1 <= rotor <= 4:
@@ -60,7 +60,7 @@ def _set(values: tuple, idx: range, value: Any) -> tuple:
 
 def set_motor(fs: FaultState, rotor: int, state: str, effectiveness: float = 1.0) -> FaultState:
     """Motor fault: state 'ok', 'off', 'stuck' or 'degraded' (with effectiveness in [0, 1])."""
-    idx = _rotors(rotor)
+    idx = motor_indices(rotor)
     if state == "ok":
         return replace(fs, rotor_eff=_set(fs.rotor_eff, idx, 1.0),
                        rotor_stuck=_set(fs.rotor_stuck, idx, False))
@@ -114,18 +114,67 @@ class Event:
         if self.kind == "motor":
             return set_motor(fs, self.rotor, self.state, self.value)
         if self.kind == "channel":
-            bias = self.bias
-            if self.bias_fraction is not None:
-                if self.channel != 4:
-                    raise FaultError("bias_fraction is defined for the yaw channel (4) only")
-                bias = self.bias_fraction * p.hover_yaw_authority_n_m
-            eff = None if self.bias is not None or self.bias_fraction is not None else self.value
-            return set_channel(fs, self.channel, eff, bias)
+            bias = self.channel_bias(p)
+            return set_channel(fs, self.channel, self.value if bias is None else None, bias)
         if self.kind == "mass":
             return set_mass(fs, self.value)
         if self.kind == "gust":
             return replace(fs, gust=self.enabled)
         raise FaultError(f"unknown event kind {self.kind!r}")
+
+    def channel_bias(self, p: VehicleParams | None) -> float | None:
+        """The additive channel fault in N or N m (None: an effectiveness event)."""
+        if self.bias_fraction is None:
+            return self.bias
+        if self.channel != 4:
+            raise FaultError("bias_fraction is defined for the yaw channel (4) only")
+        if p is None:
+            raise FaultError("bias_fraction needs the vehicle profile")
+        return self.bias_fraction * p.hover_yaw_authority_n_m
+
+    def commands(self, p: VehicleParams | None) -> list[FaultCommand]:
+        """The one translation of this event into what a ground station sends a SITL vehicle
+        (SIM_* parameter writes and INJECT_FAILURE): applied by the simulator (simparams.
+        fault_state, simparams.inject) they give exactly the FaultState `apply` gives."""
+        if self.kind == "motor":
+            if self.state in MOTOR_FAILURE:
+                return [InjectFailure(self.rotor, MOTOR_FAILURE[self.state])]
+            if self.state != "degraded":
+                raise FaultError(f"unknown motor state {self.state!r} (ok, off, stuck, degraded)")
+            return [ParamWrite(f"SIM_MOT_EFF{i + 1}", self.value) for i in motor_indices(self.rotor)]
+        if self.kind == "channel":
+            bias = self.channel_bias(p)
+            if bias is None:
+                return [ParamWrite(f"SIM_CH_EFF{self.channel}", self.value)]
+            return [ParamWrite(f"SIM_CH_BIAS{self.channel}", bias)]
+        if self.kind == "mass":
+            return [ParamWrite("SIM_MASS_MUL", self.value)]
+        if self.kind == "gust":
+            return [ParamWrite("SIM_GUST_ENA", 1.0 if self.enabled else 0.0)]
+        raise FaultError(f"unknown event kind {self.kind!r}")
+
+
+# INJECT_FAILURE's failure types for motors (MAVLink FAILURE_TYPE numbers)
+MOTOR_FAILURE = {"ok": 0, "off": 1, "stuck": 2}
+MOTOR_FAILURE_NAME = {v: k for k, v in MOTOR_FAILURE.items()}
+MOTOR_UNIT = 101  # FAILURE_UNIT_SYSTEM_MOTOR
+
+
+@dataclass(frozen=True, slots=True)
+class ParamWrite:
+    name: str
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
+class InjectFailure:
+    """MAV_CMD_INJECT_FAILURE for motors: instance 1..4 (0 all), ftype a MOTOR_FAILURE value."""
+
+    instance: int
+    ftype: int
+
+
+FaultCommand = ParamWrite | InjectFailure
 
 
 def parse_event(raw: dict[str, Any]) -> Event:

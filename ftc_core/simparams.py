@@ -4,6 +4,9 @@ SIM_ENGINE_FAIL  rotor bitmask (bit 0 = rotor 1) of the rotors SIM_ENGINE_MUL ap
 SIM_ENGINE_MUL   0..1, effectiveness of those rotors. ArduPilot scales the motor *command*
                  instead; here it scales thrust and drag torque (a weak propeller or ESC),
                  which is the fault model of this simulator.
+SIM_MOT_EFF1..4  0..1, effectiveness of each rotor (a degraded motor); INJECT_FAILURE OFF
+                 sets it to 0, OK to 1
+SIM_MOT_STUCK    read-only rotor bitmask: the rotors INJECT_FAILURE STUCK froze
 SIM_CH_EFF1..4   0..1, channel effectiveness rho_i on U1..U4 (paper Eq. 2)
 SIM_CH_BIAS1..4  additive channel fault f_i (N for U1, N m for U2..U4)
 SIM_MASS_MUL     true mass / nominal mass
@@ -20,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ftc_core.faults import FaultState
+from ftc_core.faults import MOTOR_FAILURE, FaultError, FaultState, motor_indices
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +39,8 @@ class SimParam:
 SIM_PARAMS: tuple[SimParam, ...] = (
     SimParam("SIM_ENGINE_FAIL", 0, 15, True, 0),
     SimParam("SIM_ENGINE_MUL", 0.0, 1.0, False, 1.0),
+    *(SimParam(f"SIM_MOT_EFF{i}", 0.0, 1.0, False, 1.0) for i in range(1, 5)),
+    SimParam("SIM_MOT_STUCK", 0, 15, True, 0, readonly=True),
     *(SimParam(f"SIM_CH_EFF{i}", 0.0, 1.0, False, 1.0) for i in range(1, 5)),
     SimParam("SIM_CH_BIAS1", -30.0, 30.0),
     *(SimParam(f"SIM_CH_BIAS{i}", -2.0, 2.0) for i in range(2, 5)),
@@ -70,18 +75,38 @@ def defaults() -> dict[str, float]:
     return {p.name: float(p.default) for p in SIM_PARAMS}
 
 
-def fault_state(values: dict[str, float], off: tuple[bool, ...], stuck: tuple[bool, ...]
-                ) -> FaultState:
-    """Compose the plant's faults from the SIM_* values and INJECT_FAILURE's OFF/STUCK flags.
-
-    A rotor switched off by INJECT_FAILURE has effectiveness 0 whatever SIM_ENGINE_MUL says.
-    """
+def fault_state(values: dict[str, float]) -> FaultState:
+    """The plant's faults from the SIM_* values (INJECT_FAILURE's effect included, see
+    inject): rotor i's effectiveness is SIM_MOT_EFFi, times SIM_ENGINE_MUL if SIM_ENGINE_FAIL
+    has its bit."""
     mask = int(values["SIM_ENGINE_FAIL"])
     mul = values["SIM_ENGINE_MUL"]
-    eff = tuple(0.0 if off[i] else (mul if mask & (1 << i) else 1.0) for i in range(4))
+    stuck = int(values["SIM_MOT_STUCK"])
+    eff = tuple(values[f"SIM_MOT_EFF{i + 1}"] * (mul if mask & (1 << i) else 1.0)
+                for i in range(4))
     return FaultState(
         rotor_eff=eff,  # type: ignore[arg-type]
-        rotor_stuck=tuple(bool(v) for v in stuck),  # type: ignore[arg-type]
+        rotor_stuck=tuple(bool(stuck & (1 << i)) for i in range(4)),  # type: ignore[arg-type]
         ch_eff=tuple(values[f"SIM_CH_EFF{i}"] for i in range(1, 5)),  # type: ignore[arg-type]
         ch_bias=tuple(values[f"SIM_CH_BIAS{i}"] for i in range(1, 5)),  # type: ignore[arg-type]
         mass_scale=values["SIM_MASS_MUL"], gust=values["SIM_GUST_ENA"] >= 0.5)
+
+
+def inject(values: dict[str, float], instance: int, ftype: int) -> dict[str, float]:
+    """INJECT_FAILURE on motors as SIM_* values, with faults.set_motor's meaning: OFF is
+    effectiveness 0 (a stuck rotor stays stuck), STUCK freezes the rotor (its effectiveness
+    kept), OK makes the rotor healthy (effectiveness 1, not stuck, out of SIM_ENGINE_FAIL)."""
+    out = dict(values)
+    for i in motor_indices(instance):
+        bit = 1 << i
+        if ftype == MOTOR_FAILURE["off"]:
+            out[f"SIM_MOT_EFF{i + 1}"] = 0.0
+        elif ftype == MOTOR_FAILURE["stuck"]:
+            out["SIM_MOT_STUCK"] = float(int(out["SIM_MOT_STUCK"]) | bit)
+        elif ftype == MOTOR_FAILURE["ok"]:
+            out[f"SIM_MOT_EFF{i + 1}"] = 1.0
+            out["SIM_MOT_STUCK"] = float(int(out["SIM_MOT_STUCK"]) & ~bit)
+            out["SIM_ENGINE_FAIL"] = float(int(out["SIM_ENGINE_FAIL"]) & ~bit)
+        else:
+            raise FaultError(f"failure type {ftype} not simulated for motors (0 OK, 1 OFF, 2 STUCK)")
+    return out

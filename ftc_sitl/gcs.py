@@ -18,6 +18,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from ftc_core.defaults import HOME_GEO  # noqa: E402
+from ftc_core.faults import MOTOR_FAILURE, MOTOR_UNIT, FaultCommand, InjectFailure  # noqa: E402
 from ftc_core.mavlink.mission_items import GLOBAL_FRAMES, MissionItem, read_wpl, write_wpl  # noqa: E402,F401
 from ftc_core.mavlink.modes import PX4_MAIN_AUTO, Mode  # noqa: E402
 from ftc_autopilot.reference import helix_waypoints  # noqa: E402
@@ -39,6 +40,7 @@ class Gcs:
     last_hb_sent: float = 0.0
     on_message: Callable | None = None
     texts: list[str] = field(default_factory=list)  # every STATUSTEXT seen, in order
+    param_types: dict[str, int] = field(default_factory=dict)  # MAV_PARAM_TYPE the vehicle reports
     tlog: Any = None
     send_heartbeats: bool = True  # False: play a ground station that has gone away
     retry_s: float = 1.0  # a request without its answer is sent again after this long
@@ -88,7 +90,7 @@ class Gcs:
         self.last_hb_sent = time.monotonic()
 
     def recv(self, types: str | Sequence[str] | None = None, timeout: float = 5.0,
-             cond: Callable | None = None):  # noqa: ANN201
+             cond: Callable | None = None) -> Any:
         """Next message of the given type(s) passing cond; None on (wall) timeout."""
         if isinstance(types, str):
             types = [types]
@@ -120,6 +122,8 @@ class Gcs:
             self.tlog.write(struct.pack(">Q", self._stamp_us() & ~3) + m.get_msgbuf())
         if m.get_type() == "STATUSTEXT":
             self.texts.append(m.text)
+        elif m.get_type() == "PARAM_VALUE":
+            self.param_types[m.param_id] = m.param_type
         if self.on_message is not None:
             self.on_message(m, self)
 
@@ -195,8 +199,38 @@ class Gcs:
                     float(PX4_MAIN_AUTO), float(mode.value))
 
     def inject_motor(self, rotor: int, state: str) -> None:
-        ftype = {"ok": M.FAILURE_TYPE_OK, "off": M.FAILURE_TYPE_OFF, "stuck": M.FAILURE_TYPE_STUCK}[state]
-        self.expect(M.MAV_CMD_INJECT_FAILURE, float(M.FAILURE_UNIT_SYSTEM_MOTOR), float(ftype), float(rotor))
+        self.apply_fault([InjectFailure(rotor, MOTOR_FAILURE[state])])
+
+    def apply_fault(self, commands: Sequence[FaultCommand]) -> None:
+        """A fault event's commands (faults.Event.commands, the one translation), in order.
+
+        On a refusal the parameters already set are put back, so a refused fault is never
+        left half applied, and GcsError carries the vehicle's reason."""
+        done: list[tuple[str, float]] = []
+        for c in commands:
+            mark = len(self.texts)
+            if isinstance(c, InjectFailure):
+                res = self.command(M.MAV_CMD_INJECT_FAILURE, float(MOTOR_UNIT), float(c.ftype),
+                                   float(c.instance))
+                if res == M.MAV_RESULT_ACCEPTED:
+                    continue
+                err = f"INJECT_FAILURE refused: {mavutil.mavlink.enums['MAV_RESULT'][res].name}"
+            else:
+                old = self.param_get(c.name)
+                got = self.param_set(c.name, c.value)
+                if math.isclose(got, c.value, rel_tol=1e-6, abs_tol=1e-6):
+                    done.append((c.name, old))
+                    continue
+                err = f"{c.name} = {c.value:g} refused, kept at {got:g}"
+            for name, old in reversed(done):
+                self.param_set(name, old)
+            why = self.reason_since(mark)
+            raise GcsError(err + (f": {why}" if why else ""))
+
+    def reason_since(self, mark: int) -> str:
+        """The autopilot's STATUSTEXT reasons since mark (it sends them with every refusal)."""
+        self.text_since(mark, "", timeout=0.3)
+        return "; ".join(self.texts[mark:])
 
     # -- parameters ------------------------------------------------------------------------------
     def param_set(self, name: str, value: float, timeout: float = 3.0) -> float:
@@ -204,9 +238,9 @@ class Gcs:
 
         The PARAM_SET is sent again every `retry_s` until the PARAM_VALUE echo comes (a set
         is idempotent), for up to `timeout`."""
-        is_int = float(value).is_integer() and name in ("FTC_CTRL", "FTC_GCS_ACT", "SIM_ENGINE_FAIL",
-                                                         "SIM_GUST_ENA")
-        ptype = M.MAV_PARAM_TYPE_INT32 if is_int else M.MAV_PARAM_TYPE_REAL32
+        if name not in self.param_types:  # the vehicle says which are integers, as QGC reads it
+            self.param_get(name, timeout)
+        ptype = self.param_types.get(name, M.MAV_PARAM_TYPE_REAL32)
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             self.conn.mav.param_set_send(*self.target, name.encode(), float(value), ptype)
@@ -308,7 +342,7 @@ class Gcs:
         return out
 
     def _ask(self, send: Callable[[], None], answer: str, timeout: float,
-             cond: Callable | None = None):  # noqa: ANN202
+             cond: Callable | None = None) -> Any:
         """Send a request every retry_s until its answer comes or timeout passes."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:

@@ -30,6 +30,7 @@ import sys
 import time
 from pathlib import Path
 
+from ftc_core.faults import Event, ParamWrite
 from ftc_core.mavlink.signing import read_key
 from ftc_core.mavlink.mission_items import MissionItem
 from ftc_core.mavlink.modes import Mode
@@ -314,49 +315,29 @@ def _param(gcs: Gcs, args: argparse.Namespace) -> int:
     return 1
 
 
-def _set_all(gcs: Gcs, writes: list[tuple[str, float]]) -> None:
-    """Set parameters in order; on a refusal put back the ones already set, so a refused
-    fault is not left half applied, and raise GcsError with the vehicle's reason."""
-    done: list[tuple[str, float]] = []
-    for name, v in writes:
-        mark = len(gcs.texts)
-        old = gcs.param_get(name)
-        got = gcs.param_set(name, v)
-        if abs(got - v) > 1e-6 * max(1.0, abs(v)):
-            why = _said(gcs, mark)
-            for n, o in reversed(done):
-                gcs.param_set(n, o)
-            raise GcsError(f"{name} = {v:g} refused, kept at {got:g}" + (f": {why}" if why else ""))
-        done.append((name, old))
+def fault_event(f: argparse.Namespace) -> Event:
+    """The `fault` arguments as the mission event they mean (checked by _check_fault)."""
+    if f.kind == "motor":
+        state = "off" if f.off else "stuck" if f.stuck else "ok" if f.ok else "degraded"
+        return Event(0.0, "motor", rotor=f.rotor, state=state,
+                     value=1.0 if f.degrade is None else float(f.degrade))
+    if f.kind == "channel":
+        return Event(0.0, "channel", channel=f.channel, value=1.0 if f.eff is None else f.eff,
+                     bias=f.bias)
+    if f.kind == "mass":
+        return Event(0.0, "mass", value=float(f.value))
+    return Event(0.0, "gust", enabled=str(f.value).lower() in ("on", "1", "true"))
 
 
 def _fault(gcs: Gcs, f: argparse.Namespace) -> int:
-    if f.kind == "motor":
-        who = f"rotor {f.rotor or 'all'}"
-        if f.off or f.stuck or f.ok:
-            state = "off" if f.off else "stuck" if f.stuck else "ok"
-            mark = len(gcs.texts)
-            ftype = {"ok": M.FAILURE_TYPE_OK, "off": M.FAILURE_TYPE_OFF,
-                     "stuck": M.FAILURE_TYPE_STUCK}[state]
-            res = gcs.command(M.MAV_CMD_INJECT_FAILURE, float(M.FAILURE_UNIT_SYSTEM_MOTOR),
-                              float(ftype), float(f.rotor))
-            if res != M.MAV_RESULT_ACCEPTED:
-                return _report(gcs, mark, res)
-            print(f"{who}: {state}")
-            return 0
-        mask = 15 if f.rotor == 0 else 1 << (f.rotor - 1)
-        _set_all(gcs, [("SIM_ENGINE_MUL", f.degrade), ("SIM_ENGINE_FAIL", float(mask))])
-        print(f"{who} at {f.degrade:g} effectiveness")
-        return 0
-    if f.kind == "channel":
-        name, v = ((f"SIM_CH_EFF{f.channel}", f.eff) if f.eff is not None
-                   else (f"SIM_CH_BIAS{f.channel}", f.bias))
-    elif f.kind == "mass":
-        name, v = "SIM_MASS_MUL", float(f.value)
+    ev = fault_event(f)
+    gcs.apply_fault(ev.commands(None))
+    if ev.kind == "motor":
+        who = f"rotor {ev.rotor or 'all'}"
+        print(f"{who}: {ev.state}" + (f" at {ev.value:g} effectiveness" if ev.state == "degraded" else ""))
     else:
-        name, v = "SIM_GUST_ENA", 1.0 if str(f.value).lower() in ("on", "1", "true") else 0.0
-    _set_all(gcs, [(name, v)])
-    print(f"{name} = {v:g}")
+        print("; ".join(f"{c.name} = {c.value:g}" for c in ev.commands(None)
+                        if isinstance(c, ParamWrite)))
     return 0
 
 

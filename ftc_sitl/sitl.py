@@ -179,31 +179,9 @@ class Processes:
 
 
 def apply_event(gcs: Gcs, ev: Event, vehicle: str) -> None:
-    """One mission event as a ground station would command it."""
-    if ev.kind == "motor":
-        if ev.state in ("off", "stuck", "ok"):
-            gcs.inject_motor(ev.rotor, ev.state)
-            return
-        mask = 15 if ev.rotor == 0 else 1 << (ev.rotor - 1)
-        _set(gcs, "SIM_ENGINE_MUL", ev.value)
-        _set(gcs, "SIM_ENGINE_FAIL", mask)
-    elif ev.kind == "channel":
-        if ev.bias is not None or ev.bias_fraction is not None:
-            bias = ev.bias if ev.bias is not None else (
-                ev.bias_fraction * load_profile(vehicle).hover_yaw_authority_n_m)  # type: ignore[operator]
-            _set(gcs, f"SIM_CH_BIAS{ev.channel}", bias)
-        else:
-            _set(gcs, f"SIM_CH_EFF{ev.channel}", ev.value)
-    elif ev.kind == "mass":
-        _set(gcs, "SIM_MASS_MUL", ev.value)
-    elif ev.kind == "gust":
-        _set(gcs, "SIM_GUST_ENA", 1.0 if ev.enabled else 0.0)
-
-
-def _set(gcs: Gcs, name: str, value: float) -> None:
-    got = gcs.param_set(name, value)
-    if not math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-6):
-        raise GcsError(f"{name} = {value:g} refused (vehicle reports {got:g})")
+    """One mission event as a ground station commands it: faults.Event.commands, the same
+    translation ftc-gcs uses, so SITL meets the plant the offline flight meets."""
+    gcs.apply_fault(ev.commands(load_profile(vehicle)))
 
 
 @dataclass

@@ -18,14 +18,14 @@ import yaml
 from ftc_autopilot.config import ConfigError, load_gains, tuned_path
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
-from ftc_tune.mpso import MpsoOptions, gradient_descent, minimise
+from ftc_tune.mpso import MpsoOptions, MpsoResult, gradient_descent, minimise
 from ftc_tune.rbf_fit import FitTask, subsample
 from ftc_tune.training import TRAIN_SCENARIOS, acceptance_gate, collect
 from ftc_sitl.scenario import load_scenario, missions_dir
 from ftc_core.vehicle import ProfileError, load_profile
 
 def tune_channel(task: FitTask, method: str, rng: np.random.Generator, opts: MpsoOptions,
-                 x0: np.ndarray | None = None):
+                 x0: np.ndarray | None = None) -> MpsoResult:
     lb, ub = task.bounds()
     if method == "mpso":
         return minimise(task.fitness, lb, ub, rng, opts, x0=x0)

@@ -25,6 +25,7 @@ import numpy as np
 
 from ftc_core import simparams
 from ftc_core.defaults import HOME_GEO
+from ftc_core.faults import MOTOR_FAILURE_NAME
 from ftc_core.model import specific_force_body
 from ftc_core.mavlink.hil import due, state_messages
 from ftc_core.mavlink.codec import Codec, mavlink
@@ -103,8 +104,6 @@ class SimServer:
         self.tick = 0
         self.values = simparams.defaults()
         self.values["SIM_LOCKSTEP"] = 1.0 if opts.lockstep else 0.0
-        self.off = [False] * 4
-        self.stuck = [False] * 4
         self.controls = [0.0] * 4
         self.armed = False
         self.last_cmd_t = 0.0
@@ -123,7 +122,7 @@ class SimServer:
 
     # -- faults ---------------------------------------------------------------------------
     def _refresh_faults(self, why: str) -> None:
-        self.sim.set_faults(simparams.fault_state(self.values, tuple(self.off), tuple(self.stuck)))
+        self.sim.set_faults(simparams.fault_state(self.values))
         self.log.events.append((self.sim.t_s, why))
         if self.o.verbose:
             print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
@@ -137,11 +136,8 @@ class SimServer:
             return mavlink.MAV_RESULT_UNSUPPORTED
         if not 0 <= inst <= 4:
             return mavlink.MAV_RESULT_DENIED
-        rotors = range(4) if inst == 0 else range(inst - 1, inst)
-        for i in rotors:
-            self.off[i] = ftype == mavlink.FAILURE_TYPE_OFF
-            self.stuck[i] = ftype == mavlink.FAILURE_TYPE_STUCK
-        name = {0: "OK", 1: "OFF", 2: "STUCK"}[ftype]
+        self.values = simparams.inject(self.values, inst, ftype)
+        name = MOTOR_FAILURE_NAME[ftype].upper()
         self._refresh_faults(f"INJECT_FAILURE motor {inst or 'all'} {name}")
         return mavlink.MAV_RESULT_ACCEPTED
 
@@ -157,48 +153,11 @@ class SimServer:
         """Process one incoming message; True when it was this tick's actuator command."""
         t = msg.get_type()
         if t == "HIL_ACTUATOR_CONTROLS":
-            if self.o.lockstep and msg.time_usec != self._tick_us:
-                # an answer to another tick (late, or a duplicate): lockstep pairs each state
-                # with the command computed from it, so anything else is stale
-                self.counters["stale_controls"] += 1
-                return False
-            playout = not self.o.lockstep and self.values["SIM_ACT_DLY"] >= 1
-            if not self.o.lockstep and not playout and msg.time_usec < self._cmd_us:
-                # real time over a jittery link: an older command overtaken by a newer one
-                self.counters["stale_controls"] += 1
-                return False
-            self._cmd_us = max(self._cmd_us, msg.time_usec)
-            ctl = [float(c) for c in msg.controls[:4]]
-            if not all(math.isfinite(c) for c in ctl):
-                self.counters["bad_controls"] += 1  # keep the previous command
-            elif playout:
-                # held until its due tick, so the loop delay is fixed, not jittery; kept in
-                # due order whatever order the link delivered them in
-                due = msg.time_usec + round(self.values["SIM_ACT_DLY"] * self.dt * 1e6)
-                bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in ctl]))
-            else:
-                self.controls = [min(max(c, 0.0), 1.0) for c in ctl]
-            self.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.last_cmd_t = self.sim.t_s
-            if self.link_lost:
-                self.link_lost = False
-                self.log.events.append((self.sim.t_s, "actuator link back"))
-            return True
+            return self._on_actuator(msg)
         if t == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE:
-            res = self._inject(msg)
-            self._send(conn, self.codec.pack(mavlink.MAVLink_command_ack_message(
-                msg.command, res, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())))
+            self._on_inject(msg, conn)
         elif t == "PARAM_SET":
-            name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
-            if name in simparams.BY_NAME:
-                try:
-                    self.values[name] = simparams.validate(name, float(msg.param_value))
-                    self._refresh_faults(f"{name} = {self.values[name]:g}")
-                except simparams.ParamError:
-                    pass  # the reply carries the unchanged value: the sender sees the refusal
-                self._send(conn, self._param_value(name))
-            else:
-                self.counters["ignored"] += 1
+            self._on_param_set(msg, conn)
         elif t == "TIMESYNC" and msg.tc1 == 0:
             # the autopilot measures the link's round trip (PX4's TIMESYNC handshake); in
             # lockstep the link adds no simulated delay by construction (every tick waits for
@@ -217,6 +176,57 @@ class SimServer:
         else:
             self.counters["ignored"] += 1
         return False
+
+    def _on_actuator(self, msg: mavlink.MAVLink_message) -> bool:
+        if self.o.lockstep and msg.time_usec != self._tick_us:
+            # an answer to another tick (late, or a duplicate): lockstep pairs each state
+            # with the command computed from it, so anything else is stale
+            self.counters["stale_controls"] += 1
+            return False
+        playout = not self.o.lockstep and self.values["SIM_ACT_DLY"] >= 1
+        if not self.o.lockstep and not playout and msg.time_usec < self._cmd_us:
+            # real time over a jittery link: an older command overtaken by a newer one
+            self.counters["stale_controls"] += 1
+            return False
+        self._cmd_us = max(self._cmd_us, msg.time_usec)
+        ctl = [float(c) for c in msg.controls[:4]]
+        if not all(math.isfinite(c) for c in ctl):
+            self.counters["bad_controls"] += 1  # keep the previous command
+        elif playout:
+            # held until its due tick, so the loop delay is fixed, not jittery; kept in
+            # due order whatever order the link delivered them in
+            due = msg.time_usec + round(self.values["SIM_ACT_DLY"] * self.dt * 1e6)
+            bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in ctl]))
+        else:
+            self.controls = [min(max(c, 0.0), 1.0) for c in ctl]
+        self.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        self.last_cmd_t = self.sim.t_s
+        if self.link_lost:
+            self.link_lost = False
+            self.log.events.append((self.sim.t_s, "actuator link back"))
+        return True
+
+    def _on_inject(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> None:
+        before = dict(self.values)
+        res = self._inject(msg)
+        # what INJECT_FAILURE changed is reported as parameter changes are (PX4 sends
+        # PARAM_VALUE on every change): the autopilot's mirror stays the simulator's state
+        changed = [n for n in simparams.BY_NAME if self.values[n] != before[n]]
+        self._send(conn, b"".join(self._param_value(n) for n in changed))
+        self._send(conn, self.codec.pack(mavlink.MAVLink_command_ack_message(
+            msg.command, res, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())))
+
+    def _on_param_set(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> None:
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+        if name not in simparams.BY_NAME:
+            self.counters["ignored"] += 1
+            return
+        try:
+            self.values[name] = simparams.validate(name, float(msg.param_value))
+            self._refresh_faults(f"{name} = {self.values[name]:g}")
+        except simparams.ParamError:
+            pass  # the reply carries the unchanged value: the sender sees the refusal
+        self._send(conn, self._param_value(name))
 
     def _send_state(self, conn: socket.socket, resend: bool = False) -> None:
         if resend:
@@ -254,6 +264,61 @@ class SimServer:
                     raise ConnectionError(f"autopilot took no data for {SEND_STALL_S:g} s") from None
                 select.select([], [conn], [], 0.05)
 
+    def _read(self, conn: socket.socket) -> bool | None:
+        """Handle what has arrived; True if this tick's command was among it, None when the
+        link closed."""
+        try:
+            data = conn.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError:
+            return None
+        if not data:
+            return None
+        answered = False
+        for msg in self.codec.feed(data):
+            answered = self._handle(msg, conn) or answered
+        return answered
+
+    def _await_answer(self, conn: socket.socket, sent_wall: float, deadline: float | None
+                      ) -> tuple[float, float | None] | None:
+        """Wait for this tick's actuator command (lockstep: however long it takes, re-sending
+        the state every RESEND_S; paced: until the tick's wall time is up). Returns the
+        round trip (NaN if no answer came in time) and the deadline (None once given up for a
+        late answer), or None when the link closed."""
+        rtt = math.nan
+        got = False
+        resend_at = time.monotonic() + RESEND_S  # from the last (re)send, whatever else arrives
+        while True:
+            if deadline is None:
+                timeout = max(0.0, resend_at - time.monotonic()) if not got else 0.0
+            else:
+                timeout = max(0.0, deadline - time.monotonic())
+            r, _, _ = select.select([conn], [], [], timeout)
+            if r:
+                answered = self._read(conn)
+                if answered is None:
+                    return None
+                if answered and not got:
+                    got = True
+                    rtt = time.monotonic() - sent_wall
+                if self.o.lockstep and got and deadline is None:
+                    return rtt, deadline
+                continue
+            if deadline is not None and (got or not self.o.lockstep):
+                return rtt, deadline  # paced: this tick's wall time is up (lockstep: and answered)
+            if deadline is not None:
+                deadline = None  # late answer: wait for it like any lockstep tick
+                continue
+            if got:
+                return rtt, deadline
+            # lockstep and nothing yet: time stands still. Re-send the tick's state, in
+            # case it (or its answer) was lost or swallowed by garbage on the link; the
+            # autopilot answers a repeated tick with the command it already computed.
+            self.counters["resent"] = self.counters.get("resent", 0) + 1
+            self._send_state(conn, resend=True)
+            resend_at = time.monotonic() + RESEND_S
+
     def _run_connection(self, conn: socket.socket) -> None:
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         conn.setblocking(False)
@@ -265,50 +330,16 @@ class SimServer:
             self._send_state(conn)
             sent_wall = time.monotonic()
             row = self.log.start_row(self.sim, sent_wall)  # built while the autopilot works
-            rtt = math.nan
-            got = False
             pace = self.o.pace or not self.o.lockstep
             paced = pace or (self.o.idle_pacing and self._idle())
             deadline = None
             if paced:
                 speed = self.o.speed if pace else 1.0  # --fast: idle ticks at 1x
                 deadline = wall0 + (self.sim.t_s + self.dt - sim0) / max(speed, 1e-6)
-            resend_at = time.monotonic() + RESEND_S  # from the last (re)send, whatever else arrives
-            while True:
-                if deadline is None:
-                    timeout = max(0.0, resend_at - time.monotonic()) if not got else 0.0
-                else:
-                    timeout = max(0.0, deadline - time.monotonic())
-                r, _, _ = select.select([conn], [], [], timeout)
-                if r:
-                    try:
-                        data = conn.recv(65536)
-                    except (BlockingIOError, InterruptedError):
-                        continue
-                    except OSError:
-                        return
-                    if not data:
-                        return
-                    for msg in self.codec.feed(data):
-                        if self._handle(msg, conn) and not got:
-                            got = True
-                            rtt = time.monotonic() - sent_wall
-                    if self.o.lockstep and got and deadline is None:
-                        break
-                    continue
-                if deadline is not None and (got or not self.o.lockstep):
-                    break  # paced: this tick's wall time is up (lockstep: and answered)
-                if deadline is not None:
-                    deadline = None  # late answer: wait for it like any lockstep tick
-                    continue
-                if got:
-                    break
-                # lockstep and nothing yet: time stands still. Re-send the tick's state, in
-                # case it (or its answer) was lost or swallowed by garbage on the link; the
-                # autopilot answers a repeated tick with the command it already computed.
-                self.counters["resent"] = self.counters.get("resent", 0) + 1
-                self._send_state(conn, resend=True)
-                resend_at = time.monotonic() + RESEND_S
+            answer = self._await_answer(conn, sent_wall, deadline)
+            if answer is None:
+                return  # the autopilot closed the link
+            rtt, deadline = answer
             if self._playout:  # the newest command due by this tick's start acts over it
                 now_us = self._tick_us
                 due = [c for c in self._playout if c[0] <= now_us]

@@ -73,3 +73,44 @@ class GcsLink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+class GcsLinks:
+    """All the instances: an answer goes to the peer that asked on the link it asked on; a
+    stream to every instance's targets, gathered during a tick into datagrams of up to
+    1,400 bytes (one send per target per tick instead of one per message)."""
+
+    def __init__(self, links: list[GcsLink]) -> None:
+        self.links = links
+        self._batch: list[bytes] | None = None
+
+    def __iter__(self):  # noqa: ANN204
+        return iter(self.links)
+
+    def send(self, data: bytes, to: Addr | None) -> None:
+        if to is not None:
+            link = next((lk for lk in self.links if to in lk.peers), self.links[0])
+            link.sendto(data, to)
+        elif self._batch is not None:
+            self._batch.append(data)
+        else:
+            for link in self.links:
+                for addr in link.stream_targets():
+                    link.sendto(data, addr)
+
+    def batch(self) -> None:
+        self._batch = []
+
+    def flush(self) -> None:
+        batch, self._batch = self._batch, None
+        targets = [(lk, a) for lk in self.links for a in lk.stream_targets()]
+        chunk: list[bytes] = []
+        size = 0
+        for data in (batch or []) + [b""]:
+            if (not data or size + len(data) > 1400) and chunk:
+                for link, addr in targets:
+                    link.sendto(b"".join(chunk), addr)
+                chunk, size = [], 0
+            if data:
+                chunk.append(data)
+                size += len(data)

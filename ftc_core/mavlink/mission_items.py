@@ -67,20 +67,23 @@ def item_error(it: MissionItem) -> int | None:
         if not (math.isfinite(it.param2) and 0.0 < it.param2 <= 20.0):
             return M.MAV_MISSION_INVALID_PARAM2
         return None
-    if it.command in NAV_WITH_POSITION or it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-        if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return None
-        if it.frame not in GLOBAL_FRAMES | LOCAL_FRAMES:
-            return M.MAV_MISSION_UNSUPPORTED_FRAME
-        if it.frame in GLOBAL_FRAMES:
-            if not (-900_000_000 <= it.x <= 900_000_000):
-                return M.MAV_MISSION_INVALID_PARAM5_X
-            if not (-1_800_000_000 <= it.y <= 1_800_000_000):
-                return M.MAV_MISSION_INVALID_PARAM6_Y
-        if not -1000.0 <= it.z <= 10000.0:
-            return M.MAV_MISSION_INVALID_PARAM7
-        if not (math.isnan(it.param4) or -360.0 <= it.param4 <= 360.0):
-            return M.MAV_MISSION_INVALID_PARAM4
+    if it.command in NAV_WITH_POSITION:
+        return _position_error(it)
+    return None
+
+
+def _position_error(it: MissionItem) -> int | None:
+    if it.frame not in GLOBAL_FRAMES | LOCAL_FRAMES:
+        return M.MAV_MISSION_UNSUPPORTED_FRAME
+    if it.frame in GLOBAL_FRAMES:
+        if not (-900_000_000 <= it.x <= 900_000_000):
+            return M.MAV_MISSION_INVALID_PARAM5_X
+        if not (-1_800_000_000 <= it.y <= 1_800_000_000):
+            return M.MAV_MISSION_INVALID_PARAM6_Y
+    if not -1000.0 <= it.z <= 10000.0:
+        return M.MAV_MISSION_INVALID_PARAM7
+    if not (math.isnan(it.param4) or -360.0 <= it.param4 <= 360.0):
+        return M.MAV_MISSION_INVALID_PARAM4
     return None
 
 

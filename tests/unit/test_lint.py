@@ -48,7 +48,8 @@ def test_mypy_clean():
 def test_typed_and_simple():
     """Public functions annotated (ANN), no blind excepts (BLE), no function above
     complexity 12 (C90), in the packages (the tests and tools keep the basic set)."""
-    res = subprocess.run([_tool("ruff"), "check", "--select", "ANN,BLE,C90",
+    # ANN401 (Any) is allowed: pymavlink's messages and parsed YAML are untyped at the edge
+    res = subprocess.run([_tool("ruff"), "check", "--select", "ANN,BLE,C90", "--ignore", "ANN401",
                           "--config", "lint.mccabe.max-complexity = 12",
                           "--config", "lint.flake8-annotations.allow-star-arg-any = true",
                           *PACKAGES], capture_output=True, text=True, check=False, cwd=ROOT)

@@ -1,0 +1,53 @@
+"""Failsafes: the ground station's heartbeat lost while flying (FTC_GCS_ACT), and, in real
+time only, the simulator's state lost (FTC_HIL_TO). In lockstep simulated time stands still
+with the simulator, so a slow tick is waited for, as PX4 waits for its simulator."""
+
+from __future__ import annotations
+
+from ftc_autopilot.flight_core import FlightCore
+from ftc_autopilot.services.out import Notice, Out
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.modes import Mode
+
+M = mavlink
+CRIT = M.MAV_SEVERITY_CRITICAL
+
+
+class Failsafes:
+    def __init__(self, core: FlightCore) -> None:
+        self.core = core
+        self.last_gcs_hb: float | None = None  # wall time of a ground station's heartbeat
+        self.gcs_lost = False
+        self.gcs_lost_t: float | None = None  # simulated time it was declared lost
+
+    def gcs_heartbeat(self, now: float) -> list[Out]:
+        self.last_gcs_hb = now
+        if not self.gcs_lost:
+            return []
+        self.gcs_lost = False
+        return [Notice("GCS link back", M.MAV_SEVERITY_NOTICE)]
+
+    def on_tick(self, t_s: float, now: float) -> list[Out]:
+        """FTC_GCS_ACT: 0 nothing, 1 hold and after FTC_GCS_HOLD s land, 2 return."""
+        core, v = self.core, self.core.params.values
+        act = int(v["FTC_GCS_ACT"])
+        if self.last_gcs_hb is None or act == 0:
+            return []
+        out: list[Out] = []
+        lost = now - self.last_gcs_hb > v["FTC_GCS_TO"]
+        if lost and not self.gcs_lost and core.armed and core.nav.flying:
+            self.gcs_lost, self.gcs_lost_t = True, t_s
+            (core.nav.rtl if act == 2 else core.nav.hold)(t_s, core.pos, core.yaw)
+            out.append(Notice("Failsafe: GCS link lost, " + ("returning" if act == 2 else "holding"),
+                              CRIT))
+        if (self.gcs_lost and act == 1 and core.nav.mode == Mode.LOITER
+                and self.gcs_lost_t is not None and t_s - self.gcs_lost_t >= v["FTC_GCS_HOLD"]):
+            self.gcs_lost_t = None
+            core.nav.land(t_s, core.pos, core.yaw)
+            out.append(Notice("Failsafe: GCS still lost, landing", CRIT))
+        return out
+
+    @staticmethod
+    def hil_stale(realtime: bool, last_state: float | None, now: float, timeout_s: float) -> bool:
+        """Real time only: no simulator state for timeout_s of wall time."""
+        return realtime and last_state is not None and now - last_state > timeout_s

@@ -1,0 +1,261 @@
+"""The HIL link to the simulator: PX4's simulator API over TCP, as its client.
+
+`HilLink` owns the socket and what the simulator has told us: its SIM_* parameters (an
+optional extension: a plain PX4-style simulator answers no PARAM request and is flown as
+lockstep after SIM_PARAMS_WAIT_S), the round trip (TIMESYNC, in simulated seconds), the
+playout delay asked for (SIM_ACT_DLY), and the INJECT_FAILURE state it confirmed. Requests
+forwarded for a ground station wait here for the simulator's answer.
+
+Wall clock: only for the peer that lives on it (the TIMESYNC round trip, the answer
+deadlines); callers pass `now` in.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass
+
+from ftc_autopilot.control.predictor import DelayPredictor
+from ftc_autopilot.services.out import Addr
+from ftc_core import frames as fr
+from ftc_core import simparams
+from ftc_core.faults import motor_indices
+from ftc_core.mavlink.codec import Codec, mavlink
+from ftc_core.mavlink.hil import StateError, x12_from_hil_state, x12_from_odometry
+
+M = mavlink
+SIM_PARAMS_WAIT_S = 2.0  # a simulator that answers no PARAM_REQUEST_LIST by then has no SIM_*
+ANSWER_S = 1.0  # the simulator's answer to a forwarded request is awaited this long (wall)
+
+
+@dataclass
+class Pending:
+    """A request forwarded to the simulator, waiting for its answer (wall-clock deadline)."""
+
+    reply_to: Addr
+    deadline: float
+    command: int = 0
+    src: tuple[int, int] = (0, 0)
+    params: tuple[float, ...] = ()
+
+
+class HilLink:
+    def __init__(self, endpoint: tuple[str, int], codec: Codec, pred: DelayPredictor) -> None:
+        self.endpoint, self.codec, self.pred = endpoint, codec, pred
+        self.sock: socket.socket | None = None
+        self.values = simparams.defaults()
+        self.confirmed: set[str] = set()  # SIM_* names the simulator has reported
+        self.pending_params: dict[str, Pending] = {}
+        self.pending_cmds: list[Pending] = []
+        self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # INJECT_FAILURE state it confirmed
+        self.connected_wall = 0.0
+        self.last_state_us: int | None = None
+        self.last_actuator: mavlink.MAVLink_message | None = None
+        self.sim_speed = 1.0  # simulated seconds per wall second, from TIMESYNC answers
+        self._sync_prev: tuple[int, int] | None = None  # last TIMESYNC (tc1, ts1), ns
+        self.next_timesync_wall = 0.0
+        self.next_playout_wall = 0.0
+
+    # -- the connection -------------------------------------------------------------------------
+    def connect(self, timeout_s: float, stop: object = None) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and not getattr(stop, "stop", False):
+            try:
+                s = socket.create_connection(self.endpoint, timeout=1.0)
+            except OSError:
+                time.sleep(0.1)
+                continue
+            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            s.setblocking(False)
+            self.sock = s
+            self.last_state_us = None  # a (re)started simulator counts time from zero
+            self.pred.rtts.clear()  # a new link: its round trip is measured anew
+            self._sync_prev, self.sim_speed = None, 1.0
+            self.confirmed.clear()
+            self.connected_wall = time.monotonic()
+            self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
+            self.send(M.MAVLink_param_request_list_message(0, 0))
+            return True
+        return False
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close()
+        self.sock = None
+
+    def send(self, msg: mavlink.MAVLink_message) -> bool:
+        """False: the link broke (the caller runs the failsafe)."""
+        if self.sock is None:
+            return True
+        try:
+            self.sock.sendall(self.codec.pack(msg))
+        except OSError:
+            return False
+        return True
+
+    @property
+    def up(self) -> bool:
+        return self.sock is not None
+
+    # -- what the simulator said ----------------------------------------------------------------
+    def realtime(self) -> bool:
+        """The simulator said it runs free (SIM_LOCKSTEP 0). One that says nothing is a plain
+        PX4-style simulator: lockstep, as PX4's are by default."""
+        return "SIM_LOCKSTEP" in self.confirmed and self.values["SIM_LOCKSTEP"] < 0.5
+
+    @property
+    def delay_ticks(self) -> int:
+        """The loop delay the simulator imposes (its playout, confirmed by its PARAM_VALUE)."""
+        return int(self.values.get("SIM_ACT_DLY", 0.0))
+
+    def not_ready(self, now: float, compensate: bool) -> str:
+        """The pre-arm check of the link: what is missing, or ""."""
+        if "SIM_LOCKSTEP" not in self.confirmed and now - self.connected_wall < SIM_PARAMS_WAIT_S:
+            return "retry: simulator parameters pending"
+        if compensate and self.values.get("SIM_LOCKSTEP", 1.0) < 0.5:
+            need = self.pred.needed_ticks()  # real time: fly only with the delay known
+            if need is None:
+                return "retry: measuring the simulator link"
+            if need > self.delay_ticks:
+                return "retry: setting the playout delay"
+        return ""
+
+    def on_param_value(self, msg: mavlink.MAVLink_message) -> tuple[str, Addr] | None:
+        """Take the simulator's value; (name, the ground station that set it) if one did."""
+        name = msg.param_id.rstrip("\x00")
+        if name not in self.values:
+            return None
+        self.values[name] = float(msg.param_value)
+        self.confirmed.add(name)
+        pend = self.pending_params.pop(name, None)
+        return None if pend is None else (name, pend.reply_to)
+
+    def on_command_ack(self, msg: mavlink.MAVLink_message) -> Pending | None:
+        """The simulator's answer to a forwarded command: the request it answers."""
+        for pend in list(self.pending_cmds):
+            if pend.command == msg.command:
+                self.pending_cmds.remove(pend)
+                if msg.command == M.MAV_CMD_INJECT_FAILURE and msg.result == M.MAV_RESULT_ACCEPTED:
+                    for i in motor_indices(int(pend.params[2])):
+                        self.motor_failure[i] = int(pend.params[1])
+                return pend
+        return None
+
+    def on_timesync(self, tc1_ns: int, ts1_ns: int, now_ns: int) -> None:
+        """A TIMESYNC answer: the round trip in wall seconds, converted to simulated seconds
+        with the simulator's speed measured from the answers themselves (its tc1 is its
+        simulated time): at `--realtime --speed 4` a 5 ms round trip is 20 ms of simulated
+        loop delay, and a playout sized on the wall figure left MPSO-RBF a quarter of it."""
+        prev = self._sync_prev
+        self._sync_prev = (tc1_ns, ts1_ns)
+        if prev is not None and ts1_ns - prev[1] > 50_000_000:
+            factor = (tc1_ns - prev[0]) / (ts1_ns - prev[1])
+            if 0.01 <= factor <= 1000.0:
+                self.sim_speed = 0.8 * self.sim_speed + 0.2 * factor
+        self.pred.add_rtt((now_ns - ts1_ns) * 1e-9 * self.sim_speed)
+
+    def failure_set(self, ftype: float, instance: float) -> bool:
+        """Whether INJECT_FAILURE (motors) of this type is in force on these rotors, as the
+        simulator last confirmed it: from its SIM_MOT_* parameters when it has them (a rotor
+        degraded by parameter is not OK), else from its ACKs."""
+        idx, ft = motor_indices(int(instance)), int(ftype)
+        if "SIM_MOT_EFF1" not in self.confirmed:
+            return all(self.motor_failure[i] == ft for i in idx)
+        v = self.values
+        stuck = int(v["SIM_MOT_STUCK"])
+        if ft == M.FAILURE_TYPE_OFF:
+            return all(v[f"SIM_MOT_EFF{i + 1}"] == 0.0 for i in idx)
+        if ft == M.FAILURE_TYPE_STUCK:
+            return all(stuck & (1 << i) for i in idx)
+        return all(v[f"SIM_MOT_EFF{i + 1}"] == 1.0 and not stuck & (1 << i)
+                   and not int(v["SIM_ENGINE_FAIL"]) & (1 << i) for i in idx)
+
+    def accept_state(self, msg: mavlink.MAVLink_message, kind: str,
+                     home: tuple[float, float, float]) -> tuple[list[float] | None, str]:
+        """The 12-state of a state message, or why not: "resend" (the simulator asks again
+        for the answer to a tick already answered: it or our answer was lost on the way),
+        "state_out_of_time" (stale, duplicated or a bogus jump), "bad_state" (not the
+        simulator's: it checks its own state; the real one of this tick still comes)."""
+        t_us, last = msg.time_usec, self.last_state_us
+        if t_us == last and self.last_actuator is not None:
+            return None, "resend"
+        if last is not None and not last < t_us <= last + 10_000_000:
+            return None, "state_out_of_time"
+        try:
+            x = x12_from_odometry(msg) if kind == "ODOMETRY" else x12_from_hil_state(msg, home)
+        except StateError:
+            return None, "bad_state"
+        self.last_state_us = t_us
+        return x, ""
+
+    def home_from_fix(self, msg: mavlink.MAVLink_message, x: list[float] | None
+                      ) -> tuple[float, float, float] | None:
+        """Home (the local frame's geodetic origin) from the simulator's GPS, as PX4 takes it:
+        the fix less the local position at that moment, so that `sim-vehicle --home` alone
+        moves what every ground station sees. Once: HIL_GPS is skipped undecoded after."""
+        if x is None or msg.fix_type < 3:
+            return None
+        here = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+        self.codec.skip_ids = self.codec.skip_ids | {M.MAVLINK_MSG_ID_HIL_GPS}
+        return fr.enu_to_geodetic((-x[0], -x[2], -x[4]), here)
+
+    # -- per tick ---------------------------------------------------------------------------------
+    def actuator(self, t_s: float, rotors: tuple[float, ...], armed: bool
+                 ) -> mavlink.MAVLink_message:
+        mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        self.last_actuator = M.MAVLink_hil_actuator_controls_message(
+            int(round(t_s * 1e6)), list(rotors) + [0.0] * 12, mode, 1)
+        return self.last_actuator
+
+    def timers(self, now: float, compensate: bool, armed: bool) -> list[mavlink.MAVLink_message]:
+        """What the link sends on its own: TIMESYNC (10 Hz, then 5 Hz), the SIM_LOCKSTEP
+        question until answered, and a playout delay that covers the measured round trip
+        (only ever up while flying: a shorter one would make commands in flight act twice)."""
+        out = []
+        if now >= self.next_timesync_wall:
+            self.next_timesync_wall = now + (0.1 if len(self.pred.rtts) < 10 else 0.2)
+            out.append(M.MAVLink_timesync_message(0, time.monotonic_ns()))
+        if now < self.next_playout_wall or self.sock is None:
+            return out
+        if "SIM_LOCKSTEP" not in self.confirmed:  # its answer to the list was lost
+            self.next_playout_wall = now + 0.5
+            return out + [M.MAVLink_param_request_read_message(0, 0, b"SIM_LOCKSTEP", -1)]
+        need = self.pred.needed_ticks() if compensate else 0
+        cur = self.delay_ticks
+        if need is None or need == cur or (need < cur and armed):
+            return out
+        if armed:  # each step up holds the last command for that many ticks: go gently
+            need = min(need, cur + 2)
+        self.next_playout_wall = now + 1.0
+        return out + [M.MAVLink_param_set_message(0, 0, b"SIM_ACT_DLY", float(need),
+                                                  M.MAV_PARAM_TYPE_INT32)]
+
+    def expired_params(self, now: float) -> list[tuple[str, Addr]]:
+        """Forwarded parameter sets the simulator did not answer in time."""
+        names = [(n, pd.reply_to) for n, pd in self.pending_params.items() if now > pd.deadline]
+        for n, _ in names:
+            del self.pending_params[n]
+        return names
+
+    def expired_cmds(self, now: float) -> list[Pending]:
+        """Forwarded commands the simulator did not answer in time."""
+        cmds = [pd for pd in self.pending_cmds if now > pd.deadline]
+        for pd in cmds:
+            self.pending_cmds.remove(pd)
+        return cmds
+
+    def forward_param(self, name: str, value: float, ptype: int, reply_to: Addr, now: float
+                      ) -> None:
+        self.pending_params[name] = Pending(reply_to, now + ANSWER_S)
+        self.send(M.MAVLink_param_set_message(0, 0, name.encode(), value, ptype))
+
+    def forward_failure(self, p: list[float], reply_to: Addr, src: tuple[int, int], now: float
+                        ) -> None:
+        self.send(M.MAVLink_command_long_message(0, 0, M.MAV_CMD_INJECT_FAILURE, 0,
+                                                 p[0], p[1], p[2], 0, 0, 0, 0))
+        self.pending_cmds.append(Pending(reply_to, now + ANSWER_S, command=M.MAV_CMD_INJECT_FAILURE,
+                                         src=src, params=tuple(p)))
+
+    def is_pending(self, cmd: int, src: tuple[int, int]) -> bool:
+        return any(pd.command == cmd and pd.src == src for pd in self.pending_cmds)

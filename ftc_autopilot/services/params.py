@@ -1,0 +1,111 @@
+"""The PARAM_* protocol for ground stations: FTC_* kept here, SIM_* forwarded to the simulator
+and answered with the value it confirms (or the old one, with the reason, if it does not)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ftc_autopilot.flight_core import FlightCore
+from ftc_autopilot.links.hil import HilLink
+from ftc_autopilot.params import ParamRefused
+from ftc_autopilot.services.out import Addr, Notice, Out, Reply
+from ftc_core import simparams
+from ftc_core.mavlink.codec import mavlink
+
+M = mavlink
+WARN = M.MAV_SEVERITY_WARNING
+# parameters that change the controller: a set rebuilds it (and is refused if it cannot)
+REBUILDS = ("_C", "_ETA", "_G1", "_G2")
+
+
+def param_name(raw: object) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+class ParamService:
+    def __init__(self, core: FlightCore, hil: HilLink, now: Callable[[], float]) -> None:
+        self.core, self.hil, self.now = core, hil, now
+        self.table = core.params
+
+    def names(self) -> list[str]:
+        return self.table.order + list(simparams.BY_NAME)
+
+    def value_msg(self, name: str) -> mavlink.MAVLink_message:
+        names = self.names()
+        if name in self.table:
+            value, is_int = self.table.values[name], self.table.defs[name].is_int
+        else:
+            value, is_int = self.hil.values[name], simparams.BY_NAME[name].is_int
+        ptype = M.MAV_PARAM_TYPE_INT32 if is_int else M.MAV_PARAM_TYPE_REAL32
+        return M.MAVLink_param_value_message(name.encode(), float(value), ptype, len(names),
+                                             names.index(name))
+
+    def handle(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
+        t = msg.get_type()
+        if t == "PARAM_REQUEST_LIST":
+            return [Reply(self.value_msg(n), addr) for n in self.names()]
+        if t == "PARAM_REQUEST_READ":
+            return self._read(msg, addr)
+        if t == "PARAM_SET":
+            return self._set(param_name(msg.param_id), float(msg.param_value), msg.param_type,
+                             addr)
+        return []
+
+    def _read(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
+        names = self.names()
+        name = param_name(msg.param_id)
+        if msg.param_index >= 0:
+            if msg.param_index < len(names):
+                return [Reply(self.value_msg(names[msg.param_index]), addr)]
+            return [Notice(f"parameter index {msg.param_index} does not exist")]
+        if name in names:
+            return [Reply(self.value_msg(name), addr)]
+        return [Notice(f"unknown parameter {name!r}"[:50], WARN)]
+
+    def _set(self, name: str, value: float, ptype: int, addr: Addr) -> list[Out]:
+        if name in simparams.BY_NAME:
+            return self._set_sim(name, value, ptype, addr)
+        if name not in self.table:
+            return [Notice(f"unknown parameter {name!r}"[:50], WARN)]
+        try:
+            value = self.table.check(name, value, self.core.armed)
+        except ParamRefused as exc:
+            return [Notice(f"refused: {exc}"[:50], WARN), Reply(self.value_msg(name), addr)]
+        out: list[Out] = []
+        old = self.table.values[name]
+        self.table.values[name] = value
+        if name == "FTC_CTRL" or name.endswith(REBUILDS):
+            try:
+                self.core.build_controller()
+            except ValueError as exc:
+                self.table.values[name] = old
+                self.core.build_controller()
+                out.append(Notice(f"refused: {exc}"[:50], WARN))
+        self.core.nav.cfg.update(self.core.nav_cfg())
+        return out + [Reply(self.value_msg(name), addr)]
+
+    def _set_sim(self, name: str, value: float, ptype: int, addr: Addr) -> list[Out]:
+        try:
+            simparams.validate(name, value)
+        except simparams.ParamError as exc:
+            return [Notice(f"refused: {exc}"[:50], WARN), Reply(self.value_msg(name), addr)]
+        if not self.hil.up:
+            return [Notice(f"{name}: no simulator link; kept", WARN),
+                    Reply(self.value_msg(name), addr)]
+        self.hil.forward_param(name, value, ptype, addr, self.now())
+        return []  # the simulator's PARAM_VALUE is the answer (on_sim_value)
+
+    def on_sim_value(self, msg: mavlink.MAVLink_message) -> list[Out]:
+        """The simulator's PARAM_VALUE: to the ground station that set it, if one did."""
+        got = self.hil.on_param_value(msg)
+        return [] if got is None else [Reply(self.value_msg(got[0]), got[1])]
+
+    def on_timer(self, now: float) -> list[Out]:
+        names = self.hil.expired_params(now)
+        out: list[Out] = []
+        for name, addr in names:
+            out += [Notice(f"{name}: simulator did not confirm; kept", WARN),
+                    Reply(self.value_msg(name), addr)]
+        return out

@@ -1,0 +1,327 @@
+"""The autopilot's services and its mode machine in-process, ArduPilot-autotest style: one
+scenario per test, the docstring says what a user would see.
+
+Time is injected (a `Clock` the test moves), the plant is the simulator's model stepped in
+the test, and the HIL transport is a socket pair: what the services forward to the
+simulator is read back from its other end as MAVLink frames. No process, no port.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+
+import numpy as np
+import pytest
+
+from ftc_autopilot.config import load_gains
+from ftc_autopilot.control.predictor import DelayPredictor
+from ftc_autopilot.failsafe import Failsafes
+from ftc_autopilot.flight_core import FlightCore
+from ftc_autopilot.links.hil import HilLink
+from ftc_autopilot.params import ParamTable, definitions
+from ftc_autopilot.services.commands import CommandService
+from ftc_autopilot.services.mission import MissionService
+from ftc_autopilot.services.out import Notice, Reply
+from ftc_autopilot.services.params import ParamService
+from ftc_autopilot.services.signing import SigningService
+from ftc_autopilot.services.telemetry import TelemetryService
+from ftc_core.mavlink.codec import Codec, mavlink
+from ftc_core.mavlink.mission_items import MissionItem
+from ftc_core.mavlink.modes import Mode, custom_mode
+from ftc_core.vehicle import load_profile
+from sim_vehicle.simulator import InitialState, Simulator
+
+M = mavlink
+GCS = ("127.0.0.1", 14550)
+SRC = (255, 190)
+DT = 0.004
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+OPEN: list[socket.socket] = []
+
+
+@pytest.fixture(autouse=True)
+def _close_sockets():
+    yield
+    while OPEN:
+        OPEN.pop().close()
+
+
+class Vehicle:
+    """FlightCore, its services and a simulated plant, wired as the autopilot wires them."""
+
+    def __init__(self, on_ground: bool = True) -> None:
+        self.p = load_profile("quad_tw5")
+        self.clock = Clock()
+        self.core = FlightCore(self.p, ParamTable(definitions(load_gains()[0])))
+        self.sim = Simulator(self.p, np.random.default_rng(0),
+                             InitialState((0.0, 0.0, 0.0), 0.0, airborne=not on_ground))
+        self.sim_end, ours = socket.socketpair()
+        ours.setblocking(False)
+        OPEN.extend((self.sim_end, ours))
+        self.hil = HilLink(("127.0.0.1", 0), Codec(1, 1), self.core.pred)
+        self.hil.sock = ours
+        self.sim_rx = Codec(1, 1)
+        self.ready = ""
+        self.telemetry = TelemetryService(self.core, lambda: True, lambda: 0)
+        self.commands = CommandService(self.core, self.telemetry, self.hil, lambda: self.ready,
+                                       self.clock)
+        self.params = ParamService(self.core, self.hil, self.clock)
+        self.t = 0.0
+        self.step()
+
+    def step(self, seconds: float = DT) -> list:
+        """Fly `seconds` of simulated time; returns what the core said meanwhile."""
+        out = []
+        for _ in range(max(1, round(seconds / DT))):
+            rotors = self.core.step(self.t, self.sim.x[:12])
+            self.sim.step(rotors, DT)
+            self.t += DT
+            out += self.core.outbox
+            self.core.outbox = []
+        return out
+
+    def cmd(self, command: int, *p: float, confirmation: int = 0) -> int:
+        params = list(p) + [0.0] * (7 - len(p))
+        out = self.commands.command(command, params, GCS, SRC, confirmation)
+        acks = [o.msg for o in out if isinstance(o, Reply) and o.msg.get_type() == "COMMAND_ACK"]
+        return acks[-1].result if acks else -1
+
+    def to_sim(self) -> list[mavlink.MAVLink_message]:
+        self.sim_end.setblocking(False)
+        try:
+            return self.sim_rx.feed(self.sim_end.recv(65536))
+        except BlockingIOError:
+            return []
+
+
+def texts(out: list) -> list[str]:
+    return [o.text for o in out if isinstance(o, Notice)]
+
+
+def test_arming_waits_for_the_pre_arm_checks_and_says_why():
+    """ARM while the link is not ready: DENIED with the reason in STATUSTEXT; once ready,
+    ACCEPTED, and a second ARM (a retry) is ACCEPTED without re-arming."""
+    v = Vehicle()
+    v.ready = "retry: simulator parameters pending"
+    out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC)
+    assert [o.msg.result for o in out if isinstance(o, Reply)] == [M.MAV_RESULT_DENIED]
+    assert texts(out) == ["Arming denied: retry: simulator parameters pending"]
+    assert not v.core.armed
+    v.ready = ""
+    assert v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED
+    ctl = v.core.ctl
+    assert v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, confirmation=1) == M.MAV_RESULT_ACCEPTED
+    assert v.core.ctl is ctl and v.commands.ledger.repeats == 1
+
+
+def test_takeoff_hold_land_disarms_on_the_ground():
+    """TAKEOFF to 1.5 m climbs and holds there (LOITER); LAND comes down and disarms, as
+    PX4's auto modes do; a non-finite parameter or a disarm in flight is refused."""
+    v = Vehicle()
+    assert v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED
+    assert v.cmd(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.inf) == M.MAV_RESULT_DENIED
+    assert v.cmd(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.5) == M.MAV_RESULT_ACCEPTED
+    v.step(6.0)
+    assert v.core.nav.mode == Mode.LOITER and abs(v.sim.x[4] - 1.5) < 0.05
+    assert v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 0.0) == M.MAV_RESULT_DENIED
+    assert v.cmd(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+    assert v.core.landed_state() == M.MAV_LANDED_STATE_LANDING
+    said = texts(v.step(10.0))
+    assert "Landed: disarmed" in said and not v.core.armed and v.sim.x[4] < 0.05
+    assert v.sim.crash is None
+
+
+def test_mode_switch_by_px4_custom_mode_and_unknown_modes_refused():
+    """DO_SET_MODE with PX4's AUTO.LOITER while flying holds; a PX4 mode not flown here
+    (POSCTL, main mode 3) is DENIED and the mode is kept."""
+    v = Vehicle()
+    v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    v.cmd(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
+    v.step(1.0)
+    loiter = custom_mode(Mode.LOITER)
+    flag = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert v.cmd(M.MAV_CMD_DO_SET_MODE, flag, (loiter >> 16) & 0xFF, loiter >> 24) == \
+        M.MAV_RESULT_ACCEPTED
+    assert v.core.nav.mode == Mode.LOITER
+    assert v.cmd(M.MAV_CMD_DO_SET_MODE, flag, 3, 0) == M.MAV_RESULT_DENIED
+    assert v.core.nav.mode == Mode.LOITER
+
+
+def waypoint_mission() -> list[MissionItem]:
+    wp = [MissionItem(i + 1, M.MAV_FRAME_LOCAL_ENU, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.3, 0.0,
+                      float("nan"), (i + 1) * 10_000, 0, 1.5) for i in range(3)]
+    takeoff = MissionItem(0, M.MAV_FRAME_LOCAL_ENU, M.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0,
+                          float("nan"), 0, 0, 1.5)
+    return [takeoff, *wp]
+
+
+def test_mission_item_reached_waits_for_the_vehicle_not_the_reference():
+    """MISSION_ITEM_REACHED (PX4 semantics) is sent once the vehicle is within the item's
+    acceptance radius (param2, 0.3 m here), not when the reference passes the item: with
+    rotor 1 off the vehicle falls behind and no waypoint is reported reached."""
+    for broken in (False, True):
+        v = Vehicle()
+        v.core.mission.replace(waypoint_mission())
+        v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        assert v.cmd(M.MAV_CMD_MISSION_START) == M.MAV_RESULT_ACCEPTED
+        out: list = []
+        while not any(isinstance(o, Reply) and o.msg.get_type() == "MISSION_ITEM_REACHED"
+                      for o in out):
+            out += v.step(0.02)  # up to the takeoff's altitude: item 0 reached
+        assert v.t < 5.0 and abs(v.sim.x[0]) < 0.1
+        if broken:  # the vehicle cannot follow: freeze it where it is
+            v.sim.step = lambda rotors, dt: None  # type: ignore[method-assign]
+        out += v.step(8.0)
+        reached = [o.msg.seq for o in out if isinstance(o, Reply)
+                   and o.msg.get_type() == "MISSION_ITEM_REACHED"]
+        assert reached == ([0] if broken else [0, 1, 2, 3]), (broken, reached)
+
+
+def test_inject_failure_is_forwarded_and_a_retry_meanwhile_is_in_progress():
+    """INJECT_FAILURE goes to the simulator; the ground station's retry before its answer
+    gets IN_PROGRESS; the simulator's ACK is relayed; a further retry is ACCEPTED at once
+    and not forwarded again (a second STUCK would re-latch the rotor)."""
+    v = Vehicle()
+    inj = (M.MAV_CMD_INJECT_FAILURE, 101.0, 1.0, 2.0)
+    assert v.cmd(*inj) == -1  # no answer yet: it is at the simulator
+    (fwd,) = v.to_sim()
+    assert fwd.get_type() == "COMMAND_LONG" and fwd.param3 == 2.0
+    assert v.cmd(*inj, confirmation=1) == M.MAV_RESULT_IN_PROGRESS
+    sim_ack = M.MAVLink_command_ack_message(M.MAV_CMD_INJECT_FAILURE, M.MAV_RESULT_ACCEPTED)
+    (relayed,) = [o.msg for o in v.commands.on_sim_ack(sim_ack)]
+    assert relayed.result == M.MAV_RESULT_ACCEPTED and relayed.target_system == SRC[0]
+    assert v.cmd(*inj, confirmation=2) == M.MAV_RESULT_ACCEPTED
+    assert v.to_sim() == []
+    assert v.cmd(M.MAV_CMD_INJECT_FAILURE, 7.0, 1.0, 1.0) == M.MAV_RESULT_UNSUPPORTED
+    assert v.cmd(M.MAV_CMD_INJECT_FAILURE, 101.0, 1.0, 9.0) == M.MAV_RESULT_DENIED
+
+
+def test_an_unanswered_forward_fails_after_its_deadline():
+    """A simulator that never answers INJECT_FAILURE: FAILED after a second (wall clock)."""
+    v = Vehicle()
+    v.cmd(M.MAV_CMD_INJECT_FAILURE, 101.0, 1.0, 1.0)
+    assert v.commands.on_timer(v.clock.t + 0.5) == []
+    (out,) = v.commands.on_timer(v.clock.t + 1.5)
+    assert out.msg.result == M.MAV_RESULT_FAILED
+
+
+def test_message_interval_sets_the_rate_on_simulated_time():
+    """SET_MESSAGE_INTERVAL ATTITUDE 100 ms: 10 per simulated second; -1 switches it off;
+    below 1 ms is DENIED and the rate kept."""
+    v = Vehicle()
+
+    def count(seconds: float) -> int:
+        n = 0
+        for _ in range(round(seconds / DT)):
+            v.step()
+            n += sum(o.msg.get_type() == "ATTITUDE"
+                     for o in v.telemetry.on_tick(v.core.t_s, v.clock.t))
+        return n
+
+    att = M.MAVLINK_MSG_ID_ATTITUDE
+    assert v.cmd(M.MAV_CMD_SET_MESSAGE_INTERVAL, att, 100_000) == M.MAV_RESULT_ACCEPTED
+    assert count(2.0) in (20, 21)
+    assert v.cmd(M.MAV_CMD_SET_MESSAGE_INTERVAL, att, 500) == M.MAV_RESULT_DENIED
+    assert count(1.0) in (10, 11)
+    assert v.cmd(M.MAV_CMD_SET_MESSAGE_INTERVAL, att, -1) == M.MAV_RESULT_ACCEPTED
+    assert count(1.0) == 0
+
+
+def test_parameters_refuse_bad_values_and_keep_the_old_one():
+    """PARAM_SET out of range: a STATUSTEXT with the reason and the old value echoed; a SIM_*
+    set is forwarded and answered with the simulator's value; one it never confirms is
+    answered with the old value after a second."""
+    v = Vehicle()
+    out = v.params._set("FTC_TKO_ALT", 1000.0, M.MAV_PARAM_TYPE_REAL32, GCS)
+    assert texts(out) and out[-1].msg.param_value == 2.5
+    assert v.params._set("SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, GCS) == []
+    (fwd,) = v.to_sim()
+    assert fwd.get_type() == "PARAM_SET" and fwd.param_value == pytest.approx(1.3)
+    echo = M.MAVLink_param_value_message(b"SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, 1, 0)
+    (ans,) = v.params.on_sim_value(echo)
+    assert ans.to == GCS and ans.msg.param_value == pytest.approx(1.3)
+    v.params._set("SIM_GUST_ENA", 1.0, M.MAV_PARAM_TYPE_INT32, GCS)
+    out = v.params.on_timer(v.clock.t + 2.0)
+    assert "SIM_GUST_ENA: simulator did not confirm; kept" in texts(out)
+    assert [o.msg.param_value for o in out if isinstance(o, Reply)] == [0.0]
+
+
+def test_gcs_loss_holds_then_lands():
+    """FTC_GCS_ACT 1: the ground station's heartbeat lost for FTC_GCS_TO (wall) while
+    flying: hold; still lost FTC_GCS_HOLD simulated seconds later: land."""
+    v = Vehicle()
+    fs = Failsafes(v.core)
+    v.core.params.values["FTC_GCS_ACT"] = 1.0
+    v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    v.cmd(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
+    fs.gcs_heartbeat(v.clock.t)
+    v.step(1.0)
+    assert fs.on_tick(v.core.t_s, v.clock.t + 1.0) == []
+    assert texts(fs.on_tick(v.core.t_s, v.clock.t + 6.0)) == ["Failsafe: GCS link lost, holding"]
+    assert v.core.nav.mode == Mode.LOITER
+    hold = v.core.params.values["FTC_GCS_HOLD"]
+    v.step(hold + 0.1)
+    assert texts(fs.on_tick(v.core.t_s, v.clock.t + 7.0)) == ["Failsafe: GCS still lost, landing"]
+    assert v.core.nav.mode == Mode.LAND
+    assert texts(fs.gcs_heartbeat(v.clock.t + 8.0)) == ["GCS link back"]
+
+
+def test_signing_first_key_only_over_loopback():
+    """SETUP_SIGNING with signing off: refused from a remote address, taken from loopback;
+    an all-zero key switches signing off again."""
+    codec = Codec(1, 1)
+    svc = SigningService(codec, None, None)
+    key = M.MAVLink_setup_signing_message(1, 1, bytes(range(32)), 0)
+    assert "refused" in texts(svc.handle(key, ("10.0.0.2", 14550)))[0]
+    assert not codec.signing
+    assert texts(svc.handle(key, GCS)) == ["MAVLink signing on"] and codec.signing
+    off = M.MAVLink_setup_signing_message(1, 1, bytes(32), 0)
+    assert texts(svc.handle(off, GCS)) == ["MAVLink signing off"] and not codec.signing
+
+
+def test_mission_service_stores_into_the_core():
+    """An upload through the mission service lands in the FlightCore's store: MISSION_START
+    then flies it (one store, not two)."""
+    v = Vehicle()
+    svc = MissionService()
+    svc.store = v.core.mission
+    tx, rx = Codec(255, 190), Codec(1, 1)
+    its = waypoint_mission()
+    out = svc.handle(rx.feed_datagram(tx.pack(M.MAVLink_mission_count_message(1, 1, len(its), 0)))[0],
+                     GCS, 0.0)
+    while (m := [o.msg for o in out if isinstance(o, Reply)][0]).get_type() != "MISSION_ACK":
+        out = svc.handle(rx.feed_datagram(tx.pack(its[m.seq].to_msg(1, 1)))[0], GCS, 0.0)
+    assert m.type == M.MAV_MISSION_ACCEPTED
+    assert [it.seq for it in v.core.mission.items] == [0, 1, 2, 3]
+    v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    assert v.cmd(M.MAV_CMD_MISSION_START) == M.MAV_RESULT_ACCEPTED
+    assert v.core.nav.mode == Mode.MISSION
+
+
+def test_predictor_is_the_core_model():
+    """The delay predictor integrates ftc_core's model: over 5 ticks at hover its prediction
+    equals the simulator's own steps (no faults, no gust) to 1e-9."""
+    p = load_profile("quad_tw5")
+    pred = DelayPredictor(p, DT)
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 1.0)), physics_hz=250.0)
+    cmd = (0.62, 0.6, 0.62, 0.6)
+    pred.w = sim.x[12:16]
+    pred.t_w = 0.0
+    for k in range(5):
+        pred.record(k * DT, cmd)
+    pred.ticks = 5
+    x0 = sim.x[:12]
+    got = pred.predict(x0, 5 * DT)
+    for _ in range(5):
+        sim.step(cmd, DT)
+    assert np.allclose(got, sim.x[:12], atol=1e-9)
