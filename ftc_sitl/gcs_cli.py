@@ -334,7 +334,7 @@ def _fault(gcs: Gcs, f: argparse.Namespace) -> int:
     gcs.apply_fault(ev.commands(None))
     if ev.kind == "motor":
         who = f"rotor {ev.rotor or 'all'}"
-        print(f"{who}: {ev.state}" + (f" at {ev.value:g} effectiveness" if ev.state == "degraded" else ""))
+        print(f"{who} at {ev.value:g} effectiveness" if ev.state == "degraded" else f"{who}: {ev.state}")
     else:
         print("; ".join(f"{c.name} = {c.value:g}" for c in ev.commands(None)
                         if isinstance(c, ParamWrite)))

@@ -146,7 +146,7 @@ def frames_gcs(rng: np.random.Generator, n: int) -> dict[str, list[bytes | Calla
             M.MAV_CMD_MISSION_START, M.MAV_CMD_DO_SET_MISSION_CURRENT]
     # non-finite where the command needs a number (its required params), or infinity anywhere
     # (NaN past the required params means "default" in MAVLink and is not hostile)
-    from ftc_autopilot.autopilot import COMMANDS
+    from ftc_autopilot.services.commands import COMMANDS
 
     nanc = []
     for k in range(n):

@@ -52,7 +52,6 @@ def test_adaptive_law_sign_learns_the_disturbance():
     # f_hat - f_nom converges onto the unknown +3 the plant adds
     assert ch.f_hat == pytest.approx(3.0, abs=0.1)
     assert final < 1e-3
-    flipped = ChannelGains(c=5.0, eta=0.5, gamma1=-50.0) if False else None  # noqa: F841
     # the flipped law, written out: learn with the opposite sign
     ch_bad = SlidingModeChannel("q", "rbf", gains, GRID)
     ch_bad._adapt = lambda h, s, u, dt, proj: SlidingModeChannel._adapt(  # type: ignore[method-assign]

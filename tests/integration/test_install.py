@@ -1,0 +1,42 @@
+"""From a wheel: a non-editable install in a fresh virtual environment has everything it
+needs (missions, profiles, gains and tuned networks as package data) and flies a mission by
+name through SITL, run from a folder that is not the repository."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_a_wheel_in_a_fresh_venv_flies_a_mission_by_name(tmp_path: Path) -> None:
+    dist = tmp_path / "dist"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(dist),
+                    str(ROOT)], check=True, capture_output=True, timeout=300)
+    (wheel,) = dist.glob("ftc_sitl-*.whl")
+    tops = {n.split("/")[0] for n in zipfile.ZipFile(wheel).namelist()}
+    assert {"ftc_core", "sim_vehicle", "ftc_autopilot", "ftc_sitl", "ftc_tune"} <= tops
+    assert "tools" not in tops and "tests" not in tops  # scripts and tests are not installed
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    py = env_dir / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", str(wheel)], check=True,
+                   capture_output=True, timeout=600)
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    where = subprocess.run([str(py), "-c", "import ftc_sitl; print(ftc_sitl.__file__)"],
+                           cwd=work, capture_output=True, text=True, check=True)
+    assert where.stdout.startswith(str(env_dir)), where.stdout
+    res = subprocess.run([str(env_dir / "bin" / "ftc-sitl"), "run", "nominal", "--duration", "12",
+                          "--out", str(work / "out")], cwd=work, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "PASS mpso_rbf/nominal" in res.stdout
+    assert (work / "out" / "flight.png").is_file()
