@@ -16,7 +16,7 @@ from __future__ import annotations
 import select
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 
 from ftc_autopilot.config import load_gains
 from ftc_autopilot.control.cascade import CONTROLLERS
@@ -161,7 +161,7 @@ class Autopilot:
         return out
 
     # -- the control tick -------------------------------------------------------------------------
-    def tick(self, t: float, x: list[float]) -> None:
+    def tick(self, t: float, x: Sequence[float]) -> None:
         now = self.last_state_wall = time.monotonic()
         if self.hil_lost and self.hil.up:
             self.hil_lost = False

@@ -10,6 +10,7 @@ collects in `outbox`; the caller sends it. No socket, no clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from ftc_autopilot.config import build_config
@@ -64,7 +65,7 @@ class FlightCore:
         self.ctl = self.build_controller()
         self.armed = False
         self.emergency = False  # the motors were cut in flight (HEARTBEAT says EMERGENCY)
-        self.x: list[float] | None = None
+        self.x: Sequence[float] | None = None  # the last state (a State12 from the HIL link)
         self.t_s = 0.0
         self.sp_t_s = 0.0  # the time the last setpoint is for (ahead of t_s when predicting)
         self.alloc: Allocation | None = None
@@ -107,7 +108,8 @@ class FlightCore:
         return self.nav.flying
 
     # -- the tick -----------------------------------------------------------------------------
-    def step(self, t_s: float, x: list[float], *, predict: bool = False) -> tuple[float, ...]:
+    def step(self, t_s: float, x: Sequence[float], *, predict: bool = False
+             ) -> tuple[float, ...]:
         """Rotor commands (fractions of W_max) answering the state x measured at t_s.
 
         predict: control the state the command will meet d = pred.ticks ticks later (a slow

@@ -160,6 +160,19 @@ MOTOR_FAILURE_NAME = {v: k for k, v in MOTOR_FAILURE.items()}
 MOTOR_UNIT = 101  # FAILURE_UNIT_SYSTEM_MOTOR
 
 
+def inject_refusal(unit: float, ftype: float, instance: float) -> tuple[bool, str] | None:
+    """Why an INJECT_FAILURE cannot be simulated, or None: (unsupported, reason), where
+    unsupported is MAV_RESULT_UNSUPPORTED (a unit or type not simulated) and otherwise
+    MAV_RESULT_DENIED (a rotor that does not exist). Both processes check with this."""
+    if unit != MOTOR_UNIT:
+        return True, f"failure unit {unit:g} not simulated (motors: {MOTOR_UNIT})"
+    if ftype not in MOTOR_FAILURE_NAME:
+        return True, f"failure type {ftype:g} not simulated (0 OK, 1 OFF, 2 STUCK)"
+    if instance != int(instance) or not 0 <= instance <= 4:
+        return False, f"motor instance {instance:g} does not exist (1..4, 0 all)"
+    return None
+
+
 @dataclass(frozen=True, slots=True)
 class ParamWrite:
     name: str

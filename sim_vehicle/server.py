@@ -25,7 +25,8 @@ import numpy as np
 
 from ftc_core import simparams
 from ftc_core.defaults import HOME_GEO
-from ftc_core.faults import MOTOR_FAILURE_NAME
+from ftc_core.faults import MOTOR_FAILURE_NAME, inject_refusal
+from ftc_core.mavlink.param_service import param_name, requested, value_msg
 from ftc_core.model import specific_force_body
 from ftc_core.mavlink.hil import due, state_messages
 from ftc_core.mavlink.codec import Codec, mavlink
@@ -128,25 +129,18 @@ class SimServer:
             print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
 
     def _inject(self, msg: mavlink.MAVLink_command_long_message) -> int:
-        unit, ftype, inst = int(msg.param1), int(msg.param2), int(msg.param3)
-        if unit != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
-            return mavlink.MAV_RESULT_UNSUPPORTED
-        if ftype not in (mavlink.FAILURE_TYPE_OK, mavlink.FAILURE_TYPE_OFF,
-                         mavlink.FAILURE_TYPE_STUCK):
-            return mavlink.MAV_RESULT_UNSUPPORTED
-        if not 0 <= inst <= 4:
-            return mavlink.MAV_RESULT_DENIED
+        refused = inject_refusal(msg.param1, msg.param2, msg.param3)
+        if refused is not None:
+            return mavlink.MAV_RESULT_UNSUPPORTED if refused[0] else mavlink.MAV_RESULT_DENIED
+        ftype, inst = int(msg.param2), int(msg.param3)
         self.values = simparams.inject(self.values, inst, ftype)
         name = MOTOR_FAILURE_NAME[ftype].upper()
         self._refresh_faults(f"INJECT_FAILURE motor {inst or 'all'} {name}")
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _param_value(self, name: str) -> bytes:
-        p = simparams.BY_NAME[name]
-        idx = list(simparams.BY_NAME).index(name)
-        ptype = mavlink.MAV_PARAM_TYPE_INT32 if p.is_int else mavlink.MAV_PARAM_TYPE_REAL32
-        return self.codec.pack(mavlink.MAVLink_param_value_message(
-            name.encode(), self.values[name], ptype, len(simparams.SIM_PARAMS), idx))
+        return self.codec.pack(value_msg(name, self.values[name], simparams.BY_NAME[name].is_int,
+                                         list(simparams.BY_NAME)))
 
     # -- link -----------------------------------------------------------------------------
     def _handle(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> bool:
@@ -168,11 +162,9 @@ class SimServer:
         elif t == "PARAM_REQUEST_LIST":
             self._send(conn, b"".join(self._param_value(n) for n in simparams.BY_NAME))
         elif t == "PARAM_REQUEST_READ":
-            name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
-            if name in simparams.BY_NAME:
+            name, _ = requested(msg, list(simparams.BY_NAME))
+            if name is not None:
                 self._send(conn, self._param_value(name))
-            elif 0 <= msg.param_index < len(simparams.SIM_PARAMS):
-                self._send(conn, self._param_value(simparams.SIM_PARAMS[msg.param_index].name))
         else:
             self.counters["ignored"] += 1
         return False
@@ -217,7 +209,7 @@ class SimServer:
             msg.command, res, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())))
 
     def _on_param_set(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> None:
-        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+        name = param_name(msg.param_id)
         if name not in simparams.BY_NAME:
             self.counters["ignored"] += 1
             return

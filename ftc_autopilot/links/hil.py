@@ -13,6 +13,7 @@ deadlines); callers pass `now` in.
 from __future__ import annotations
 
 import socket
+from collections.abc import Sequence
 import time
 from dataclasses import dataclass
 
@@ -23,6 +24,7 @@ from ftc_core import simparams
 from ftc_core.faults import motor_indices
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.hil import StateError, x12_from_hil_state, x12_from_odometry
+from ftc_core.state import State12
 
 M = mavlink
 SIM_PARAMS_WAIT_S = 2.0  # a simulator that answers no PARAM_REQUEST_LIST by then has no SIM_*
@@ -172,7 +174,7 @@ class HilLink:
                    and not int(v["SIM_ENGINE_FAIL"]) & (1 << i) for i in idx)
 
     def accept_state(self, msg: mavlink.MAVLink_message, kind: str,
-                     home: tuple[float, float, float]) -> tuple[list[float] | None, str]:
+                     home: tuple[float, float, float]) -> tuple[State12 | None, str]:
         """The 12-state of a state message, or why not: "resend" (the simulator asks again
         for the answer to a tick already answered: it or our answer was lost on the way),
         "state_out_of_time" (stale, duplicated or a bogus jump), "bad_state" (not the
@@ -189,7 +191,7 @@ class HilLink:
         self.last_state_us = t_us
         return x, ""
 
-    def home_from_fix(self, msg: mavlink.MAVLink_message, x: list[float] | None
+    def home_from_fix(self, msg: mavlink.MAVLink_message, x: Sequence[float] | None
                       ) -> tuple[float, float, float] | None:
         """Home (the local frame's geodetic origin) from the simulator's GPS, as PX4 takes it:
         the fix less the local position at that moment, so that `sim-vehicle --home` alone

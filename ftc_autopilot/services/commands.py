@@ -15,7 +15,7 @@ from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.services.ledger import CommandLedger
 from ftc_autopilot.services.out import Addr, Notice, Out, Reply
 from ftc_autopilot.services.telemetry import TelemetryService
-from ftc_core.faults import MOTOR_UNIT
+from ftc_core.faults import inject_refusal
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode, decode_custom_mode
 
@@ -142,13 +142,10 @@ class CommandService:
         return self.core.switch(Mode.RTL)
 
     def inject_failure(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result | None:
-        unit, ftype, inst = p[0], p[1], p[2]
-        if unit != MOTOR_UNIT:
-            return M.MAV_RESULT_UNSUPPORTED, f"failure unit {unit:g} not simulated (motors: 101)"
-        if ftype not in (0, 1, 2):
-            return M.MAV_RESULT_UNSUPPORTED, f"failure type {ftype:g} not simulated (0 OK, 1 OFF, 2 STUCK)"
-        if inst != int(inst) or not 0 <= inst <= 4:
-            return M.MAV_RESULT_DENIED, f"motor instance {inst:g} does not exist (1..4, 0 all)"
+        refused = inject_refusal(p[0], p[1], p[2])
+        if refused is not None:
+            return (M.MAV_RESULT_UNSUPPORTED if refused[0] else M.MAV_RESULT_DENIED), refused[1]
+        ftype, inst = p[1], p[2]
         if not self.hil.up:
             return M.MAV_RESULT_FAILED, "no simulator link"
         if self.hil.failure_set(ftype, inst):

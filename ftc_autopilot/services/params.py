@@ -11,17 +11,12 @@ from ftc_autopilot.params import ParamRefused
 from ftc_autopilot.services.out import Addr, Notice, Out, Reply
 from ftc_core import simparams
 from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.param_service import param_name, requested, value_msg
 
 M = mavlink
 WARN = M.MAV_SEVERITY_WARNING
 # parameters that change the controller: a set rebuilds it (and is refused if it cannot)
 REBUILDS = ("_C", "_ETA", "_G1", "_G2")
-
-
-def param_name(raw: object) -> str:
-    if isinstance(raw, bytes):
-        raw = raw.decode("ascii", "replace")
-    return str(raw).split("\x00", 1)[0]
 
 
 class ParamService:
@@ -33,14 +28,11 @@ class ParamService:
         return self.table.order + list(simparams.BY_NAME)
 
     def value_msg(self, name: str) -> mavlink.MAVLink_message:
-        names = self.names()
         if name in self.table:
-            value, is_int = self.table.values[name], self.table.defs[name].is_int
-        else:
-            value, is_int = self.hil.values[name], simparams.BY_NAME[name].is_int
-        ptype = M.MAV_PARAM_TYPE_INT32 if is_int else M.MAV_PARAM_TYPE_REAL32
-        return M.MAVLink_param_value_message(name.encode(), float(value), ptype, len(names),
-                                             names.index(name))
+            return value_msg(name, self.table.values[name], self.table.defs[name].is_int,
+                             self.names())
+        return value_msg(name, self.hil.values[name], simparams.BY_NAME[name].is_int,
+                         self.names())
 
     def handle(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
         t = msg.get_type()
@@ -54,15 +46,10 @@ class ParamService:
         return []
 
     def _read(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
-        names = self.names()
-        name = param_name(msg.param_id)
-        if msg.param_index >= 0:
-            if msg.param_index < len(names):
-                return [Reply(self.value_msg(names[msg.param_index]), addr)]
-            return [Notice(f"parameter index {msg.param_index} does not exist")]
-        if name in names:
-            return [Reply(self.value_msg(name), addr)]
-        return [Notice(f"unknown parameter {name!r}"[:50], WARN)]
+        name, why = requested(msg, self.names())
+        if name is None:
+            return [Notice(why[:50], WARN)]
+        return [Reply(self.value_msg(name), addr)]
 
     def _set(self, name: str, value: float, ptype: int, addr: Addr) -> list[Out]:
         if name in simparams.BY_NAME:

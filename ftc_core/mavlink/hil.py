@@ -7,6 +7,7 @@ import math
 from collections.abc import Sequence
 
 from ftc_core import frames as fr
+from ftc_core.state import State12
 from ftc_core.mavlink.codec import mavlink
 
 # HIL_SENSOR.fields_updated bits (HIL_SENSOR_UPDATED_FLAGS)
@@ -95,7 +96,7 @@ def _finite(*vals: float) -> None:
         raise StateError("non-finite field in a state message")
 
 
-def x12_from_odometry(m) -> list[float]:  # noqa: ANN001
+def x12_from_odometry(m) -> State12:  # noqa: ANN001
     """ODOMETRY (LOCAL_NED pose, BODY_FRD twist) -> paper 12-state (ENU, Euler rates)."""
     q = [float(v) for v in m.q]
     _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed, *q)
@@ -111,7 +112,7 @@ def x12_from_odometry(m) -> list[float]:  # noqa: ANN001
     return _assemble(pos, vel, phi, theta, psi, fr.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed)))
 
 
-def x12_from_hil_state(m, home: tuple[float, float, float]) -> list[float]:  # noqa: ANN001
+def x12_from_hil_state(m, home: tuple[float, float, float]) -> State12:  # noqa: ANN001
     """HIL_STATE_QUATERNION (quantised truth: degE7, mm, cm/s) -> 12-state."""
     q = [float(v) for v in m.attitude_quaternion]
     _finite(m.rollspeed, m.pitchspeed, m.yawspeed, *q)
@@ -124,8 +125,9 @@ def x12_from_hil_state(m, home: tuple[float, float, float]) -> list[float]:  # n
     return _assemble(pos, vel, phi, theta, psi, fr.frd_to_flu((m.rollspeed, m.pitchspeed, m.yawspeed)))
 
 
-def _assemble(pos, vel, phi, theta, psi, pqr_flu) -> list[float]:  # noqa: ANN001
+def _assemble(pos, vel, phi, theta, psi, pqr_flu) -> State12:  # noqa: ANN001
     if abs(math.cos(theta)) < 1e-3:
         raise StateError("pitch at +-90 deg: Euler rates undefined")
     dphi, dtheta, dpsi = fr.euler_rates(phi, theta, *pqr_flu)
-    return [pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], phi, dphi, theta, dtheta, psi, dpsi]
+    return State12(pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], phi, dphi, theta, dtheta,
+                   psi, dpsi)

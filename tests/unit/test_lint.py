@@ -54,3 +54,15 @@ def test_typed_and_simple():
                           "--config", "lint.flake8-annotations.allow-star-arg-any = true",
                           *PACKAGES], capture_output=True, text=True, check=False, cwd=ROOT)
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr
+
+
+def test_no_import_cycles():
+    """No module imports, directly or through others, a module that imports it back (lazy
+    imports inside functions included): the former cli <-> campaign <-> reproduce and
+    tuning cli <-> study circles stay gone."""
+    import grimp
+
+    graph = grimp.build_graph(*PACKAGES)
+    cycles = [(m, dep) for m in graph.modules for dep in graph.find_modules_directly_imported_by(m)
+              if graph.chain_exists(importer=dep, imported=m)]
+    assert cycles == [], cycles[:5]
