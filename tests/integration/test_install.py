@@ -4,6 +4,7 @@ name through SITL, run from a folder that is not the repository."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import venv
@@ -27,16 +28,19 @@ def test_a_wheel_in_a_fresh_venv_flies_a_mission_by_name(tmp_path: Path) -> None
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
+    # the installed copy only: nothing of the checkout on the path (a checkout's egg-info
+    # would even make pip believe the project is installed already)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     subprocess.run([str(py), "-m", "pip", "install", "-q", str(wheel)], check=True,
-                   capture_output=True, timeout=600)
+                   capture_output=True, timeout=600, env=env, cwd=tmp_path)
     work = tmp_path / "elsewhere"
     work.mkdir()
     where = subprocess.run([str(py), "-c", "import ftc_sitl; print(ftc_sitl.__file__)"],
-                           cwd=work, capture_output=True, text=True, check=True)
+                           cwd=work, capture_output=True, text=True, check=True, env=env)
     assert where.stdout.startswith(str(env_dir)), where.stdout
     res = subprocess.run([str(env_dir / "bin" / "ftc-sitl"), "run", "nominal", "--duration", "12",
                           "--out", str(work / "out")], cwd=work, capture_output=True, text=True,
-                         timeout=300)
+                         timeout=300, env=env)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "PASS mpso_rbf/nominal" in res.stdout
     assert (work / "out" / "flight.png").is_file()
