@@ -179,22 +179,36 @@ def rk4_step(
     return [xi + h6 * (a + 2.0 * b + 2.0 * c + e) for xi, a, b, c, e in zip(x, k1, k2, k3, k4)]
 
 
+ACCEL_RANGE_M_S2 = 16.0 * 9.80665  # a MEMS accelerometer's +-16 g (PX4's ICM-20602 setting)
+
+
 def specific_force_body(x: Sequence[float], w: Sequence[float], p: VehicleParams,
-                        cond: TrueConditions) -> tuple[float, float, float]:
-    """What an accelerometer reads (m/s^2, body FLU): thrust and drag over mass, no gravity."""
-    u1 = applied_wrench(w, p, cond)[0]
-    m = cond.mass_kg
+                        cond: TrueConditions, d: Disturbance = NO_DISTURBANCE,
+                        on_ground: bool = False) -> tuple[float, float, float]:
+    """What an accelerometer reads (m/s^2, body FLU): every force but gravity, over mass.
+
+    Thrust, drag, the disturbance's forces (d[0:3], world accelerations), and, resting on
+    the ground, the ground's reaction: at rest the reading is +g up whatever the motors do
+    (an estimator aligning on the ground must not see free fall). Clipped to +-16 g.
+    """
     phi, th, psi = x[6], x[8], x[10]
-    # world drag force rotated into the body frame (R^T f)
-    fx, fy, fz = -p.kx * x[1] / m, -p.ky * x[3] / m, -p.kz * x[5] / m
     cphi, sphi, cth, sth, cpsi, spsi = (
         math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi))
+    if on_ground:
+        fx, fy, fz, u1_m = 0.0, 0.0, p.g, 0.0  # resting: specific force = -gravity
+    else:
+        m = cond.mass_kg
+        u1_m = applied_wrench(w, p, cond)[0] / m
+        # world drag and disturbance forces, per unit mass
+        fx, fy, fz = -p.kx * x[1] / m + d[0], -p.ky * x[3] / m + d[1], -p.kz * x[5] / m + d[2]
+    # into the body frame (R^T f)
     bx = cth * cpsi * fx + cth * spsi * fy - sth * fz
     by = ((sphi * sth * cpsi - cphi * spsi) * fx + (sphi * sth * spsi + cphi * cpsi) * fy
           + sphi * cth * fz)
     bz = ((cphi * sth * cpsi + sphi * spsi) * fx + (cphi * sth * spsi - sphi * cpsi) * fy
-          + cphi * cth * fz)
-    return (bx, by, bz + u1 / m)
+          + cphi * cth * fz) + u1_m
+    lim = ACCEL_RANGE_M_S2
+    return (max(-lim, min(lim, bx)), max(-lim, min(lim, by)), max(-lim, min(lim, bz)))
 
 
 CRASH_TILT_RAD = math.radians(80.0)

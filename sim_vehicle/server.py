@@ -225,7 +225,8 @@ class SimServer:
             self._send(conn, self._last_bundle)
             return
         sim = self.sim
-        acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond)
+        acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond, sim.disturbance,
+                                  sim.on_ground)
         t_us = int(round(self.tick * self.dt * 1e6))
         self._tick_us = t_us
         gps = due(self.tick, self.o.ctrl_hz, 10.0)

@@ -183,3 +183,34 @@ def test_fast_rhs_equals_reference_equations():
         d = tuple(rng.normal(size=6))
         assert_allclose(make_rhs(p, cond, d)(x[:12], x[12:16]), derivatives(x, w, p, cond, d)[:12],
                         rtol=1e-12)
+
+
+def test_accelerometer_reads_specific_force_with_the_right_sign():
+    """The accelerometer (PX4 convention, HIL_SENSOR in FRD): at rest on the ground -g on z
+    whatever the motors do (the ground's reaction), about -g in a level hover, about 0 in
+    free fall, a gust's force shows up, and the reading is clipped to +-16 g."""
+    from ftc_core.mavlink.hil import state_messages
+    from ftc_core.model import ACCEL_RANGE_M_S2, TrueConditions, specific_force_body
+
+    p = load_profile("quad_tw5")
+    cond = TrueConditions(mass_kg=p.mass_kg)
+    x = [0.0] * 12
+    w_hover = [p.hover_speed_rad_s] * 4
+    g = p.g
+
+    def hil_acc(acc: tuple[float, float, float]) -> tuple[float, float, float]:
+        msg = state_messages(x, acc, 0, (47.0, 8.0, 400.0), 0, 250.0, False)[0]
+        return (msg.xacc, msg.yacc, msg.zacc)
+
+    rest_off = hil_acc(specific_force_body(x, [0.0] * 4, p, cond, on_ground=True))
+    rest_idle = hil_acc(specific_force_body(x, [0.3 * p.w_max] * 4, p, cond, on_ground=True))
+    for acc in (rest_off, rest_idle):
+        assert acc == pytest.approx((0.0, 0.0, -g), abs=1e-9)
+    hover = hil_acc(specific_force_body(x, w_hover, p, cond))
+    assert hover == pytest.approx((0.0, 0.0, -g), abs=1e-6)
+    fall = hil_acc(specific_force_body(x, [0.0] * 4, p, cond))
+    assert fall == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    gust = specific_force_body(x, w_hover, p, cond, d=(1.5, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert gust[0] == pytest.approx(1.5)  # FLU x forward = world east at zero yaw
+    huge = specific_force_body(x, [p.w_max] * 4, p, TrueConditions(mass_kg=0.01))
+    assert huge[2] == ACCEL_RANGE_M_S2
