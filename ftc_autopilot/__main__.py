@@ -13,48 +13,27 @@ from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_autopilot.links.gcs import PortInUse
 from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
+from ftc_core.mavlink.endpoints import (API_BIND_PORT, API_REMOTE_PORT, GCS_BIND_PORT,
+                                        GCS_REMOTE_PORT, HIL_TCP_PORT, parse_endpoint,
+                                        parse_host_port)
 from ftc_core.mavlink.signing import read_key
 from ftc_core.vehicle import ProfileError, load_profile
-
-
-def parse_endpoint(text: str, default_kind: str) -> tuple[str, str, int]:
-    """pymavlink-style 'udpout:HOST:PORT', 'udpin:HOST:PORT', 'tcp:HOST:PORT' or 'HOST:PORT'."""
-    parts = text.split(":")
-    if len(parts) == 2:
-        parts = [default_kind, *parts]
-    if len(parts) != 3 or parts[0] not in ("udpout", "udpin", "udp", "tcp"):
-        raise ValueError(f"endpoint {text!r}: expected KIND:HOST:PORT (udpout, udpin, tcp)")
-    if not parts[2].isdigit() or not 0 <= int(parts[2]) <= 65535:
-        raise ValueError(f"endpoint {text!r}: the port must be a number in 0..65535")
-    return parts[0], parts[1], int(parts[2])
-
-
-def parse_host_port(text: str, option: str) -> tuple[str, int]:
-    """'HOST:PORT' (or a bare PORT on 127.0.0.1) for a local bind."""
-    host, _, port = text.rpartition(":")
-    try:
-        num = int(port)
-    except ValueError:
-        raise ValueError(f"{option} {text!r}: expected HOST:PORT, e.g. 127.0.0.1:18570") from None
-    if not 0 <= num <= 65535:
-        raise ValueError(f"{option} {text!r}: port outside 0..65535")
-    return host or "127.0.0.1", num
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-autopilot", description=__doc__,
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("--sim", default="tcp:127.0.0.1:4560", help="simulator (HIL) endpoint")
-    ap.add_argument("--gcs", default="udpout:127.0.0.1:14550",
+    ap.add_argument("--sim", default=f"tcp:127.0.0.1:{HIL_TCP_PORT}", help="simulator (HIL) endpoint")
+    ap.add_argument("--gcs", default=f"udpout:127.0.0.1:{GCS_REMOTE_PORT}",
                     help="GCS instance: udpout:HOST:PORT (stream there and to every peer that "
                          "talks to --gcs-bind) or udpin:HOST:PORT (listen there, answer peers); "
                          "QGroundControl listens on 14550")
-    ap.add_argument("--gcs-bind", default="127.0.0.1:18570",
+    ap.add_argument("--gcs-bind", default=f"127.0.0.1:{GCS_BIND_PORT}",
                     help="local HOST:PORT of the GCS instance (PX4's 18570; 0: any free port); "
                          "ftc-gcs commands connect here")
-    ap.add_argument("--api", default="udpout:127.0.0.1:14540",
+    ap.add_argument("--api", default=f"udpout:127.0.0.1:{API_REMOTE_PORT}",
                     help="API/offboard instance as PX4's (MAVSDK listens on 14540), or 'none'")
-    ap.add_argument("--api-bind", default="127.0.0.1:14580",
+    ap.add_argument("--api-bind", default=f"127.0.0.1:{API_BIND_PORT}",
                     help="local HOST:PORT of the API instance (PX4's 14580)")
     ap.add_argument("--profile", default="quad_tw5", help="nominal vehicle model")
     ap.add_argument("--controller", choices=CONTROLLERS, default="mpso_rbf",

@@ -2,9 +2,21 @@
 
 from __future__ import annotations
 
+import enum
+
 HOME_GEO = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, alt m AMSL: PX4's SITL home (Zurich)
 HOME_ARG = ",".join(f"{v:g}" if i == 2 else f"{v:.6f}" for i, v in enumerate(HOME_GEO))
 CONTROL_HZ = 250.0  # the cascade's rate and the lockstep tick (SPEC 1)
 PHYSICS_HZ = 1000.0  # RK4 substeps of the truth model
-# FTC_CTRL's values, in order: the controller number is its index here
-CONTROLLERS = ("smc", "asmc", "mpso_rbf")
+
+
+class Controller(enum.IntEnum):
+    """The controllers, numbered as FTC_CTRL numbers them."""
+
+    SMC = 0
+    ASMC = 1
+    MPSO_RBF = 2
+
+
+# their names as the command lines and mission files write them, in FTC_CTRL's order
+CONTROLLERS = tuple(c.name.lower() for c in Controller)
