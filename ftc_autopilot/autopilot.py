@@ -60,7 +60,8 @@ class Autopilot:
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         self.counters = Counters()
         now = time.monotonic
-        self.telemetry = TelemetryService(self.core, lambda: self.hil.up and not self.hil_lost,
+        self.state_id = state_id
+        self.telemetry = TelemetryService(self.core, self._sensors,
                                           lambda: sum(self.counters.ignored.values()))
         self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready, now)
         self.params = ParamService(self.core, self.hil, now)
@@ -101,9 +102,16 @@ class Autopilot:
 
     # -- the HIL side -----------------------------------------------------------------------------
     def not_ready(self) -> str:
-        if not self.hil.up or self.hil_lost or self.core.x is None:
+        if not self.hil.up or self.hil_lost:
             return "no simulator state"
+        if self.core.x is None:
+            return self.hil.no_state_reason(self.state_type)
         return self.hil.not_ready(time.monotonic(), self._compensate())
+
+    def _sensors(self) -> tuple[int, int, int]:
+        seen = self.hil.codec.skipped_ids | self.hil.decoded_ids
+        return TelemetryService.sensor_masks(seen, self.state_id,
+                                             self.hil.up and not self.hil_lost)
 
     def _compensate(self) -> bool:
         return self.core.params.values["FTC_DLY_COMP"] >= 0.5
@@ -262,6 +270,7 @@ class Autopilot:
             self._hil_closed()
             return False
         for m in self.hil.codec.feed(data):
+            self.hil.decoded_ids.add(m.get_msgId())
             try:
                 self.on_hil(m)
             except GCS_ERRORS:

@@ -58,6 +58,7 @@ class HilLink:
         self._sync_prev: tuple[int, int] | None = None  # last TIMESYNC (tc1, ts1), ns
         self.next_timesync_wall = 0.0
         self.next_playout_wall = 0.0
+        self.decoded_ids: set[int] = set()  # message ids received and decoded
 
     # -- the connection -------------------------------------------------------------------------
     def connect(self, timeout_s: float, stop: object = None) -> bool:
@@ -77,6 +78,8 @@ class HilLink:
             self.confirmed.clear()
             self.connected_wall = time.monotonic()
             self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
+            self.decoded_ids.clear()  # and says anew what it sends
+            self.codec.skipped_ids.clear()
             self.send(M.MAVLink_param_request_list_message(0, 0))
             return True
         return False
@@ -122,6 +125,18 @@ class HilLink:
             if need > self.delay_ticks:
                 return "retry: setting the playout delay"
         return ""
+
+    def no_state_reason(self, state_type: str) -> str:
+        """Why there is no state to fly on, in words a user can act on."""
+        seen = self.codec.skipped_ids | self.decoded_ids
+        if state_type in ("ODOMETRY", "HIL_STATE_QUATERNION") and seen and not (
+                {M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION} & seen):
+            # (fits a STATUSTEXT after "Arming denied: "; no estimator for HIL_SENSOR yet)
+            return "sensors only, no ODOMETRY/HIL_STATE"
+        if state_type == "ODOMETRY" and M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION in seen \
+                and M.MAVLINK_MSG_ID_ODOMETRY not in seen:
+            return "no ODOMETRY: try --state-source hil_state"
+        return "no simulator state"
 
     def on_param_value(self, msg: mavlink.MAVLink_message) -> tuple[str, Addr] | None:
         """Take the simulator's value; (name, the ground station that set it) if one did."""

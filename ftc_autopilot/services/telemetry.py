@@ -24,20 +24,26 @@ DEFAULT_INTERVALS_S = {
 MSG_IDS = {name: getattr(M, f"MAVLINK_MSG_ID_{name}") for name in
            [*DEFAULT_INTERVALS_S, "HEARTBEAT", "AUTOPILOT_VERSION", "HOME_POSITION"]}
 ID_TO_NAME = {v: k for k, v in MSG_IDS.items()}
-SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-           | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-           | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+# SYS_STATUS sensor bits each HIL message stands for (present: the simulator sends it)
+SENSOR_BITS = {
+    M.MAVLINK_MSG_ID_HIL_SENSOR: (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                                  | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+                                  | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+    M.MAVLINK_MSG_ID_HIL_GPS: M.MAV_SYS_STATUS_SENSOR_GPS,
+    M.MAVLINK_MSG_ID_ODOMETRY: M.MAV_SYS_STATUS_SENSOR_VISION_POSITION,
+    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: M.MAV_SYS_STATUS_AHRS,
+}
 TAGS = {"z": "z", "x": "x", "y": "y", "phi": "r", "theta": "p", "psi": "w"}
 Result = tuple[int, str]
 
 
 class TelemetryService:
-    """healthy: whether the simulator link is up (SYS_STATUS health); errors: the count of
+    """sensors: SYS_STATUS's (present, enabled, healthy) bit masks; errors: the count of
     messages dropped (SYS_STATUS errors_comm)."""
 
-    def __init__(self, core: FlightCore, healthy: Callable[[], bool],
+    def __init__(self, core: FlightCore, sensors: Callable[[], tuple[int, int, int]],
                  errors: Callable[[], int]) -> None:
-        self.core, self.healthy, self.errors = core, healthy, errors
+        self.core, self.sensors, self.errors = core, sensors, errors
         self.intervals = dict(DEFAULT_INTERVALS_S)
         self.next_due: dict[str, float] = {k: 0.0 for k in self.intervals}
         self.next_hb_sim = 0.0
@@ -61,9 +67,21 @@ class TelemetryService:
                                                  base, custom_mode(core.nav.mode), status, 3))
 
     def sys_status(self) -> Reply:
-        health = SENSORS if self.healthy() else 0
-        return Reply(M.MAVLink_sys_status_message(SENSORS, SENSORS, health, 100, 16000, -1, -1, 0,
+        present, enabled, health = self.sensors()
+        return Reply(M.MAVLink_sys_status_message(present, enabled, health, 100, 16000, -1, -1, 0,
                                                   self.errors() & 0xFFFF, 0, 0, 0, 0))
+
+    @staticmethod
+    def sensor_masks(seen_ids: set[int], used_id: int, link_ok: bool) -> tuple[int, int, int]:
+        """What SYS_STATUS says, truthfully: present what the simulator sends, enabled what
+        the controller flies on (the state source) and the motor outputs, healthy what is
+        enabled and arriving over a live link."""
+        motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        present = motors
+        for mid in seen_ids:
+            present |= SENSOR_BITS.get(mid, 0)
+        enabled = motors | SENSOR_BITS[used_id]
+        return present, enabled, (enabled & present) if link_ok else 0
 
     def on_wall(self, now: float) -> list[Out]:
         """Heartbeat and SYS_STATUS at 1 Hz of wall time when no tick has sent them (the

@@ -41,6 +41,7 @@ class Codec:
         self.bad = 0
         self.skipped = 0
         self.skip_ids = skip_ids
+        self.skipped_ids: set[int] = set()  # ids seen and dropped undecoded
         self._pending = b""
 
     def _frames(self, data: bytes) -> tuple[list[bytes], bytes]:
@@ -167,6 +168,7 @@ class Codec:
                 msgid = fr[7] | (fr[8] << 8) | (fr[9] << 16)
                 if msgid in self.skip_ids:
                     self.skipped += 1
+                    self.skipped_ids.add(msgid)
                     continue
                 try:
                     m = self.rx.decode(bytearray(fr))
@@ -196,6 +198,7 @@ class Codec:
                 self.bad += 1  # garbage, a bad CRC, or an id no dialect here knows
             elif m.get_msgId() in self.skip_ids:
                 self.skipped += 1
+                self.skipped_ids.add(m.get_msgId())
             else:
                 out.append(m)
         return out

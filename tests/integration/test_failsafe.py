@@ -230,3 +230,63 @@ def test_a_plain_px4_simulator_that_stalls_a_tick_is_waited_for(tmp_path):
         thread.join(timeout=5)
     assert not seen["cut"] and seen["z_max"] > 1.4
     assert "PARAM_REQUEST_LIST" in seen["ignored"]
+
+
+def test_a_sensors_only_simulator_is_told_why_it_cannot_be_flown(tmp_path):
+    """A PX4 Gazebo-style simulator that sends only HIL_SENSOR and HIL_GPS (no ODOMETRY, no
+    HIL_STATE_QUATERNION): SYS_STATUS shows its sensors present and the state source this
+    autopilot flies on enabled but not healthy (it used to claim every sensor healthy), and
+    ARM is denied with the reason, not a bare "no simulator state"."""
+    import threading
+    import time
+
+    from ftc_core.mavlink.codec import Codec
+    from ftc_core.mavlink.hil import state_messages
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+    srv.settimeout(30)
+    stop_flag = threading.Event()
+
+    def simulate() -> None:
+        conn, _ = srv.accept()
+        codec, tick, x = Codec(1, 51), 0, [0.0] * 12
+        with conn:
+            while not stop_flag.is_set():
+                msgs = [m for m in state_messages(x, (0.0, 0.0, 9.81), tick * 4000,
+                                                  (47.397742, 8.545594, 488.0), tick, 250.0, True)
+                        if m.get_type() in ("HIL_SENSOR", "HIL_GPS")]
+                try:
+                    conn.sendall(b"".join(codec.pack(m) for m in msgs))
+                except OSError:
+                    return
+                tick += 1
+                time.sleep(0.05)
+
+    thread = threading.Thread(target=simulate, daemon=True)
+    thread.start()
+    gcs = Gcs.open("udpin:127.0.0.1:0")
+    ap = subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
+                           f"tcp:127.0.0.1:{srv.getsockname()[1]}", "--gcs",
+                           f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS],
+                          stdout=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        gcs.wait_heartbeat(30)
+        time.sleep(2.5)  # past the wait for SIM_* parameters
+        st = gcs.recv("SYS_STATUS", 5, lambda m: m.onboard_control_sensors_present
+                      & M.MAV_SYS_STATUS_SENSOR_GPS)
+        assert st is not None, "SYS_STATUS never showed the GPS present"
+        vis = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+        assert st.onboard_control_sensors_present & M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+        assert st.onboard_control_sensors_enabled & vis
+        assert not st.onboard_control_sensors_health & vis
+        mark = len(gcs.texts)
+        assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_DENIED
+        assert gcs.text_since(mark, "sensors only, no ODOMETRY/HIL_STATE", timeout=3) is not None
+    finally:
+        stop_flag.set()
+        stop(ap)
+        gcs.close()
+        srv.close()
+        thread.join(timeout=5)

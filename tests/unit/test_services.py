@@ -72,7 +72,7 @@ class Vehicle:
         self.hil.sock = ours
         self.sim_rx = Codec(1, 1)
         self.ready = ""
-        self.telemetry = TelemetryService(self.core, lambda: True, lambda: 0)
+        self.telemetry = TelemetryService(self.core, lambda: (0, 0, 0), lambda: 0)
         self.commands = CommandService(self.core, self.telemetry, self.hil, lambda: self.ready,
                                        self.clock)
         self.params = ParamService(self.core, self.hil, self.clock)
@@ -325,3 +325,22 @@ def test_predictor_is_the_core_model():
     for _ in range(5):
         sim.step(cmd, DT)
     assert np.allclose(got, sim.x[:12], atol=1e-9)
+
+
+def test_sys_status_says_what_is_sent_and_what_is_flown_on():
+    """SYS_STATUS is truthful: a PX4-Gazebo-style simulator (HIL_SENSOR + HIL_GPS only) shows
+    its sensors present, the state source the controller flies on (ODOMETRY, a vision pose)
+    enabled but not healthy, and arming says why in words a user can act on."""
+    S = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_GPS
+    vis, motors = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION, M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    gazebo = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS}
+    present, enabled, health = TelemetryService.sensor_masks(gazebo, M.MAVLINK_MSG_ID_ODOMETRY, True)
+    assert present & S == S and not present & vis
+    assert enabled == vis | motors and health == motors
+    ours = gazebo | {M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION}
+    present, enabled, health = TelemetryService.sensor_masks(ours, M.MAVLINK_MSG_ID_ODOMETRY, True)
+    assert health == enabled == vis | motors
+    assert TelemetryService.sensor_masks(ours, M.MAVLINK_MSG_ID_ODOMETRY, False)[2] == 0
+    hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
+    hil.decoded_ids |= gazebo
+    assert "sensors only, no ODOMETRY/HIL_STATE" in hil.no_state_reason("ODOMETRY")
