@@ -26,7 +26,8 @@ from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import GcsError
 from ftc_sitl.metrics import Metrics, format_table, score
 from ftc_sitl.plot import plot_flight
-from ftc_sitl.scenario import Scenario, ScenarioError, check_criteria, load_scenario
+from ftc_sitl.scenario import (SENSOR_PRESETS, Scenario, ScenarioError, check_criteria,
+                               load_scenario)
 from ftc_sitl.sitl import SitlError
 from sim_vehicle.simulator import InitialState
 
@@ -72,6 +73,11 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
         # the flight and its scoring both: SITL flies the helix the mission items describe
         sc = replace(sc, duration_s=args.duration,
                      helix=replace(sc.helix, duration_s=args.duration))
+    if args.sensors is not None:
+        sc = replace(sc, sensors=args.sensors)
+    if sc.sensors != "ideal" and args.offline:
+        raise ScenarioError(f"sensors {sc.sensors}: the offline runner flies on truth; "
+                            "drop --offline to fly the sensors through SITL")
     if args.start_on_path:
         start = sc.helix.setpoint(0.0).pos_enu_m
         sc = replace(sc, initial=InitialState(start, sc.helix.yaw_rad, airborne=True))
@@ -151,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--speed", type=float, default=None,
                        help="SITL: lockstep paced at this many times the wall clock "
                             "(unset: as fast as it goes)")
+        p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
+                       help="SITL: what the simulator sends (default: the mission's, ideal)")
         p.add_argument("--start-on-path", action="store_true",
                        help="offline: start hovering at the helix start instead of the paper's "
                             "offset (no initial transient to pre-train the networks)")

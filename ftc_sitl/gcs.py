@@ -192,7 +192,13 @@ class Gcs:
             if self.text_since(mark, "denied: retry", timeout=0.3) is None:
                 break
             time.sleep(0.2)
-        self.expect(M.MAV_CMD_COMPONENT_ARM_DISARM, *params)
+        mark = len(self.texts)
+        res = self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, *params)
+        if res != M.MAV_RESULT_ACCEPTED:
+            why = self.reason_since(mark)  # the autopilot's reason, as a ground station shows it
+            raise GcsError(f"{'arming' if arm else 'disarming'} refused "
+                           f"({mavutil.mavlink.enums['MAV_RESULT'][res].name})"
+                           + (f": {why}" if why else ""))
 
     def set_mode(self, mode: Mode) -> None:
         self.expect(M.MAV_CMD_DO_SET_MODE, float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),

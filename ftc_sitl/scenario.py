@@ -14,6 +14,7 @@ import yaml
 from ftc_autopilot.reference import Helix
 from ftc_core.faults import Event, FaultError, parse_event
 from ftc_core.vehicle import ProfileError, load_profile
+from sim_vehicle.sensors import PRESETS as SENSOR_PRESETS
 from sim_vehicle.simulator import InitialState
 
 if TYPE_CHECKING:
@@ -39,6 +40,7 @@ class Scenario:
     expect_crash: bool = False
     description: str = ""
     source: str = ""
+    sensors: str = "ideal"  # what the simulator sends (sim_vehicle.sensors.PRESETS, SITL only)
 
 
 def missions_dir() -> Path:
@@ -77,7 +79,8 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 TOP_KEYS = ("name", "description", "vehicle", "controller", "trajectory", "duration_s",
-            "initial", "events", "seed", "onset_s", "pass", "expect_crash")
+            "initial", "events", "seed", "onset_s", "pass", "expect_crash", "sensors")
+
 REQUIRED_KEYS = ("trajectory", "duration_s")
 TRAJECTORY_KEYS = ("type", "radius_m", "omega_rad_s", "z0_m", "climb_m_s", "yaw_rad", "centre_m")
 INITIAL_KEYS = ("pos_enu_m", "yaw_rad", "airborne")
@@ -145,13 +148,16 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
     except ProfileError as exc:
         raise ScenarioError(f"{path}: vehicle: {exc}") from None
     onset = raw.get("onset_s", events[0].t_s if events else None)
+    sensors = str(raw.get("sensors", "ideal"))
+    if sensors not in SENSOR_PRESETS:
+        raise ScenarioError(f"{path}: sensors {sensors!r}: one of {', '.join(SENSOR_PRESETS)}")
     return Scenario(
         name=str(raw.get("name", path.stem)), vehicle=vehicle,
         controller=str(raw.get("controller", "mpso_rbf")), helix=helix, duration_s=duration,
         initial=initial, events=events, seed=int(raw.get("seed", 0)),
         onset_s=None if onset is None else float(onset), criteria=dict(raw.get("pass", {})),
         expect_crash=bool(raw.get("expect_crash", False)),
-        description=str(raw.get("description", "")), source=str(path),
+        description=str(raw.get("description", "")), source=str(path), sensors=sensors,
     )
 
 

@@ -300,7 +300,8 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
     gcs.on_message = rec.on_message
     procs = Processes(workdir, sc.vehicle, controller, seed=sc.seed, realtime=realtime,
                       verbose=verbose, hil_via=hil_via, speed=speed,
-                      extra_ap_args=[] if shapes == "tuned" else ["--shapes", shapes])
+                      extra_ap_args=[] if shapes == "tuned" else ["--shapes", shapes],
+                      extra_sim_args=["--sensors", sc.sensors])
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()

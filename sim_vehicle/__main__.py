@@ -10,6 +10,7 @@ from pathlib import Path
 from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
+from sim_vehicle.sensors import PRESETS
 from sim_vehicle.server import ServerOptions, SimServer
 from sim_vehicle.simulator import InitialState
 
@@ -31,7 +32,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="lockstep: run at full speed even while disarmed")
     ap.add_argument("--rate", type=float, default=250.0, help="control/HIL rate, Hz")
     ap.add_argument("--physics-hz", type=float, default=1000.0)
-    ap.add_argument("--seed", type=int, default=0, help="seed of the gust noise")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the gust and sensor noise")
+    ap.add_argument("--sensors", default="ideal", choices=PRESETS,
+                    help="what the autopilot receives (SPEC 8): ideal truth, mocap (noisy "
+                         "IMU + motion-capture ODOMETRY, 10 ms old), px4_gazebo (noisy "
+                         "HIL_SENSOR + HIL_GPS only)")
     ap.add_argument("--home", default=HOME_ARG, help="lat,lon,alt_amsl")
     ap.add_argument("--start", default="0,0,0,0", help="start x,y,z (ENU m), yaw (rad)")
     ap.add_argument("--truth-log", default=None, help="write every tick's truth here (npz)")
@@ -61,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed, home=home,  # type: ignore[arg-type]
         truth_log=Path(args.truth_log) if args.truth_log else None,
         init=InitialState((sx, sy, sz), syaw, airborne=sz > 0.0), max_sim_s=args.max_sim_s,
-        exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose)
+        exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose,
+        sensors=args.sensors)
     server = SimServer(params, opts)
 
     prepare_process(server)

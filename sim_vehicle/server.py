@@ -28,9 +28,10 @@ from ftc_core.defaults import HOME_GEO
 from ftc_core.faults import MOTOR_FAILURE_NAME, inject_refusal
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
 from ftc_core.model import specific_force_body
-from ftc_core.mavlink.hil import due, state_messages
+
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.vehicle import VehicleParams
+from sim_vehicle.sensors import Sensors
 from sim_vehicle.simulator import InitialState, Simulator
 
 SIM_SYSID, SIM_COMPID = 1, mavlink.MAV_COMP_ID_USER1
@@ -57,6 +58,7 @@ class ServerOptions:
     max_sim_s: float | None = None
     exit_on_disconnect: bool = False
     verbose: bool = False
+    sensors: str = "ideal"  # sensors.PRESETS
 
 
 class TruthLog:
@@ -102,6 +104,8 @@ class SimServer:
         self.sim = Simulator(params, np.random.default_rng(opts.seed), opts.init,
                              physics_hz=opts.physics_hz)
         self.dt = 1.0 / opts.ctrl_hz
+        # the sensors' own stream of the run's seed (the gust draws from the other)
+        self.sensors = Sensors(opts.sensors, np.random.default_rng([opts.seed, 8]), opts.ctrl_hz)
         self.tick = 0
         self.values = simparams.defaults()
         self.values["SIM_LOCKSTEP"] = 1.0 if opts.lockstep else 0.0
@@ -229,8 +233,7 @@ class SimServer:
                                   sim.on_ground)
         t_us = int(round(self.tick * self.dt * 1e6))
         self._tick_us = t_us
-        gps = due(self.tick, self.o.ctrl_hz, 10.0)
-        msgs = state_messages(sim.x[:12], acc, t_us, self.o.home, self.tick, self.o.ctrl_hz, gps)
+        msgs = self.sensors.messages(sim.x[:12], acc, t_us, self.o.home, self.tick)
         data = b"".join(self.codec.pack(m) for m in msgs)
         if sim.crash is not None and not self._crash_told:
             self._crash_told = True

@@ -1,0 +1,152 @@
+"""Sensor models: what the simulator sends each tick, per preset (SPEC 8), seeded.
+
+- `ideal`: truth, as before (HIL_SENSOR, HIL_GPS at 10 Hz, HIL_STATE_QUATERNION, ODOMETRY);
+  the paper's assumption 1 and its reproduction.
+- `mocap`: HIL_SENSOR with PX4's Gazebo IMU noise, and motion-capture ODOMETRY with 1 mm,
+  0.1 deg and 1 cm/s (1 sigma) of noise, 10 ms old; nothing else.
+- `px4_gazebo`: HIL_SENSOR (IMU noise with Gauss-Markov and turn-on biases, mag, baro) every
+  tick and HIL_GPS at 10 Hz, 120 ms old, with the GPS plugin's noise; nothing else.
+
+Every draw comes from one `numpy.random.Generator` seeded per run; with `ideal` none is made,
+so ideal flights stay bit-identical to the sensorless simulator's.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ftc_core import frames as fr
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.hil import due, state_messages
+
+PRESETS = ("ideal", "mocap", "px4_gazebo")
+GYRO_RANGE_RAD_S = math.radians(2000.0)
+
+
+@dataclass(frozen=True, slots=True)
+class ImuNoise:
+    """gazebo_imu_plugin's parameters (PX4 iris as shipped before March 2025, SPEC 8)."""
+
+    gyro_density: float = 1.8665e-4  # rad/s/sqrt(Hz)
+    gyro_walk: float = 3.8785e-5  # rad/s^2/sqrt(Hz)
+    gyro_tau_s: float = 1000.0
+    gyro_turn_on: float = 8.7e-3  # rad/s
+    acc_density: float = 1.86e-3  # m/s^2/sqrt(Hz)
+    acc_walk: float = 6.0e-3  # m/s^3/sqrt(Hz)
+    acc_tau_s: float = 300.0
+    acc_turn_on: float = 0.196  # m/s^2
+
+
+@dataclass(frozen=True, slots=True)
+class MocapNoise:
+    pos_sigma_m: float = 1e-3
+    att_sigma_rad: float = math.radians(0.1)
+    vel_sigma_m_s: float = 0.01
+    latency_s: float = 0.010
+
+
+class GaussMarkov:
+    """A first-order Gauss-Markov bias, stepped exactly (as gazebo_imu_plugin's addNoise)."""
+
+    def __init__(self, rng: np.random.Generator, walk: float, tau_s: float, dt: float,
+                 turn_on: float) -> None:
+        self.rng = rng
+        self.phi = math.exp(-dt / tau_s)
+        # the stationary-consistent discrete drive of a random walk `walk` over dt
+        self.sigma = walk * math.sqrt(tau_s / 2.0 * (1.0 - self.phi * self.phi))
+        self.bias = rng.normal(0.0, turn_on, 3)
+
+    def step(self) -> np.ndarray:
+        self.bias = self.phi * self.bias + self.rng.normal(0.0, self.sigma, 3)
+        return self.bias
+
+
+class Sensors:
+    """Builds one tick's messages from the truth for the preset in force."""
+
+    def __init__(self, preset: str, rng: np.random.Generator, ctrl_hz: float,
+                 imu: ImuNoise = ImuNoise(), mocap: MocapNoise = MocapNoise()) -> None:
+        if preset not in PRESETS:
+            raise ValueError(f"sensors {preset!r}: one of {', '.join(PRESETS)}")
+        self.preset, self.rng, self.dt = preset, rng, 1.0 / ctrl_hz
+        self.ctrl_hz, self.imu, self.mocap = ctrl_hz, imu, mocap
+        if preset != "ideal":
+            self.gyro_bias = GaussMarkov(rng, imu.gyro_walk, imu.gyro_tau_s, self.dt, imu.gyro_turn_on)
+            self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, self.dt, imu.acc_turn_on)
+        delay = mocap.latency_s if preset == "mocap" else 0.120
+        self.delay_ticks = delay * ctrl_hz  # may be fractional: interpolated
+        self.past: collections.deque[tuple[list[float], int]] = collections.deque(
+            maxlen=int(math.ceil(self.delay_ticks)) + 2)
+
+    def messages(self, x: Sequence[float], acc_flu: Sequence[float], t_us: int,
+                 home: Sequence[float], tick: int) -> list[mavlink.MAVLink_message]:
+        with_gps = due(tick, self.ctrl_hz, 10.0)
+        if self.preset == "ideal":
+            return state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, with_gps)
+        self.past.append((list(x), t_us))
+        acc_noisy, rates_noisy = self._imu(x, acc_flu)
+        out = [m for m in state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False)
+               if m.get_type() == "HIL_SENSOR"]
+        sensor = out[0]
+        sensor.xgyro, sensor.ygyro, sensor.zgyro = rates_noisy
+        if self.preset == "mocap":
+            out.append(self._odometry(t_us, rates_noisy))
+        elif with_gps:
+            out += self._gps(home, tick, t_us)
+        return out
+
+    def _imu(self, x: Sequence[float], acc_flu: Sequence[float]
+             ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        imu, dt = self.imu, self.dt
+        gyro_frd = fr.flu_to_frd(fr.body_rates_flu(x[6], x[8], x[7], x[9], x[11]))
+        g_noise = self.rng.normal(0.0, imu.gyro_density / math.sqrt(dt), 3) + self.gyro_bias.step()
+        a_noise = self.rng.normal(0.0, imu.acc_density / math.sqrt(dt), 3) + self.acc_bias.step()
+        # noise is drawn in FRD (the sensor's frame); FLU flips y and z
+        acc = (acc_flu[0] + a_noise[0], acc_flu[1] - a_noise[1], acc_flu[2] - a_noise[2])
+        lim = GYRO_RANGE_RAD_S
+        rates = tuple(max(-lim, min(lim, float(g + n))) for g, n in zip(gyro_frd, g_noise))
+        return acc, rates  # type: ignore[return-value]
+
+    def _delayed(self) -> list[float]:
+        """The truth delay_ticks ago, interpolated between the two ticks around it."""
+        d = self.delay_ticks
+        k = int(math.floor(d))
+        newest = len(self.past) - 1
+        a = self.past[max(0, newest - k)][0]
+        b = self.past[max(0, newest - k - 1)][0]
+        w = d - k
+        out = [ai + w * (bi - ai) for ai, bi in zip(a, b)]
+        for i in (6, 8, 10):  # angles: interpolate the short way round
+            out[i] = a[i] + w * math.remainder(b[i] - a[i], math.tau)
+        return out
+
+    def _odometry(self, t_us: int, rates: Sequence[float]) -> mavlink.MAVLink_message:
+        mc, rng = self.mocap, self.rng
+        x = self._delayed()
+        pos = [x[0], x[2], x[4]] + rng.normal(0.0, mc.pos_sigma_m, 3)
+        vel = [x[1], x[3], x[5]] + rng.normal(0.0, mc.vel_sigma_m_s, 3)
+        att = [x[6], x[8], x[10]] + rng.normal(0.0, mc.att_sigma_rad, 3)
+        q = fr.euler_enu_to_quat_ned(*att)
+        vel_frd = fr.world_ned_to_body(q, fr.enu_to_ned(tuple(vel)))
+        nan21 = [float("nan")] * 21
+        # the pose is latency_s old but stamped with the tick (lockstep pairs each command
+        # with its tick's stamp): the autopilot cannot see the latency, as over a real link;
+        # the rates are the IMU's, current
+        return mavlink.MAVLink_odometry_message(
+            t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+            *fr.enu_to_ned(tuple(pos)), list(q), *vel_frd, *rates, nan21, nan21, 0,
+            mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100)
+
+    def _gps(self, home: Sequence[float], tick: int, t_us: int) -> list[mavlink.MAVLink_message]:
+        x = self._delayed()
+        rng = self.rng
+        pos = [x[0], x[2], x[4]] + rng.normal(0.0, (0.003, 0.003, 0.006))
+        vel = [x[1], x[3], x[5]] + rng.normal(0.0, (0.013, 0.013, 0.025))
+        x_noisy = [pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], *x[6:12]]
+        msgs = state_messages(x_noisy, (0.0, 0.0, 9.81), t_us, home, tick, self.ctrl_hz, True)
+        return [m for m in msgs if m.get_type() == "HIL_GPS"]

@@ -1,0 +1,83 @@
+"""Sensor presets (SPEC 8): what each sends, its noise and latency, seeded."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ftc_core import frames as fr
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.hil import state_messages
+from sim_vehicle.sensors import Sensors
+
+HOME = (47.397742, 8.545594, 488.0)
+HZ = 250.0
+
+
+def truth(t: float) -> list[float]:
+    """A vehicle moving east at 1 m/s, 2 m up, level."""
+    return [t, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0]
+
+
+def wire(msgs: list) -> list[bytes]:
+    """The frames as sent (NaN covariances compare equal as bytes)."""
+    return [bytes(m.pack(mavlink.MAVLink(None))) for m in msgs]
+
+
+def run(preset: str, n: int, seed: int = 0) -> list[list]:
+    s = Sensors(preset, np.random.default_rng(seed), HZ)
+    return [s.messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k) for k in range(n)]
+
+
+def test_ideal_is_the_truth_bundle_unchanged():
+    """ideal: exactly the truth bundle (the paper's reproduction flies on it, bit for bit)."""
+    for k, msgs in enumerate(run("ideal", 30)):
+        ref = state_messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k, HZ, k % 25 == 0)
+        assert wire(msgs) == wire(ref)
+
+
+def test_mocap_sends_imu_and_a_noisy_pose_10_ms_old():
+    """HIL_SENSOR + ODOMETRY only; ODOMETRY's position is the truth of 10 ms before plus
+    1 mm of noise (1 sigma), its velocity 1 cm/s; the IMU has noise; seeded: the same seed
+    gives the same draws."""
+    ticks = run("mocap", 3000)
+    assert {m.get_type() for msgs in ticks for m in msgs} == {"HIL_SENSOR", "ODOMETRY"}
+    err_x, err_v = [], []
+    for k, msgs in enumerate(ticks[10:], start=10):
+        (odo,) = [m for m in msgs if m.get_type() == "ODOMETRY"]
+        east = odo.y  # NED y is east
+        err_x.append(east - (k / HZ - 0.010))
+        q = list(odo.q)
+        v_ned = fr.body_to_world_ned(q, (odo.vx, odo.vy, odo.vz))
+        err_v.append(v_ned[1] - 1.0)
+    assert abs(np.mean(err_x)) < 1e-4 and np.std(err_x) == pytest.approx(1e-3, rel=0.1)
+    assert np.std(err_v) == pytest.approx(0.01, rel=0.1)
+    gyro = [msgs[0].zgyro for msgs in ticks]
+    assert np.std(gyro) > 1e-3  # white noise of the IMU
+    again = run("mocap", 50)
+    assert wire(again[-1]) == wire(ticks[49])
+    other = run("mocap", 50, seed=1)
+    assert wire(other[-1]) != wire(ticks[49])
+
+
+def test_px4_gazebo_sends_sensors_only_with_gps_at_10_hz():
+    ticks = run("px4_gazebo", 250)
+    kinds = [sorted(m.get_type() for m in msgs) for msgs in ticks]
+    assert all("ODOMETRY" not in k and "HIL_STATE_QUATERNION" not in k for k in kinds)
+    assert sum("HIL_GPS" in k for k in kinds) == 10
+    assert all("HIL_SENSOR" in k for k in kinds)
+
+
+def test_an_unknown_preset_is_refused_by_name():
+    with pytest.raises(ValueError, match="ideal, mocap, px4_gazebo"):
+        Sensors("perfect", np.random.default_rng(0), HZ)
+
+
+def test_the_accelerometer_noise_is_in_the_sensor_frame():
+    """At rest (-g on z, FRD) the noisy mean stays -g: noise and biases are zero-mean
+    around it (a sign slip between FLU and FRD would move the mean by 2 g)."""
+    zs = [msgs[0].zacc for msgs in run("mocap", 500)]
+    assert np.mean(zs) == pytest.approx(-9.81, abs=0.8)  # a turn-on bias of 0.2 m/s^2 sigma
+    assert not math.isnan(np.mean(zs))
