@@ -227,7 +227,7 @@ def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
     if res != M.MAV_MISSION_ACCEPTED:
         raise GcsError(f"mission upload refused (result {res})")
     gcs.set_mode(Mode.MISSION)
-    gcs.arm()
+    gcs.arm(retry_s=15.0)  # a real-time link is measured first (a loaded machine: longer)
     events = list(sc.events)
     end = time.monotonic() + timeout_wall_s
     heard = moved = time.monotonic()

@@ -244,7 +244,9 @@ class HilLink:
             return out
         if armed:  # each step up holds the last command for that many ticks: go gently
             need = min(need, cur + 2)
-        self.next_playout_wall = now + 1.0
+        # disarmed nothing is in flight: a lost request or a longer round trip measured since
+        # is put right within a quarter second, so arming is not held up for seconds
+        self.next_playout_wall = now + (1.0 if armed else 0.25)
         return out + [M.MAVLink_param_set_message(0, 0, b"SIM_ACT_DLY", float(need),
                                                   M.MAV_PARAM_TYPE_INT32)]
 
