@@ -8,7 +8,7 @@ at 15x a simulated-time timer would fire between two of them), the mission proto
 the command protocol's retries, and, in real-time mode only, the simulator link loss. In
 lockstep a slow simulator tick is waited for however long it takes, as PX4 waits for its
 simulator; a simulator that answers no PARAM request (PX4's own) is taken as lockstep after
-2 s. The services take the time as an argument; only this module reads the clock.
+2 s. The services take the time as an argument; this module and the links read the clock.
 """
 
 from __future__ import annotations
@@ -109,9 +109,8 @@ class Autopilot:
         return self.hil.not_ready(time.monotonic(), self._compensate())
 
     def _sensors(self) -> tuple[int, int, int]:
-        seen = self.hil.codec.skipped_ids | self.hil.decoded_ids
-        return TelemetryService.sensor_masks(seen, self.state_id,
-                                             self.hil.up and not self.hil_lost)
+        up = self.hil.up and not self.hil_lost
+        return TelemetryService.sensor_masks(self.hil.seen_ids, self.state_id, up)
 
     def _compensate(self) -> bool:
         return self.core.params.values["FTC_DLY_COMP"] >= 0.5

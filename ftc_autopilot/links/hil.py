@@ -126,9 +126,14 @@ class HilLink:
                 return "retry: setting the playout delay"
         return ""
 
+    @property
+    def seen_ids(self) -> set[int]:
+        """Every message id the simulator has sent on this link (decoded or skipped)."""
+        return self.codec.skipped_ids | self.decoded_ids
+
     def no_state_reason(self, state_type: str) -> str:
         """Why there is no state to fly on, in words a user can act on."""
-        seen = self.codec.skipped_ids | self.decoded_ids
+        seen = self.seen_ids
         if state_type in ("ODOMETRY", "HIL_STATE_QUATERNION") and seen and not (
                 {M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION} & seen):
             # (fits a STATUSTEXT after "Arming denied: "; no estimator for HIL_SENSOR yet)

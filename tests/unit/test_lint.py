@@ -66,3 +66,10 @@ def test_no_import_cycles():
     cycles = [(m, dep) for m in graph.modules for dep in graph.find_modules_directly_imported_by(m)
               if graph.chain_exists(importer=dep, imported=m)]
     assert cycles == [], cycles[:5]
+
+
+def test_the_autopilot_module_is_the_loop_and_the_dispatch():
+    """Issue 9's bound: autopilot.py stays at most 300 lines; the logic lives in the services,
+    the links and the FlightCore."""
+    lines = (ROOT / "ftc_autopilot" / "autopilot.py").read_text().count("\n")
+    assert lines <= 300, f"ftc_autopilot/autopilot.py has {lines} lines"
