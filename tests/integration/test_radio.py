@@ -133,11 +133,16 @@ def test_every_operation_succeeds_through_30_percent_loss_each_way():
 @pytest.mark.slow
 def test_mavsdk_mission_upload_and_download_through_10_percent_loss(tmp_path):
     """MAVSDK's own mission transfer (its retries, its timeouts) through the impairment
-    proxy at 10 % loss each way: the plan goes up and comes back item for item. At 20 %
-    (the issue's figure) MAVSDK's own per-step retry limit failed one upload in about seven
-    full-suite runs (TIMEOUT from upload_mission), so 20 % is not claimed."""
+    proxy at 10 % loss each way: the plan goes up and comes back item for item.
+
+    MAVSDK gives a transfer up after a fixed number of retries of one step; at 10 % loss
+    each way that still happens now and then (TIMEOUT from upload_mission: once in three
+    fresh-clone runs of the suite, in the stop that measured it). An app then sends the plan again, and
+    so does this test, up to three transfers: the vehicle must survive an abandoned
+    transfer and take the next one whole. At 20 % (the issue's figure) one upload in about
+    seven failed outright, so 20 % is not claimed."""
     from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.mission import Mission, MissionItem
+    from mavsdk.plugins.mission import Mission, MissionError, MissionItem
 
     from ftc_sitl.radio import HOME
     from ftc_core import frames as fr
@@ -157,7 +162,13 @@ def test_mavsdk_mission_upload_and_download_through_10_percent_loss(tmp_path):
             lat, lon, _ = fr.enu_to_geodetic((0.5 * k, 0.2 * k, 2.0), HOME)
             plan.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=2.0,
                                     speed_m_s=1.0, is_fly_through=True))
-        mavsdk_round_trip(Mission(system), plan)
+        for attempt in range(3):
+            try:
+                mavsdk_round_trip(Mission(system), plan)
+                break
+            except MissionError as exc:
+                if "TIMEOUT" not in str(exc) or attempt == 2:
+                    raise
         assert _until(lambda: proxy.tally_up.dropped > 0 and proxy.tally_down.dropped > 0, 1.0)
     finally:
         sdk.destroy()
