@@ -45,13 +45,17 @@ class DelayPredictor:
         self.t_w: float | None = None  # the time self.w is for
         self.k_lag = math.exp(-dt_s / p.tau_m) if p.tau_m > 0.0 else 0.0
         self.rtts: collections.deque[float] = collections.deque(maxlen=15)
+        self.slow = 0  # round trips of 1 s or more since the link came up
         self.ticks = 0  # the horizon d in use
 
     # -- horizon ----------------------------------------------------------------------------
     def add_rtt(self, rtt_s: float) -> None:
-        """One measured round trip of the HIL link (s)."""
+        """One measured round trip of the HIL link (s); one of 1 s or more is not a delay to
+        compensate but a lost link, counted in `slow`."""
         if math.isfinite(rtt_s) and 0.0 <= rtt_s < 1.0:
             self.rtts.append(rtt_s)
+        else:
+            self.slow += 1
 
     def needed_ticks(self) -> int | None:
         """The playout delay that covers the link: the slowest recent round trip, rounded up,

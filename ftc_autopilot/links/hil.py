@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import time
 from dataclasses import dataclass
 
-from ftc_autopilot.control.predictor import DelayPredictor
+from ftc_autopilot.control.predictor import MIN_SAMPLES, DelayPredictor
 from ftc_autopilot.services.out import Addr
 from ftc_core import frames as fr
 from ftc_core import simparams
@@ -74,6 +74,7 @@ class HilLink:
             self.sock = s
             self.last_state_us = None  # a (re)started simulator counts time from zero
             self.pred.rtts.clear()  # a new link: its round trip is measured anew
+            self.pred.slow = 0
             self._sync_prev, self.sim_speed = None, 1.0
             self.confirmed.clear()
             self.connected_wall = time.monotonic()
@@ -121,7 +122,10 @@ class HilLink:
         if compensate and self.values.get("SIM_LOCKSTEP", 1.0) < 0.5:
             need = self.pred.needed_ticks()  # real time: fly only with the delay known
             if need is None:
-                return "retry: measuring the simulator link"
+                # (fits a STATUSTEXT after "Arming denied: ": what the measurement has so far)
+                slow = min(self.pred.slow, 999)
+                return (f"retry: link measured {len(self.pred.rtts)}/{MIN_SAMPLES}"
+                        + (f", {slow} >1s" if slow else ""))
             if need > self.delay_ticks:
                 return "retry: setting the playout delay"
         return ""

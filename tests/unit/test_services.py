@@ -344,3 +344,22 @@ def test_sys_status_says_what_is_sent_and_what_is_flown_on():
     hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
     hil.decoded_ids |= gazebo
     assert "sensors only, no ODOMETRY/HIL_STATE" in hil.no_state_reason("ODOMETRY")
+
+
+def test_arming_over_a_real_time_link_says_how_far_the_measurement_is():
+    """A real-time simulator: arming waits for five round trips under 1 s, and the refusal
+    says how many there are and how many were too slow to count."""
+    hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
+    hil.values["SIM_LOCKSTEP"] = 0.0
+    hil.confirmed.add("SIM_LOCKSTEP")
+    assert hil.not_ready(100.0, True) == "retry: link measured 0/5"
+    for rtt in (0.03, 0.04, 1.5):
+        hil.pred.add_rtt(rtt)
+    assert hil.not_ready(100.0, True) == "retry: link measured 2/5, 1 >1s"
+    for rtt in (0.03, 0.03, 0.03):
+        hil.pred.add_rtt(rtt)
+    assert hil.not_ready(100.0, True) == "retry: setting the playout delay"
+    hil.pred.rtts.clear()
+    hil.pred.rtts.extend([0.03] * 4)
+    hil.pred.slow = 5000
+    assert len("Arming denied: " + hil.not_ready(100.0, True)) <= 50  # one STATUSTEXT
