@@ -58,6 +58,10 @@ class ImpairProxy:
         self.port = self.srv.getsockname()[1]
         ctx = multiprocessing.get_context("fork")
         self._dropped, self._passed = ctx.Value("q", 0), ctx.Value("q", 0)
+        # per direction (0: autopilot to simulator, 1: back): frames passed on, and bytes
+        # held that do not start a MAVLink 2 frame (a parse that can never go on)
+        self.frames = ctx.Array("q", 2)
+        self.stuck = ctx.Array("q", 2)
         self.stop = False
         # its own process: in the runner's, the ground station's parsing held the GIL for
         # milliseconds and the proxy itself became the latency under test
@@ -72,6 +76,10 @@ class ImpairProxy:
     @property
     def passed(self) -> int:
         return int(self._passed.value)
+
+    def describe(self) -> str:
+        return (f"proxy: frames up {self.frames[0]} down {self.frames[1]}, unparsable bytes "
+                f"up {self.stuck[0]} down {self.stuck[1]}")
 
     def close(self) -> None:
         if self.proc.is_alive():
@@ -111,9 +119,12 @@ class ImpairProxy:
                             self._dropped.value += 1
                             continue
                         self._passed.value += 1
+                        self.frames[0 if s is ap else 1] += 1
                         t = time.monotonic() + self.delay + self.rng.uniform(0.0, self.jitter)
                         heapq.heappush(queue, (t, next(seq), other[s], frame))
                     bufs[s] = buf[i:]
+                    if bufs[s][:1] not in (b"", b"\xfd"):
+                        self.stuck[0 if s is ap else 1] = len(bufs[s])
         except OSError:
             return
         finally:
@@ -148,7 +159,9 @@ def fly(loss: float, delay_s: float, duration: float, seed: int) -> dict:
                "cause": m.crash_cause,
                "playout": int(float(sets[-1].split("=")[1])) if sets else 0}
     except Exception as exc:  # a flight that could not complete is a result, not a crash here
-        out = {"crashed": True, "rmse": float("nan"), "max": float("nan"), "cause": str(exc)}
+        said = "; ".join(p.describe() for p in proxies)  # what the link did meanwhile
+        out = {"crashed": True, "rmse": float("nan"), "max": float("nan"),
+               "cause": f"{exc} ({said})"}
     finally:
         for p in proxies:
             p.close()
