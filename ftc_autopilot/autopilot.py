@@ -69,6 +69,10 @@ class Autopilot:
         self.missions.store = self.core.mission
         self.signing = SigningService(self.gcs_codec, opts.signing_key, opts.signing_key_file)
         self.failsafes = Failsafes(self.core)
+        self._hil_handlers: dict[str, Callable[[mavlink.MAVLink_message], object]] = {  # once
+            self.state_type: self._on_state, "PARAM_VALUE": self.params.on_sim_value,
+            "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self._on_timesync,
+            "STATUSTEXT": self._relay_text, "HIL_GPS": self._home_from_gps}
         self.hil_lost = False
         self.last_state_wall: float | None = None
         links = [GcsLink("GCS", opts.gcs_bind, opts.gcs_target, "--gcs-bind")]
@@ -127,11 +131,7 @@ class Autopilot:
 
     def on_hil(self, msg: mavlink.MAVLink_message) -> None:
         t = msg.get_type()
-        handler: Callable[[mavlink.MAVLink_message], object] | None = {
-            self.state_type: self._on_state, "PARAM_VALUE": self.params.on_sim_value,
-            "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self._on_timesync,
-            "STATUSTEXT": self._relay_text, "HIL_GPS": self._home_from_gps,
-        }.get(t)
+        handler = self._hil_handlers.get(t)
         if handler is not None:
             out = handler(msg)
             if isinstance(out, list):
