@@ -39,7 +39,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", choices=CONTROLLERS, default="mpso_rbf",
                     help="initial FTC_CTRL")
     ap.add_argument("--shapes", default="tuned", help="RBF shapes: tuned, grid or a YAML path")
-    ap.add_argument("--state-source", choices=("odometry", "hil_state"), default="odometry")
+    ap.add_argument("--state-source", choices=("ekf", "odometry", "hil_state"), default="ekf",
+                    help="ekf: the estimator fusing whatever the simulator sends (IMU, GPS, "
+                         "baro, mag, vision ODOMETRY); odometry / hil_state: fly on that "
+                         "message as truth (the paper's assumption 1)")
     ap.add_argument("--home", default=None,
                     help="lat,lon,alt_amsl of home (default: from the simulator's first GPS "
                          "fix, as PX4; PX4's " + HOME_ARG + " until then)")

@@ -20,10 +20,11 @@ from collections.abc import Callable, Iterable, Sequence
 
 from ftc_autopilot.config import load_gains
 from ftc_autopilot.control.cascade import CONTROLLERS
+from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.failsafe import Failsafes
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.links.gcs import GcsLink, GcsLinks
-from ftc_autopilot.links.hil import HilLink
+from ftc_autopilot.links.hil import EKF_INPUTS, STATE_MSG, HilLink, unread_ids
 from ftc_autopilot.options import AutopilotOptions, Counters
 from ftc_autopilot.params import ParamTable, definitions
 from ftc_autopilot.services.commands import CommandService, ack
@@ -48,19 +49,14 @@ class Autopilot:
         table = ParamTable(definitions(load_gains()[0]))
         table.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.core = FlightCore(params, table, shapes=opts.shapes, home_geo=opts.home)
-        state_id = (M.MAVLINK_MSG_ID_ODOMETRY if opts.state_source == "odometry"
-                    else M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
-        unused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
-                  M.MAVLINK_MSG_ID_ODOMETRY} - {state_id}
-        if not opts.home_from_sim:
-            unused.add(M.MAVLINK_MSG_ID_HIL_GPS)
-        self.state_type = "ODOMETRY" if opts.state_source == "odometry" else "HIL_STATE_QUATERNION"
-        self.hil = HilLink(opts.hil, Codec(opts.sysid, opts.compid, frozenset(unused)),
-                           self.core.pred)
+        self.state_type = STATE_MSG[opts.state_source]
+        self.state_id = getattr(M, f"MAVLINK_MSG_ID_{self.state_type}")
+        self.ekf = HilEstimator() if opts.state_source == "ekf" else None
+        self.hil = HilLink(opts.hil, Codec(opts.sysid, opts.compid, unread_ids(
+            opts.state_source, opts.home_from_sim)), self.core.pred)
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         self.counters = Counters()
         now = time.monotonic
-        self.state_id = state_id
         self.telemetry = TelemetryService(self.core, self._sensors,
                                           lambda: sum(self.counters.ignored.values()))
         self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready, now)
@@ -73,16 +69,15 @@ class Autopilot:
             self.state_type: self._on_state, "PARAM_VALUE": self.params.on_sim_value,
             "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self._on_timesync,
             "STATUSTEXT": self._relay_text, "HIL_GPS": self._home_from_gps}
+        if self.ekf is not None:
+            self._hil_handlers["ODOMETRY"] = self.ekf.on_odometry
+            self.hil.on_connect = self.ekf.reset
+            self.telemetry.estimator = self.ekf
+        self._tick_due: float | None = None  # an IMU sample came: tick once the bytes are read
         self.hil_lost = False
         self.last_state_wall: float | None = None
-        links = [GcsLink("GCS", opts.gcs_bind, opts.gcs_target, "--gcs-bind")]
-        if opts.api_target is not None:
-            try:
-                links.append(GcsLink("API", opts.api_bind, opts.api_target, "--api-bind"))
-            except OSError:
-                links[0].close()
-                raise
-        self.links = GcsLinks(links)
+        self.links = GcsLinks.open((opts.gcs_bind, opts.gcs_target), None if opts.api_target
+                                   is None else (opts.api_bind, opts.api_target))
         self.stop = False
         self._last_checks = 0.0
 
@@ -108,13 +103,15 @@ class Autopilot:
     def not_ready(self) -> str:
         if not self.hil.up or self.hil_lost:
             return "no simulator state"
-        if self.core.x is None:
+        if self.core.x is None and (self.ekf is None or self.ekf.t_s is None):
             return self.hil.no_state_reason(self.state_type)
-        return self.hil.not_ready(time.monotonic(), self._compensate())
+        ekf = self.ekf.not_ready() if self.ekf is not None else ""
+        return ekf or self.hil.not_ready(time.monotonic(), self._compensate())
 
     def _sensors(self) -> tuple[int, int, int]:
         up = self.hil.up and not self.hil_lost
-        return TelemetryService.sensor_masks(self.hil.seen_ids, self.state_id, up)
+        used = ({self.state_id} if self.ekf is None else self.hil.seen_ids & EKF_INPUTS)
+        return TelemetryService.sensor_masks(self.hil.seen_ids, used, up, not self.not_ready())
 
     def _compensate(self) -> bool:
         return self.core.params.values["FTC_DLY_COMP"] >= 0.5
@@ -140,12 +137,17 @@ class Autopilot:
             self.counters.bump(f"hil:{t}")
 
     def _on_state(self, msg: mavlink.MAVLink_message) -> None:
-        x, verdict = self.hil.accept_state(msg, self.state_type, self.o.home)
+        """The state message (a truth source) or HIL_SENSOR (the estimator's tick)."""
+        imu = self.ekf is not None and msg.get_type() == "HIL_SENSOR"
+        x, verdict = ((None, self.hil.accept_time(msg.time_usec)) if imu
+                      else self.hil.accept_state(msg, self.state_type, self.o.home))
         if verdict == "resend":  # the simulator asks again: it is alive, same tick, same answer
             self.last_state_wall = time.monotonic()
             self.send([ToSim(self.hil.last_actuator)])  # type: ignore[arg-type]
         if verdict:
             self.counters.bump(verdict)
+        elif imu and self.ekf.on_sensor(msg, self.core.params.values):  # type: ignore[union-attr]
+            self._tick_due = msg.time_usec * 1e-6  # once the rest of the bundle is read
         elif x is not None:
             self.tick(msg.time_usec * 1e-6, x)
 
@@ -157,7 +159,10 @@ class Autopilot:
         self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
 
     def _home_from_gps(self, msg: mavlink.MAVLink_message) -> None:
-        home = self.hil.home_from_fix(msg, self.core.x) if self.o.home_from_sim else None
+        if self.ekf is not None:  # the local origin, as EKF2 sets it at the first fix
+            home = self.ekf.on_gps(msg)
+        else:
+            home = self.hil.home_from_fix(msg, self.core.x) if self.o.home_from_sim else None
         if home is not None:
             self.o.home = self.core.home_geo = home
             self.o.home_from_sim = False
@@ -168,7 +173,8 @@ class Autopilot:
         return out
 
     # -- the control tick -------------------------------------------------------------------------
-    def tick(self, t: float, x: Sequence[float]) -> None:
+    def tick(self, t: float, x: Sequence[float] | None) -> None:
+        """One control tick on the state x at t (None: no estimate yet, the motors stay off)."""
         now = self.last_state_wall = time.monotonic()
         if self.hil_lost and self.hil.up:
             self.hil_lost = False
@@ -177,6 +183,10 @@ class Autopilot:
         comp = self._compensate()
         sends = self.hil.timers(now, comp, self.core.armed)
         self.core.pred.ticks = self.hil.delay_ticks
+        if x is None:
+            self.send(ToSim(m) for m in [*sends, self.hil.actuator(t, (0.0,) * 4, False)])
+            self.send(self.telemetry.on_tick(t, now))
+            return
         rotors = self.core.step(t, x, predict=comp)
         # the playout request goes before the command it is to hold, as it always did
         self.send(ToSim(m) for m in [*sends, self.hil.actuator(t, rotors, self.core.armed)])
@@ -195,10 +205,8 @@ class Autopilot:
         if Failsafes.hil_stale(self.hil.realtime(), self.last_state_wall, now, to):
             self._hil_failsafe(f"no simulator state for {to:g} s")
         self.send(self.telemetry.on_wall(now))
-        self.send(self.params.on_timer(now))
-        self.send(self.commands.on_timer(now))
-        self.send(self.missions.on_timer(now))
-        self.send(self.signing.on_timer(now))
+        for service in (self.params, self.commands, self.missions, self.signing):
+            self.send(service.on_timer(now))
         for link in self.links:
             link.expire(now)
 
@@ -246,34 +254,24 @@ class Autopilot:
 
     # -- the loop ----------------------------------------------------------------------------------
     def _read_gcs(self, link: GcsLink) -> None:
-        for _ in range(64):
-            try:
-                data, addr = link.sock.recvfrom(65536)
-            except OSError:  # nothing more (or a refused earlier send reported here)
-                break
-            link.heard(addr, time.monotonic())
+        for data, addr in link.receive():
             for m in self.gcs_codec.feed_datagram(data):
                 self.on_gcs(m, addr)
 
     def _read_hil(self) -> bool:
         """False: the simulator closed the link."""
-        sock = self.hil.sock
-        assert sock is not None
-        try:
-            data = sock.recv(65536)
-        except (BlockingIOError, InterruptedError):
-            return True
-        except OSError:
-            data = b""
-        if not data:
+        msgs = self.hil.receive()
+        if msgs is None:
             self._hil_closed()
             return False
-        for m in self.hil.codec.feed(data):
-            self.hil.decoded_ids.add(m.get_msgId())
+        for m in msgs:
             try:
                 self.on_hil(m)
             except GCS_ERRORS:
                 self.counters.bump(f"hil_error:{m.get_type()}")
+        if self._tick_due is not None and self.ekf is not None:
+            t, self._tick_due = self._tick_due, None
+            self.tick(t, self.ekf.est.state12())
         return True
 
     def run(self, max_wall_s: float | None = None) -> int:

@@ -205,8 +205,10 @@ class FlightCore:
         """Arm, unless not_ready names what is missing (the pre-arm checks' verdict)."""
         if self.armed:
             return OK
-        if not_ready:
-            return M.MAV_RESULT_DENIED, f"Arming denied: {not_ready}"
+        if not_ready:  # "retry: ..." will pass by waiting: MAVLink's TEMPORARILY_REJECTED
+            res = M.MAV_RESULT_TEMPORARILY_REJECTED if not_ready.startswith("retry") \
+                else M.MAV_RESULT_DENIED
+            return res, f"Arming denied: {not_ready}"
         self.armed = True
         self.emergency = False
         self.build_controller()

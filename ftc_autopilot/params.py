@@ -51,6 +51,11 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_HIL_TO", 0.5, 0.05, 5.0, doc="simulator state timeout, s"),
         ParamDef("FTC_DLY_COMP", 1, 0, 1, True,
                  doc="loop-delay compensation: 0 off, 1 predict over the measured HIL delay"),
+        ParamDef("FTC_EKF_GPS_DLY", 120.0, 0.0, 300.0,
+                 doc="GPS measurement delay, ms (PX4's EKF2_GPS_DELAY; the built-in simulator's "
+                     "px4_gazebo GPS is 120 ms late)"),
+        ParamDef("FTC_EKF_EV_DLY", 0.0, 0.0, 300.0,
+                 doc="vision (ODOMETRY) delay, ms (PX4's EKF2_EV_DELAY; mocap preset: 10)"),
     ]
     for ch in CHANNELS:
         for field, tag in GAIN_TAG.items():

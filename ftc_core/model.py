@@ -191,22 +191,41 @@ def specific_force_body(x: Sequence[float], w: Sequence[float], p: VehicleParams
     the ground, the ground's reaction: at rest the reading is +g up whatever the motors do
     (an estimator aligning on the ground must not see free fall). Clipped to +-16 g.
     """
+    cphi, cth = math.cos(x[6]), math.cos(x[8])
+    m = cond.mass_kg
+    u1_m = applied_wrench(w, p, cond)[0] / m
+    # world drag and disturbance forces, per unit mass
+    fx, fy, fz = -p.kx * x[1] / m + d[0], -p.ky * x[3] / m + d[1], -p.kz * x[5] / m + d[2]
+    if on_ground:
+        # the ground pushes up as much as the vehicle does not (holding it at rest), never
+        # more: spinning up, the reading rises above g as soon as the thrust lifts it, while
+        # the contact has not let go yet (an estimator must see the take-off's acceleration)
+        fx, fy, fz = 0.0, 0.0, max(p.g, fz + cphi * cth * u1_m)
+        u1_m = 0.0
+    return world_to_body_clipped(x, (fx, fy, fz), u1_m)
+
+
+def specific_force_of_motion(x: Sequence[float], dv_enu: Sequence[float], dt_s: float,
+                             g: float) -> tuple[float, float, float]:
+    """What an integrating accelerometer reads over a step (m/s^2, body FLU, +-16 g): the
+    velocity change less gravity's, over the step. It holds everything the model did,
+    contacts included (a touchdown's stop is a spike, as a real IMU sees it; a reading
+    made from the forces alone would tell an estimator the vehicle kept descending)."""
+    return world_to_body_clipped(x, (dv_enu[0] / dt_s, dv_enu[1] / dt_s, dv_enu[2] / dt_s + g))
+
+
+def world_to_body_clipped(x: Sequence[float], f: Sequence[float], body_z: float = 0.0
+                          ) -> tuple[float, float, float]:
+    """R^T f (+ body_z along the body's z), each axis clipped to the accelerometer range."""
     phi, th, psi = x[6], x[8], x[10]
     cphi, sphi, cth, sth, cpsi, spsi = (
         math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi))
-    if on_ground:
-        fx, fy, fz, u1_m = 0.0, 0.0, p.g, 0.0  # resting: specific force = -gravity
-    else:
-        m = cond.mass_kg
-        u1_m = applied_wrench(w, p, cond)[0] / m
-        # world drag and disturbance forces, per unit mass
-        fx, fy, fz = -p.kx * x[1] / m + d[0], -p.ky * x[3] / m + d[1], -p.kz * x[5] / m + d[2]
-    # into the body frame (R^T f)
+    fx, fy, fz = f
     bx = cth * cpsi * fx + cth * spsi * fy - sth * fz
     by = ((sphi * sth * cpsi - cphi * spsi) * fx + (sphi * sth * spsi + cphi * cpsi) * fy
           + sphi * cth * fz)
     bz = ((cphi * sth * cpsi + sphi * spsi) * fx + (cphi * sth * spsi - sphi * cpsi) * fy
-          + cphi * cth * fz) + u1_m
+          + cphi * cth * fz) + body_z
     lim = ACCEL_RANGE_M_S2
     return (max(-lim, min(lim, bx)), max(-lim, min(lim, by)), max(-lim, min(lim, bz)))
 

@@ -181,19 +181,18 @@ class Gcs:
             raise GcsError(f"command {cmd} refused: {mavutil.mavlink.enums['MAV_RESULT'][res].name}")
 
     def arm(self, arm: bool = True, force: bool = False, retry_s: float = 5.0) -> None:
-        """Arm (or disarm); while the autopilot is still measuring a real-time simulator
-        link it denies arming with "retry: ...", and this retries for up to retry_s."""
+        """Arm (or disarm). An autopilot that is still getting ready (a real-time link being
+        measured, a simulator not heard yet, an estimator converging) answers
+        MAV_RESULT_TEMPORARILY_REJECTED, which MAVLink defines as "retrying later should
+        work": this retries for up to retry_s, then reports the autopilot's reason."""
         end = time.monotonic() + retry_s
         params = (1.0 if arm else 0.0, 21196.0 if force else 0.0)
-        while arm and time.monotonic() < end:
+        while True:
             mark = len(self.texts)
-            if self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, *params) == M.MAV_RESULT_ACCEPTED:
-                return
-            if self.text_since(mark, "denied: retry", timeout=0.3) is None:
+            res = self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, *params)
+            if res != M.MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() > end:
                 break
             time.sleep(0.2)
-        mark = len(self.texts)
-        res = self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, *params)
         if res != M.MAV_RESULT_ACCEPTED:
             why = self.reason_since(mark)  # the autopilot's reason, as a ground station shows it
             raise GcsError(f"{'arming' if arm else 'disarming'} refused "

@@ -321,14 +321,12 @@ class _Trial:
         attributable = own() if own is not None else True
         end = time.monotonic() + 10.0
         while True:
-            mark = len(self.gcs.texts)
             try:
                 result = self.gcs.command(cmd, *params, timeout=QGC_RETRY_S, retries=15)
             except GcsError:
                 return False  # never acknowledged: the ground station says it does not know
-            # "denied: retry ..." (real time, link still being measured): as an operator would
-            if (result != M.MAV_RESULT_DENIED or time.monotonic() > end
-                    or self.gcs.text_since(mark, "retry", 0.3) is None):
+            # not ready yet (a real-time link still being measured): as an operator would
+            if result != M.MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() > end:
                 break
             time.sleep(0.3)
         ok = result == M.MAV_RESULT_ACCEPTED

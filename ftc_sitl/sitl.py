@@ -35,6 +35,7 @@ from ftc_core.model import mixer
 from ftc_core.faults import Event
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.vehicle import load_profile
+from sim_vehicle.sensors import MocapNoise
 
 M = mavlink
 HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
@@ -292,19 +293,28 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
 
 def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = False,
              verbose: bool = False, hil_via: Callable[[int], int] | None = None,
-             shapes: str = "tuned", speed: float | None = None) -> FlightLog:
-    """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set)."""
+             shapes: str = "tuned", speed: float | None = None,
+             state_source: str | None = None) -> FlightLog:
+    """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set).
+
+    The autopilot flies on truth (ODOMETRY) with the `ideal` sensors, the paper's
+    assumption 1 and its reproduction, and on its estimator with any other preset; the
+    vision latency of `mocap` is set as a lab sets EKF2_EV_DELAY to its measured one."""
+    source = state_source or ("odometry" if sc.sensors == "ideal" else "ekf")
     workdir.mkdir(parents=True, exist_ok=True)
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))
     rec = FlightRecord()
     gcs.on_message = rec.on_message
     procs = Processes(workdir, sc.vehicle, controller, seed=sc.seed, realtime=realtime,
                       verbose=verbose, hil_via=hil_via, speed=speed,
-                      extra_ap_args=[] if shapes == "tuned" else ["--shapes", shapes],
+                      extra_ap_args=["--state-source", source]
+                      + ([] if shapes == "tuned" else ["--shapes", shapes]),
                       extra_sim_args=["--sensors", sc.sensors])
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
+        if source == "ekf" and sc.sensors == "mocap":
+            gcs.param_set("FTC_EKF_EV_DLY", MocapNoise().latency_s * 1e3)
         fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:
         procs.stop()

@@ -1,7 +1,8 @@
 """Sensor models: what the simulator sends each tick, per preset (SPEC 8), seeded.
 
-- `ideal`: truth, as before (HIL_SENSOR, HIL_GPS at 10 Hz, HIL_STATE_QUATERNION, ODOMETRY);
-  the paper's assumption 1 and its reproduction.
+- `ideal`: truth (HIL_SENSOR, HIL_GPS at 10 Hz, HIL_STATE_QUATERNION, ODOMETRY); the
+  paper's assumption 1 and its reproduction. Its GPS is noiseless but 120 ms late, as every
+  GPS here and PX4's Gazebo one (an estimator configured for one preset is right for all).
 - `mocap`: HIL_SENSOR with PX4's Gazebo IMU noise, and motion-capture ODOMETRY with 1 mm,
   0.1 deg and 1 cm/s (1 sigma) of noise, 10 ms old; nothing else.
 - `px4_gazebo`: HIL_SENSOR (IMU noise with Gauss-Markov and turn-on biases, mag, baro) every
@@ -26,6 +27,7 @@ from ftc_core.mavlink.hil import due, state_messages
 
 PRESETS = ("ideal", "mocap", "px4_gazebo")
 GYRO_RANGE_RAD_S = math.radians(2000.0)
+GPS_DELAY_S = 0.120  # PX4's Gazebo GPS plugin (and EKF2_GPS_DELAY's default, 110 ms, near it)
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,7 +80,7 @@ class Sensors:
         if preset != "ideal":
             self.gyro_bias = GaussMarkov(rng, imu.gyro_walk, imu.gyro_tau_s, self.dt, imu.gyro_turn_on)
             self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, self.dt, imu.acc_turn_on)
-        delay = mocap.latency_s if preset == "mocap" else 0.120
+        delay = mocap.latency_s if preset == "mocap" else GPS_DELAY_S
         self.delay_ticks = delay * ctrl_hz  # may be fractional: interpolated
         self.past: collections.deque[tuple[list[float], int]] = collections.deque(
             maxlen=int(math.ceil(self.delay_ticks)) + 2)
@@ -86,9 +88,13 @@ class Sensors:
     def messages(self, x: Sequence[float], acc_flu: Sequence[float], t_us: int,
                  home: Sequence[float], tick: int) -> list[mavlink.MAVLink_message]:
         with_gps = due(tick, self.ctrl_hz, 10.0)
-        if self.preset == "ideal":
-            return state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, with_gps)
         self.past.append((list(x), t_us))
+        if self.preset == "ideal":  # truth; the GPS, as every GPS here, 120 ms late
+            out = state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, False)
+            if with_gps:
+                gps = state_messages(self._delayed(), acc_flu, t_us, home, tick, self.ctrl_hz, True)
+                out.insert(1, gps[1])  # after HIL_SENSOR, as state_messages orders them
+            return out
         acc_noisy, rates_noisy = self._imu(x, acc_flu)
         out = [m for m in state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False)
                if m.get_type() == "HIL_SENSOR"]

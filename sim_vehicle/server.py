@@ -27,7 +27,6 @@ from ftc_core import simparams
 from ftc_core.defaults import HOME_GEO
 from ftc_core.faults import MOTOR_FAILURE_NAME, inject_refusal
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
-from ftc_core.model import specific_force_body
 
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.vehicle import VehicleParams
@@ -229,8 +228,7 @@ class SimServer:
             self._send(conn, self._last_bundle)
             return
         sim = self.sim
-        acc = specific_force_body(sim.x, sim.x[12:16], self.p, sim._cond, sim.disturbance,
-                                  sim.on_ground)
+        acc = sim.specific_force()
         t_us = int(round(self.tick * self.dt * 1e6))
         self._tick_us = t_us
         msgs = self.sensors.messages(sim.x[:12], acc, t_us, self.o.home, self.tick)

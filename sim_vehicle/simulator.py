@@ -14,7 +14,7 @@ import numpy as np
 from sim_vehicle.disturbances import Gust
 from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE,
                             Disturbance, applied_wrench, ground_and_crash, lag_factors, make_rhs,
-                            substep)
+                            specific_force_body, specific_force_of_motion, substep)
 from ftc_core.faults import FaultState
 from ftc_core.vehicle import VehicleParams
 
@@ -51,7 +51,18 @@ class Simulator:
         x[12:16] = [w0] * 4
         self.x = x
         self._w_cmd = [w0] * 4
+        # the last step's velocity change (the accelerometer integrates it); none yet
+        self.dv_enu: tuple[float, float, float] | None = None
+        self.dv_dt_s = 0.0
         self.on_ground = not init.airborne and init.pos_enu_m[2] <= 0.0
+
+    def specific_force(self) -> tuple[float, float, float]:
+        """The accelerometer's reading now (m/s^2, body FLU): over the last step, what it
+        did to the velocity less gravity (contacts included); before any step, the forces."""
+        if self.dv_enu is not None and self.dv_dt_s > 0.0:
+            return specific_force_of_motion(self.x, self.dv_enu, self.dv_dt_s, self.params.g)
+        return specific_force_body(self.x, self.x[12:16], self.params, self._cond,
+                                   self.disturbance, self.on_ground)
 
     # -- faults -------------------------------------------------------------------------
     def set_faults(self, fs: FaultState) -> None:
@@ -89,6 +100,7 @@ class Simulator:
         lag = lag_factors(h, p.tau_m)
         gust = self.faults.gust
         rhs = make_rhs(p, cond, NO_DISTURBANCE)
+        v0 = (self.x[1], self.x[3], self.x[5])
         for _ in range(n):
             if gust:
                 self.disturbance = self.gust.sample(self.t_s)
@@ -98,6 +110,8 @@ class Simulator:
             self._ground_and_crash()
             if self.crash is not None:
                 return
+        self.dv_enu = (self.x[1] - v0[0], self.x[3] - v0[1], self.x[5] - v0[2])
+        self.dv_dt_s = dt_s
 
     def _ground_and_crash(self) -> None:
         crash, on_ground = ground_and_crash(self.x, self.t_s)

@@ -11,6 +11,7 @@ other clients talk to the vehicle from their own ports.
 from __future__ import annotations
 
 import socket
+import time
 
 Addr = tuple[str, int]
 PEER_TIMEOUT_S = 10.0  # a peer silent this long (no heartbeat, nothing) is dropped
@@ -50,6 +51,18 @@ class GcsLink:
     def heard(self, addr: Addr, now_s: float) -> None:
         self.peers[addr] = now_s
 
+    def receive(self, max_datagrams: int = 64) -> list[tuple[bytes, Addr]]:
+        """The datagrams waiting (at most max_datagrams), each sender heard."""
+        out = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except OSError:  # nothing more (or a refused earlier send reported here)
+                break
+            self.heard(addr, time.monotonic())
+            out.append((data, addr))
+        return out
+
     def expire(self, now_s: float) -> None:
         for addr, seen in list(self.peers.items()):
             if now_s - seen > PEER_TIMEOUT_S:
@@ -83,6 +96,18 @@ class GcsLinks:
     def __init__(self, links: list[GcsLink]) -> None:
         self.links = links
         self._batch: list[bytes] | None = None
+
+    @classmethod
+    def open(cls, gcs: tuple[Addr, Addr | None], api: tuple[Addr, Addr | None] | None) -> GcsLinks:
+        """PX4's two instances: (bind, target) of the GCS one and of the API one (None: off)."""
+        links = [GcsLink("GCS", gcs[0], gcs[1], "--gcs-bind")]
+        if api is not None:
+            try:
+                links.append(GcsLink("API", api[0], api[1], "--api-bind"))
+            except OSError:
+                links[0].close()
+                raise
+        return cls(links)
 
     def __iter__(self):  # noqa: ANN204
         return iter(self.links)

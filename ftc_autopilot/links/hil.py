@@ -13,7 +13,7 @@ deadlines); callers pass `now` in.
 from __future__ import annotations
 
 import socket
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import time
 from dataclasses import dataclass
 
@@ -42,6 +42,25 @@ class Pending:
     params: tuple[float, ...] = ()
 
 
+STATE_MSG = {"odometry": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION", "ekf": "HIL_SENSOR"}
+EKF_INPUTS = frozenset({M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
+                        M.MAVLINK_MSG_ID_ODOMETRY})
+
+
+def unread_ids(state_source: str, home_from_sim: bool) -> frozenset[int]:
+    """The simulator's messages a state source never reads (split off undecoded): the
+    estimator fuses all but HIL_STATE_QUATERNION; a truth source reads its own message (and
+    HIL_GPS for home, unless home was given)."""
+    if state_source == "ekf":
+        return frozenset({M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION})
+    state_id = getattr(M, f"MAVLINK_MSG_ID_{STATE_MSG[state_source]}")
+    unused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
+              M.MAVLINK_MSG_ID_ODOMETRY} - {state_id}
+    if not home_from_sim:
+        unused.add(M.MAVLINK_MSG_ID_HIL_GPS)
+    return frozenset(unused)
+
+
 class HilLink:
     def __init__(self, endpoint: tuple[str, int], codec: Codec, pred: DelayPredictor) -> None:
         self.endpoint, self.codec, self.pred = endpoint, codec, pred
@@ -59,6 +78,7 @@ class HilLink:
         self.next_timesync_wall = 0.0
         self.next_playout_wall = 0.0
         self.decoded_ids: set[int] = set()  # message ids received and decoded
+        self.on_connect: Callable[[], None] | None = None
 
     # -- the connection -------------------------------------------------------------------------
     def connect(self, timeout_s: float, stop: object = None) -> bool:
@@ -82,8 +102,25 @@ class HilLink:
             self.decoded_ids.clear()  # and says anew what it sends
             self.codec.skipped_ids.clear()
             self.send(M.MAVLink_param_request_list_message(0, 0))
+            if self.on_connect is not None:
+                self.on_connect()  # (the estimator aligns anew on a new simulator)
             return True
         return False
+
+    def receive(self) -> list[mavlink.MAVLink_message] | None:
+        """What has arrived, decoded; None when the simulator closed the link."""
+        assert self.sock is not None
+        try:
+            data = self.sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return []
+        except OSError:
+            data = b""
+        if not data:
+            return None
+        msgs = self.codec.feed(data)
+        self.decoded_ids.update(m.get_msgId() for m in msgs)
+        return msgs
 
     def close(self) -> None:
         if self.sock is not None:
@@ -145,6 +182,8 @@ class HilLink:
         if state_type == "ODOMETRY" and M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION in seen \
                 and M.MAVLINK_MSG_ID_ODOMETRY not in seen:
             return "no ODOMETRY: try --state-source hil_state"
+        if not seen:  # connected, nothing heard yet: a simulator starting up
+            return "retry: no simulator state yet"
         return "no simulator state"
 
     def on_param_value(self, msg: mavlink.MAVLink_message) -> tuple[str, Addr] | None:
@@ -203,17 +242,28 @@ class HilLink:
         for the answer to a tick already answered: it or our answer was lost on the way),
         "state_out_of_time" (stale, duplicated or a bogus jump), "bad_state" (not the
         simulator's: it checks its own state; the real one of this tick still comes)."""
-        t_us, last = msg.time_usec, self.last_state_us
-        if t_us == last and self.last_actuator is not None:
-            return None, "resend"
-        if last is not None and not last < t_us <= last + 10_000_000:
-            return None, "state_out_of_time"
+        verdict = self.accept_time(msg.time_usec, commit=False)
+        if verdict:
+            return None, verdict
         try:
             x = x12_from_odometry(msg) if kind == "ODOMETRY" else x12_from_hil_state(msg, home)
         except StateError:
             return None, "bad_state"
-        self.last_state_us = t_us
+        self.last_state_us = msg.time_usec
         return x, ""
+
+    def accept_time(self, t_us: int, commit: bool = True) -> str:
+        """Whether a state (or IMU sample) stamped t_us is this link's next tick: "" yes,
+        "resend" the simulator asks again for a tick already answered, "state_out_of_time"
+        stale, duplicated or a bogus jump."""
+        last = self.last_state_us
+        if t_us == last and self.last_actuator is not None:
+            return "resend"
+        if last is not None and not last < t_us <= last + 10_000_000:
+            return "state_out_of_time"
+        if commit:
+            self.last_state_us = t_us
+        return ""
 
     def home_from_fix(self, msg: mavlink.MAVLink_message, x: Sequence[float] | None
                       ) -> tuple[float, float, float] | None:

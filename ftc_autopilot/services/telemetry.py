@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.services.out import Addr, Out, Reply
 from ftc_core import frames as fr
@@ -20,6 +21,7 @@ DEFAULT_INTERVALS_S = {
     "ATTITUDE": 0.02, "LOCAL_POSITION_NED": 0.02, "POSITION_TARGET_LOCAL_NED": 0.02,
     "GLOBAL_POSITION_INT": 0.1, "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0,
     "MISSION_CURRENT": 1.0, "NAMED_VALUE_FLOAT": 0.1, "SYSTEM_TIME": 1.0,
+    "ESTIMATOR_STATUS": 0.1,
 }
 MSG_IDS = {name: getattr(M, f"MAVLINK_MSG_ID_{name}") for name in
            [*DEFAULT_INTERVALS_S, "HEARTBEAT", "AUTOPILOT_VERSION", "HOME_POSITION"]}
@@ -48,6 +50,7 @@ class TelemetryService:
         self.next_due: dict[str, float] = {k: 0.0 for k in self.intervals}
         self.next_hb_sim = 0.0
         self.next_hb_wall = 0.0
+        self.estimator: HilEstimator | None = None  # flying on the estimate: its status too
 
     @property
     def time_boot_ms(self) -> int:
@@ -72,16 +75,23 @@ class TelemetryService:
                                                   self.errors() & 0xFFFF, 0, 0, 0, 0))
 
     @staticmethod
-    def sensor_masks(seen_ids: set[int], used_id: int, link_ok: bool) -> tuple[int, int, int]:
+    def sensor_masks(seen_ids: set[int], used_ids: set[int], link_ok: bool,
+                     prearm_ok: bool = False) -> tuple[int, int, int]:
         """What SYS_STATUS says, truthfully: present what the simulator sends, enabled what
-        the controller flies on (the state source) and the motor outputs, healthy what is
-        enabled and arriving over a live link."""
-        motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-        present = motors
+        the controller flies on (the state source, or what the estimator fuses) and the motor
+        outputs, healthy what is enabled and arriving over a live link; and, as PX4, the
+        pre-arm checks' verdict in MAV_SYS_STATUS_PREARM_CHECK (QGC's "Ready to fly",
+        MAVSDK's health.is_armable)."""
+        motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_PREARM_CHECK
+        present = enabled = motors
         for mid in seen_ids:
             present |= SENSOR_BITS.get(mid, 0)
-        enabled = motors | SENSOR_BITS[used_id]
-        return present, enabled, (enabled & present) if link_ok else 0
+        for mid in used_ids:
+            enabled |= SENSOR_BITS.get(mid, 0)
+        health = (enabled & present) if link_ok else 0
+        if not prearm_ok:
+            health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
+        return present, enabled, health
 
     def on_wall(self, now: float) -> list[Out]:
         """Heartbeat and SYS_STATUS at 1 Hz of wall time when no tick has sent them (the
@@ -155,8 +165,17 @@ class TelemetryService:
     def _system_time(self, x: list[float]) -> list[mavlink.MAVLink_message]:
         return [M.MAVLink_system_time_message(0, self.time_boot_ms)]
 
+    def _estimator_status(self, x: list[float]) -> list[mavlink.MAVLink_message]:
+        if self.estimator is None:
+            return []
+        return [self.estimator.status_message(int(round(self.core.t_s * 1e6)))]
+
     def _named_value_float(self, x: list[float]) -> list[mavlink.MAVLink_message]:
         out = []
+        if self.estimator is not None:  # the innovations (m, m/s, rad) and bias magnitudes
+            for key, val in self.estimator.innovations().items():
+                out.append(M.MAVLink_named_value_float_message(self.time_boot_ms,
+                                                               key.encode(), val))
         for cname, ch in self.core.ctl.ch.items():
             tag = TAGS[cname]
             eff = ch.g_hat / ch.g_nom if ch.g_nom else 1.0

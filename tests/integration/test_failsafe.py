@@ -147,130 +147,148 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
     assert alt.max() > 1.9 and abs(alt[-1] - 1.5) < 0.05  # the second flight flew
 
 
-def test_a_plain_px4_simulator_that_stalls_a_tick_is_waited_for(tmp_path):
-    """A minimal PX4-style HIL simulator written here: HIL_SENSOR, HIL_GPS, ODOMETRY out,
-    HIL_ACTUATOR_CONTROLS in, lockstep, no answer to any PARAM request (PX4's simulators
-    answer none) and one tick, mid-climb, that takes 1 s of wall time. The autopilot arms
-    without the SIM_* extension, takes off and lands, and never cuts the motors: in lockstep
-    it waits for its simulator, as PX4 does."""
-    import threading
+def plain_px4_simulator(srv: socket.socket, seen: dict, stop_flag, kinds: tuple[str, ...],  # noqa: ANN001
+                        stall_at_m: float | None = None, gps_delay_ticks: int = 0) -> None:
+    """A minimal PX4-style HIL simulator written here (not sim_vehicle's server): the
+    message kinds given out every tick (HIL_GPS at 10 Hz, gps_delay_ticks old, as PX4's
+    Gazebo GPS plugin), HIL_ACTUATOR_CONTROLS in, lockstep, no answer to any PARAM request
+    or TIMESYNC (PX4's simulators answer none); one tick at stall_at_m takes 1 s of wall."""
+    import collections
     import time
 
-    from ftc_core.model import specific_force_body
-    from ftc_core.mavlink.hil import state_messages
     from ftc_core.mavlink.codec import Codec
+    from ftc_core.mavlink.hil import state_messages
     from ftc_core.vehicle import load_profile
     from sim_vehicle.simulator import InitialState, Simulator
+
+    home = (47.397742, 8.545594, 488.0)
+    p = load_profile("quad_tw5")
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 0.0), 0.0, False))
+    past: collections.deque = collections.deque(maxlen=gps_delay_ticks + 1)
+    conn, _ = srv.accept()
+    codec, dt, tick = Codec(1, 51), 0.004, 0
+    with conn:
+        conn.settimeout(30)
+        while not stop_flag.is_set() and tick < 250 * 120:
+            t_us = tick * 4000
+            acc = sim.specific_force()
+            past.append(list(sim.x[:12]))
+            msgs = [m for m in state_messages(sim.x[:12], acc, t_us, home, tick, 250.0, False)
+                    if m.get_type() in kinds]
+            if "HIL_GPS" in kinds and tick % 25 == 0:
+                msgs += [m for m in state_messages(past[0], acc, t_us, home, tick, 250.0, True)
+                         if m.get_type() == "HIL_GPS"]
+            if stall_at_m is not None and not seen["stalled"] and sim.x[4] > stall_at_m:
+                seen["stalled"] = True
+                time.sleep(1.0)  # one slow tick
+            conn.sendall(b"".join(codec.pack(m) for m in msgs))
+            cmd = None
+            while cmd is None:
+                try:
+                    data = conn.recv(65536)
+                except OSError:
+                    return
+                if not data:
+                    return
+                for m in codec.feed(data):
+                    if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
+                        armed = bool(m.mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+                        cmd = list(m.controls[:4]) if armed else [0.0] * 4
+                        if seen["z_max"] > 0.5 and max(cmd) == 0.0 and sim.x[4] > 0.3:
+                            seen["cut"] = True  # motors off in the air
+                    elif m.get_type() != "HIL_ACTUATOR_CONTROLS":
+                        seen["ignored"].add(m.get_type())  # PARAM_*, TIMESYNC: no answer
+            sim.step(cmd, dt)
+            seen["z_max"] = max(seen["z_max"], float(sim.x[4]))
+            seen["z"] = float(sim.x[4])
+            tick += 1
+
+
+def start_plain_px4(kinds: tuple[str, ...], ap_args: tuple[str, ...] = (),
+                    stall_at_m: float | None = None, gps_delay_ticks: int = 0):  # noqa: ANN201
+    """plain_px4_simulator in a thread and ftc-autopilot against it; returns what the
+    simulator sees, the ground station, and a function that ends both."""
+    import threading
 
     srv = socket.socket()
     srv.bind(("127.0.0.1", 0))
     srv.listen(1)
     srv.settimeout(30)
-    seen = {"z_max": 0.0, "stalled": False, "ignored": set(), "cut": False}
+    seen = {"z_max": 0.0, "z": 0.0, "stalled": False, "ignored": set(), "cut": False,
+            "z_hold": []}
     stop_flag = threading.Event()
-
-    def simulate() -> None:
-        p = load_profile("quad_tw5")
-        sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 0.0), 0.0, False))
-        conn, _ = srv.accept()
-        codec, dt, tick = Codec(1, 51), 0.004, 0
-        with conn:
-            conn.settimeout(30)
-            while not stop_flag.is_set() and tick < 250 * 120:
-                t_us = tick * 4000
-                acc = specific_force_body(sim.x, sim.x[12:16], p, sim._cond)
-                msgs = [m for m in state_messages(sim.x[:12], acc, t_us, (47.397742, 8.545594, 488.0),
-                                                  tick, 250.0, tick % 25 == 0)
-                        if m.get_type() != "HIL_STATE_QUATERNION"]
-                if not seen["stalled"] and sim.x[4] > 0.8:
-                    seen["stalled"] = True
-                    time.sleep(1.0)  # one slow tick
-                conn.sendall(b"".join(codec.pack(m) for m in msgs))
-                cmd = None
-                while cmd is None:
-                    try:
-                        data = conn.recv(65536)
-                    except OSError:
-                        return
-                    if not data:
-                        return
-                    for m in codec.feed(data):
-                        if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t_us:
-                            armed = bool(m.mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-                            cmd = list(m.controls[:4]) if armed else [0.0] * 4
-                            if seen["z_max"] > 0.5 and max(cmd) == 0.0 and sim.x[4] > 0.3:
-                                seen["cut"] = True  # motors off in the air
-                        elif m.get_type() != "HIL_ACTUATOR_CONTROLS":
-                            seen["ignored"].add(m.get_type())  # PARAM_*, TIMESYNC: no answer
-                sim.step(cmd, dt)
-                seen["z_max"] = max(seen["z_max"], float(sim.x[4]))
-                tick += 1
-
-    thread = threading.Thread(target=simulate, daemon=True)
+    thread = threading.Thread(target=plain_px4_simulator, daemon=True,
+                              args=(srv, seen, stop_flag, kinds, stall_at_m, gps_delay_ticks))
     thread.start()
     gcs = Gcs.open("udpin:127.0.0.1:0")
     ap = subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
                            f"tcp:127.0.0.1:{srv.getsockname()[1]}", "--gcs",
-                           f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS],
+                           f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS, *ap_args],
                           stdout=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    try:
-        gcs.wait_heartbeat(30)
-        gcs.arm()  # retries while "simulator parameters pending" (2 s, then plain PX4)
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
-        gcs.wait_sim_time(gcs.t_sim + 8.0)
-        assert seen["stalled"]
-        gcs.expect(M.MAV_CMD_NAV_LAND)
-        assert gcs.text_since(0, "Landed", timeout=60) is not None
-        assert not any("EMERGENCY" in t for t in gcs.texts), gcs.texts
-    finally:
+
+    def end() -> None:
         stop_flag.set()
         stop(ap)
         gcs.close()
         srv.close()
         thread.join(timeout=5)
+    return seen, gcs, end
+
+
+def fly_plain_px4(kinds: tuple[str, ...], stall_at_m: float | None = None,
+                  gps_delay_ticks: int = 0, hold_s: float = 8.0) -> tuple[dict, list[str]]:
+    """Arm, take off to 1.5 m, hold, land; what the simulator saw and the STATUSTEXTs."""
+    seen, gcs, end = start_plain_px4(kinds, (), stall_at_m, gps_delay_ticks)
+    try:
+        gcs.wait_heartbeat(30)
+        gcs.arm(retry_s=15.0)  # while "simulator parameters pending" (2 s), the estimator aligns
+        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
+        gcs.wait_sim_time(gcs.t_sim + hold_s - 2.0)
+        for _ in range(20):  # the last 2 s of the hold, 0.1 s apart
+            gcs.wait_sim_time(gcs.t_sim + 0.1)
+            seen["z_hold"].append(seen["z"])
+        seen["sys_status"] = gcs.recv("SYS_STATUS", 5)
+        gcs.expect(M.MAV_CMD_NAV_LAND)
+        assert gcs.text_since(0, "Landed", timeout=60) is not None
+    finally:
+        end()
+    return seen, gcs.texts
+
+
+def test_a_plain_px4_simulator_that_stalls_a_tick_is_waited_for(tmp_path):
+    """HIL_SENSOR, HIL_GPS, ODOMETRY out, lockstep, no PARAM answers, one tick mid-climb
+    that takes 1 s of wall time. The autopilot arms without the SIM_* extension, takes off
+    and lands, and never cuts the motors: in lockstep it waits for its simulator, as PX4
+    does."""
+    seen, texts = fly_plain_px4(("HIL_SENSOR", "ODOMETRY", "HIL_GPS"), stall_at_m=0.8)
+    assert seen["stalled"]
+    assert not any("EMERGENCY" in t for t in texts), texts
     assert not seen["cut"] and seen["z_max"] > 1.4
     assert "PARAM_REQUEST_LIST" in seen["ignored"]
 
 
-def test_a_sensors_only_simulator_is_told_why_it_cannot_be_flown(tmp_path):
-    """A PX4 Gazebo-style simulator that sends only HIL_SENSOR and HIL_GPS (no ODOMETRY, no
-    HIL_STATE_QUATERNION): SYS_STATUS shows its sensors present and the state source this
-    autopilot flies on enabled but not healthy (it used to claim every sensor healthy), and
-    ARM is denied with the reason, not a bare "no simulator state"."""
-    import threading
+def test_a_sensors_only_px4_simulator_is_flown_on_the_estimate(tmp_path):
+    """What PX4's Gazebo simulators send, and nothing else: HIL_SENSOR every tick and
+    HIL_GPS at 10 Hz, 120 ms late (no ODOMETRY, no HIL_STATE_QUATERNION). ftc-autopilot with
+    no options arms once its estimator has aligned and converged, takes off, holds 1.5 m
+    (the truth within 5 cm over the hold's last 2 s), lands; SYS_STATUS shows the IMU and
+    the GPS enabled and healthy."""
+    seen, texts = fly_plain_px4(("HIL_SENSOR", "HIL_GPS"), gps_delay_ticks=30)
+    assert not seen["cut"], texts
+    assert max(abs(z - 1.5) for z in seen["z_hold"]) < 0.05, seen["z_hold"]
+    st = seen["sys_status"]
+    for bit in (M.MAV_SYS_STATUS_SENSOR_3D_GYRO, M.MAV_SYS_STATUS_SENSOR_GPS):
+        assert st.onboard_control_sensors_enabled & bit and st.onboard_control_sensors_health & bit
+    assert any(t.startswith("Home from GPS") for t in texts)  # the EKF's origin, as EKF2's
+
+
+def test_a_sensors_only_simulator_refuses_a_truth_state_source_and_says_why(tmp_path):
+    """The same simulator with `--state-source odometry` (fly on ODOMETRY as truth): there
+    is none; SYS_STATUS shows the sensors present and the state source enabled but not
+    healthy, and ARM is DENIED with the reason, not a bare "no simulator state"."""
     import time
 
-    from ftc_core.mavlink.codec import Codec
-    from ftc_core.mavlink.hil import state_messages
-
-    srv = socket.socket()
-    srv.bind(("127.0.0.1", 0))
-    srv.listen(1)
-    srv.settimeout(30)
-    stop_flag = threading.Event()
-
-    def simulate() -> None:
-        conn, _ = srv.accept()
-        codec, tick, x = Codec(1, 51), 0, [0.0] * 12
-        with conn:
-            while not stop_flag.is_set():
-                msgs = [m for m in state_messages(x, (0.0, 0.0, 9.81), tick * 4000,
-                                                  (47.397742, 8.545594, 488.0), tick, 250.0, True)
-                        if m.get_type() in ("HIL_SENSOR", "HIL_GPS")]
-                try:
-                    conn.sendall(b"".join(codec.pack(m) for m in msgs))
-                except OSError:
-                    return
-                tick += 1
-                time.sleep(0.05)
-
-    thread = threading.Thread(target=simulate, daemon=True)
-    thread.start()
-    gcs = Gcs.open("udpin:127.0.0.1:0")
-    ap = subprocess.Popen([sys.executable, "-m", "ftc_autopilot", "--sim",
-                           f"tcp:127.0.0.1:{srv.getsockname()[1]}", "--gcs",
-                           f"udpout:127.0.0.1:{gcs.local_port}", *ANY_PORTS],
-                          stdout=subprocess.DEVNULL, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    seen, gcs, end = start_plain_px4(("HIL_SENSOR", "HIL_GPS"), ("--state-source", "odometry"))
     try:
         gcs.wait_heartbeat(30)
         time.sleep(2.5)  # past the wait for SIM_* parameters
@@ -285,8 +303,4 @@ def test_a_sensors_only_simulator_is_told_why_it_cannot_be_flown(tmp_path):
         assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_DENIED
         assert gcs.text_since(mark, "sensors only, no ODOMETRY/HIL_STATE", timeout=3) is not None
     finally:
-        stop_flag.set()
-        stop(ap)
-        gcs.close()
-        srv.close()
-        thread.join(timeout=5)
+        end()

@@ -125,6 +125,9 @@ def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(tmp_path):
         mavsdk_round_trip(mis, plan)
 
         assert tel.flight_mode() == FlightMode.READY and not tel.armed()
+        # as a MAVSDK app does: arm once the vehicle says it is armable (the estimator has
+        # aligned and converged: SYS_STATUS's pre-arm check bit)
+        assert _until(lambda: tel.health().is_armable, 20.0), "never armable"
         act.arm()
         assert _until(tel.armed, 5.0)
         act.takeoff()
@@ -223,8 +226,13 @@ def test_mavproxy_loads_a_mission_file_arms_and_flies_it(tmp_path):
         mp.send(f"wp load {wpl}")
         mp.expect(rf"Loaded {n_items} waypoints")
         mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
-        mp.send("arm throttle")
-        mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED")
+        for _ in range(40):  # as an operator does: again while "not ready yet"
+            mp.send("arm throttle")
+            got = mp.expect(r"COMPONENT_ARM_DISARM: (ACCEPTED|TEMPORARILY_REJECTED)")
+            if got.group(1) == "ACCEPTED":
+                break
+            time.sleep(0.5)
+        assert got.group(1) == "ACCEPTED"
         # MAVProxy names PX4 modes only for autopilot type PX4; this autopilot says GENERIC,
         # so its `mode` command cannot name AUTO.MISSION: start with MISSION_START instead
         mp.send("long MISSION_START 0 0")

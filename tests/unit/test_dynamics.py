@@ -214,3 +214,39 @@ def test_accelerometer_reads_specific_force_with_the_right_sign():
     assert gust[0] == pytest.approx(1.5)  # FLU x forward = world east at zero yaw
     huge = specific_force_body(x, [p.w_max] * 4, p, TrueConditions(mass_kg=0.01))
     assert huge[2] == ACCEL_RANGE_M_S2
+
+
+def test_the_simulators_accelerometer_reads_what_the_motion_did():
+    """Through the simulator's own path (Simulator.specific_force, what HIL_SENSOR sends):
+    +g at rest on the ground with the motors off, about 0 in free fall, +g in a steady hover
+    (within the drag), more than g while spinning up lifts it off the ground, and a spike
+    when a descent is stopped by the ground (the touchdown an estimator must see)."""
+    from sim_vehicle.simulator import InitialState, Simulator
+
+    p = load_profile("quad_tw5")
+
+    def run(init: InitialState, cmd: float, ticks: int) -> tuple[Simulator, list[float]]:
+        sim = Simulator(p, np.random.default_rng(0), init)
+        zs = []
+        for _ in range(ticks):
+            sim.step([cmd] * 4, 0.004)
+            zs.append(sim.specific_force()[2])
+        return sim, zs
+
+    _, rest = run(InitialState((0.0, 0.0, 0.0), 0.0, False), 0.0, 50)
+    assert all(abs(a - p.g) < 1e-9 for a in rest)
+    _, fall = run(InitialState((0.0, 0.0, 20.0), 0.0, True), 0.0, 25)
+    assert all(abs(a) < 0.01 * p.g for a in fall[20:])  # the rotors spin down in ~0.08 s
+    hover = p.hover_speed_rad_s / p.w_max
+    _, hov = run(InitialState((0.0, 0.0, 5.0), 0.0, True), hover, 250)
+    assert abs(hov[-1] - p.g) < 0.01
+    sim, lift = run(InitialState((0.0, 0.0, 0.0), 0.0, False), 0.9, 100)
+    assert sim.x[4] > 0.0 and max(lift) > 1.5 * p.g  # the climb is in the reading
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 0.02), 0.0, True))
+    sim.x[5] = -0.8  # descending at 0.8 m/s, 2 cm above the ground, motors off
+    peak = 0.0
+    for _ in range(25):
+        sim.step([0.0] * 4, 0.004)
+        peak = max(peak, sim.specific_force()[2])
+    assert sim.crash is None and sim.on_ground
+    assert peak > 0.5 * 0.8 / 0.004  # the stop: 0.8 m/s within a tick (clipped at 16 g)

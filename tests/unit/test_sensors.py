@@ -31,11 +31,19 @@ def run(preset: str, n: int, seed: int = 0) -> list[list]:
     return [s.messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k) for k in range(n)]
 
 
-def test_ideal_is_the_truth_bundle_unchanged():
-    """ideal: exactly the truth bundle (the paper's reproduction flies on it, bit for bit)."""
-    for k, msgs in enumerate(run("ideal", 30)):
-        ref = state_messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k, HZ, k % 25 == 0)
-        assert wire(msgs) == wire(ref)
+def test_ideal_is_the_truth_bundle_with_a_late_gps():
+    """ideal: exactly the truth bundle (the paper's reproduction flies on its ODOMETRY, bit
+    for bit), but for HIL_GPS, which is the truth of 120 ms before (30 ticks), as every GPS
+    of this simulator."""
+    for k, msgs in enumerate(run("ideal", 80)):
+        ref = state_messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k, HZ, False)
+        assert wire([m for m in msgs if m.get_type() != "HIL_GPS"]) == wire(ref)
+        gps = [m for m in msgs if m.get_type() == "HIL_GPS"]
+        assert len(gps) == (k % 25 == 0)
+        if gps:
+            then = state_messages(truth(max(0, k - 30) / HZ), (0.0, 0.0, 9.81), k * 4000, HOME,
+                                  k, HZ, True)
+            assert wire(gps) == wire([m for m in then if m.get_type() == "HIL_GPS"])
 
 
 def test_mocap_sends_imu_and_a_noisy_pose_10_ms_old():

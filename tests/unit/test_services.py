@@ -109,12 +109,16 @@ def texts(out: list) -> list[str]:
 
 
 def test_arming_waits_for_the_pre_arm_checks_and_says_why():
-    """ARM while the link is not ready: DENIED with the reason in STATUSTEXT; once ready,
+    """ARM while the link is not ready: TEMPORARILY_REJECTED ("retrying later should work")
+    with the reason in STATUSTEXT; a reason waiting will not cure is DENIED; once ready,
     ACCEPTED, and a second ARM (a retry) is ACCEPTED without re-arming."""
     v = Vehicle()
-    v.ready = "retry: simulator parameters pending"
+    v.ready = "sensors only, no ODOMETRY/HIL_STATE"
     out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC)
     assert [o.msg.result for o in out if isinstance(o, Reply)] == [M.MAV_RESULT_DENIED]
+    v.ready = "retry: simulator parameters pending"
+    out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC)
+    assert [o.msg.result for o in out if isinstance(o, Reply)] == [M.MAV_RESULT_TEMPORARILY_REJECTED]
     assert texts(out) == ["Arming denied: retry: simulator parameters pending"]
     assert not v.core.armed
     v.ready = ""
@@ -329,18 +333,25 @@ def test_predictor_is_the_core_model():
 
 def test_sys_status_says_what_is_sent_and_what_is_flown_on():
     """SYS_STATUS is truthful: a PX4-Gazebo-style simulator (HIL_SENSOR + HIL_GPS only) shows
-    its sensors present, the state source the controller flies on (ODOMETRY, a vision pose)
-    enabled but not healthy, and arming says why in words a user can act on."""
+    its sensors present, a truth state source (ODOMETRY, a vision pose) enabled but not
+    healthy, the pre-arm check bit healthy only when arming would pass, and arming says why
+    in words a user can act on; flying on the estimator, the IMU and GPS are enabled and
+    healthy."""
     S = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_GPS
     vis, motors = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION, M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    prearm = M.MAV_SYS_STATUS_PREARM_CHECK
     gazebo = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS}
-    present, enabled, health = TelemetryService.sensor_masks(gazebo, M.MAVLINK_MSG_ID_ODOMETRY, True)
+    present, enabled, health = TelemetryService.sensor_masks(gazebo, {M.MAVLINK_MSG_ID_ODOMETRY}, True)
     assert present & S == S and not present & vis
-    assert enabled == vis | motors and health == motors
+    assert enabled == vis | motors | prearm and health == motors  # not ready to arm
     ours = gazebo | {M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION}
-    present, enabled, health = TelemetryService.sensor_masks(ours, M.MAVLINK_MSG_ID_ODOMETRY, True)
-    assert health == enabled == vis | motors
-    assert TelemetryService.sensor_masks(ours, M.MAVLINK_MSG_ID_ODOMETRY, False)[2] == 0
+    present, enabled, health = TelemetryService.sensor_masks(ours, {M.MAVLINK_MSG_ID_ODOMETRY}, True,
+                                                             prearm_ok=True)
+    assert health == enabled == vis | motors | prearm
+    fused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS}  # the estimator's inputs
+    present, enabled, health = TelemetryService.sensor_masks(gazebo, fused, True)
+    assert enabled & S == S and health & S == S
+    assert TelemetryService.sensor_masks(ours, {M.MAVLINK_MSG_ID_ODOMETRY}, False)[2] == 0
     hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
     hil.decoded_ids |= gazebo
     assert "sensors only, no ODOMETRY/HIL_STATE" in hil.no_state_reason("ODOMETRY")

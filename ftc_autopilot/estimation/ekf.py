@@ -1,0 +1,215 @@
+"""An error-state extended Kalman filter on the IMU (SPEC 8), in the controllers' frames.
+
+Nominal state: attitude quaternion q (body FLU -> world ENU, (w, x, y, z)), position p and
+velocity v (ENU, m and m/s), gyro bias bg (rad/s, FLU) and accelerometer bias ba (m/s^2,
+FLU). Error state, 15 long: dtheta (a small rotation in the *world* frame, q_true =
+exp(dtheta) q), dp, dv, dbg, dba.
+
+Prediction integrates one IMU sample (body rates and specific force, FLU); each update is a
+linear(ised) measurement of the error state with its innovation gate. The filter itself has
+no notion of delay: `estimation.estimator` runs it at the delayed horizon, as PX4's EKF2.
+
+Pure numpy: the state is 15 long and every step is a handful of 15x15 products; filterpy's
+ExtendedKalmanFilter is a total-state filter (its update adds K y to x, which a quaternion
+cannot take), so the error-state bookkeeping would have to sit beside it anyway.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+G_ENU = np.array([0.0, 0.0, -9.80665])
+N = 15
+ATT, POS, VEL, BG, BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
+def quat_exp(theta: np.ndarray) -> np.ndarray:
+    """The unit quaternion of the rotation vector theta (rad)."""
+    a = float(np.linalg.norm(theta))
+    if a < 1e-12:
+        return np.array([1.0, 0.5 * theta[0], 0.5 * theta[1], 0.5 * theta[2]])
+    s = math.sin(0.5 * a) / a
+    return np.array([math.cos(0.5 * a), s * theta[0], s * theta[1], s * theta[2]])
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """The rotation vector of a unit quaternion (the short way round)."""
+    if q[0] < 0.0:
+        q = -q
+    v = q[1:]
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        return 2.0 * v
+    return 2.0 * math.atan2(s, q[0]) / s * v
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def rot(q: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (body -> world)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quat_of_euler(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Z-Y-X Euler angles (the paper's) -> quaternion."""
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+def euler_of(q: np.ndarray) -> tuple[float, float, float]:
+    w, x, y, z = q
+    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return phi, theta, psi
+
+
+@dataclass(frozen=True, slots=True)
+class ImuNoise:
+    """Continuous noise densities the filter assumes (SPEC 8's sensor, with a margin)."""
+
+    gyro: float = 3.0e-4  # rad/s/sqrt(Hz)
+    acc: float = 3.0e-3  # m/s^2/sqrt(Hz)
+    gyro_walk: float = 4.0e-5  # rad/s^2/sqrt(Hz)
+    acc_walk: float = 6.0e-3  # m/s^3/sqrt(Hz)
+
+
+@dataclass(slots=True)
+class Fusion:
+    """What one update did: its test ratio (EKF2's: the largest innovation^2 over
+    gate^2 * its variance; above 1 the measurement is rejected) and the innovations."""
+
+    accepted: bool
+    ratio: float
+    innovation: np.ndarray
+    variance: np.ndarray
+
+
+class ErrorStateEkf:
+    def __init__(self, noise: ImuNoise = ImuNoise()) -> None:
+        self.noise = noise
+        self.q = np.array([1.0, 0.0, 0.0, 0.0])
+        self.p = np.zeros(3)
+        self.v = np.zeros(3)
+        self.bg = np.zeros(3)
+        self.ba = np.zeros(3)
+        self.P = np.eye(N)
+        self.t_s = 0.0
+
+    def reset(self, q: np.ndarray, p: np.ndarray, v: np.ndarray, bg: np.ndarray,
+              sigmas: np.ndarray, t_s: float) -> None:
+        """Start from a state and the one-sigma uncertainties of its 15 errors."""
+        self.q, self.p, self.v, self.bg = q / np.linalg.norm(q), p.copy(), v.copy(), bg.copy()
+        self.ba = np.zeros(3)
+        self.P = np.diag(np.asarray(sigmas, dtype=float) ** 2)
+        self.t_s = t_s
+
+    # -- prediction -------------------------------------------------------------------------------
+    def predict(self, gyro: np.ndarray, acc: np.ndarray, dt: float) -> None:
+        """One IMU sample held over dt: body rates (rad/s) and specific force (m/s^2), FLU."""
+        w = gyro - self.bg
+        f = acc - self.ba
+        R = rot(self.q)
+        a_w = R @ f + G_ENU
+        self.p = self.p + self.v * dt + 0.5 * a_w * dt * dt
+        self.v = self.v + a_w * dt
+        self.q = quat_mul(self.q, quat_exp(w * dt))
+        self.q /= np.linalg.norm(self.q)
+        F = np.eye(N)
+        F[ATT, BG] = -R * dt
+        F[POS, VEL] = np.eye(3) * dt
+        F[VEL, ATT] = -skew(R @ f) * dt
+        F[VEL, BA] = -R * dt
+        n = self.noise
+        qd = np.concatenate([np.full(3, n.gyro ** 2), np.zeros(3), np.full(3, n.acc ** 2),
+                             np.full(3, n.gyro_walk ** 2), np.full(3, n.acc_walk ** 2)]) * dt
+        self.P = F @ self.P @ F.T + np.diag(qd)
+        self.t_s += dt
+
+    # -- updates -----------------------------------------------------------------------------------
+    def update(self, y: np.ndarray, H: np.ndarray, r_var: np.ndarray, gate: float) -> Fusion:
+        """Fuse innovation y = z - h(x) with Jacobian H (rows of the error state) and
+        measurement variances r_var; rejected when a component is beyond gate sigmas."""
+        PHt = self.P @ H.T
+        S = H @ PHt + np.diag(r_var)
+        var = np.diag(S).copy()
+        ratio = float(np.max(y * y / (gate * gate * var)))
+        if not ratio <= 1.0:
+            return Fusion(False, ratio, y, var)
+        K = np.linalg.solve(S, PHt.T).T
+        dx = K @ y
+        ikh = np.eye(N) - K @ H
+        self.P = ikh @ self.P @ ikh.T + K @ np.diag(r_var) @ K.T  # Joseph form
+        self.P = 0.5 * (self.P + self.P.T)
+        self._inject(dx)
+        return Fusion(True, ratio, y, var)
+
+    def _inject(self, dx: np.ndarray) -> None:
+        self.q = quat_mul(quat_exp(dx[ATT]), self.q)
+        self.q /= np.linalg.norm(self.q)
+        self.p = self.p + dx[POS]
+        self.v = self.v + dx[VEL]
+        self.bg = self.bg + dx[BG]
+        self.ba = self.ba + dx[BA]
+
+    def fuse_position(self, z: np.ndarray, sigma: np.ndarray, gate: float) -> Fusion:
+        H = np.zeros((3, N))
+        H[:, POS] = np.eye(3)
+        return self.update(z - self.p, H, np.asarray(sigma) ** 2, gate)
+
+    def fuse_velocity(self, z: np.ndarray, sigma: np.ndarray, gate: float) -> Fusion:
+        H = np.zeros((3, N))
+        H[:, VEL] = np.eye(3)
+        return self.update(z - self.v, H, np.asarray(sigma) ** 2, gate)
+
+    def fuse_height(self, z: float, sigma: float, gate: float) -> Fusion:
+        H = np.zeros((1, N))
+        H[0, 5] = 1.0
+        return self.update(np.array([z - self.p[2]]), H, np.array([sigma * sigma]), gate)
+
+    def fuse_attitude(self, q_meas: np.ndarray, sigma: float, gate: float) -> Fusion:
+        """A whole attitude (vision): the innovation is the world-frame rotation from the
+        estimate to the measurement."""
+        y = quat_log(quat_mul(q_meas, quat_conj(self.q)))
+        H = np.zeros((3, N))
+        H[:, ATT] = np.eye(3)
+        return self.update(y, H, np.full(3, sigma * sigma), gate)
+
+    def fuse_heading(self, mag_body: np.ndarray, earth: np.ndarray, sigma: float,
+                     gate: float) -> Fusion:
+        """Magnetometer heading: the field seen in the body, rotated to the world by the
+        estimate, should point where the earth's field does in the horizontal plane; the
+        angle between them is the world-frame yaw error."""
+        m_w = rot(self.q) @ mag_body
+        y = math.remainder(math.atan2(earth[1], earth[0]) - math.atan2(m_w[1], m_w[0]), math.tau)
+        H = np.zeros((1, N))
+        H[0, 2] = 1.0
+        return self.update(np.array([y]), H, np.array([sigma * sigma]), gate)
+
+    # -- reading -------------------------------------------------------------------------------------
+    def sigmas(self) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diag(self.P), 0.0))

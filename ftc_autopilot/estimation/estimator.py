@@ -1,0 +1,380 @@
+"""The autopilot's estimator: the error-state EKF at a delayed horizon, with an output
+predictor at the present, as PX4's EKF2 runs it (SPEC 8).
+
+- Every IMU sample (HIL_SENSOR) is queued; the filter predicts through the samples that are
+  `horizon_s` old, and at that time fuses what was measured then: GPS position and velocity
+  (stamped on arrival, valid `gps_delay_s` earlier), baro height, mag heading and vision
+  ODOMETRY (valid `ev_delay_s` earlier). The horizon is the largest delay of the sources
+  seen.
+- The output predictor integrates every sample at once (what the controller flies on) and
+  keeps its past; after each filter step the past from the horizon on is moved onto the
+  filter's state: the attitude difference rotates the specific-force increments since, the
+  position and velocity differences shift them (first order in the correction, exact in
+  the motion), so a fusion 120 ms late corrects the present as if it had been on time.
+- Static alignment: roll and pitch from the averaged accelerometer, the gyro bias from the
+  averaged gyro, heading from the magnetometer (or a vision attitude), position from the
+  first GPS fix (the local origin, as EKF2 sets it) or vision.
+
+Everything is in the controllers' frames (ENU world, FLU body); the caller converts the
+MAVLink fields. Time comes in with every call (simulated seconds); no clock is read.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ftc_autopilot.estimation.ekf import (
+    ATT, BA, BG, G_ENU, ErrorStateEkf, Fusion, euler_of, quat_conj, quat_exp, quat_mul,
+    quat_of_euler, rot)
+from ftc_core import frames as fr
+from ftc_core.state import State12
+
+ALIGN_SAMPLES = 100  # 0.4 s at 250 Hz, the vehicle at rest
+LOCKOUT_S = 1.0  # a position source rejected this long: the estimate is reset onto it (EKF2)
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorConfig:
+    gps_delay_s: float = 0.12  # the built-in simulator's GPS (PX4's EKF2_GPS_DELAY: 0.11)
+    ev_delay_s: float = 0.0  # vision latency (EKF2_EV_DELAY)
+    gps_pos_sigma: tuple[float, float] = (0.006, 0.010)  # m, horizontal / vertical
+    gps_vel_sigma: tuple[float, float] = (0.015, 0.030)  # m/s
+    ev_pos_sigma: float = 0.002  # m
+    ev_att_sigma: float = math.radians(0.2)
+    ev_vel_sigma: float = 0.015  # m/s
+    baro_sigma: float = 0.10  # m
+    mag_sigma: float = 0.03  # rad of heading
+    gate: float = 5.0  # sigmas (EKF2's default innovation gates)
+    earth_field_enu: tuple[float, float, float] = (0.00771, 0.21523, -0.42741)  # gauss
+
+
+@dataclass(slots=True)
+class SourceStatus:
+    """One measurement source: when it was last fused, its last test ratio, how often it
+    was rejected (EKF2's innovation test) and its innovation."""
+
+    last_fused_s: float = -math.inf
+    ratio: float = 0.0
+    rejected: int = 0
+    fused: int = 0
+    innovation: tuple[float, ...] = ()
+
+    def take(self, f: Fusion, t_s: float) -> None:
+        self.ratio = f.ratio
+        self.innovation = tuple(float(v) for v in f.innovation)
+        if f.accepted:
+            self.fused += 1
+            self.last_fused_s = t_s
+        else:
+            self.rejected += 1
+
+
+@dataclass(slots=True)
+class _Measurement:
+    t_valid_s: float
+    kind: str
+    data: tuple
+    order: int = 0
+
+
+class OutputBuffer:
+    """The output predictor's past: time, attitude, position, velocity per IMU sample."""
+
+    def __init__(self, size: int = 64) -> None:
+        self.t = np.zeros(size)
+        self.q = np.zeros((size, 4))
+        self.p = np.zeros((size, 3))
+        self.v = np.zeros((size, 3))
+        self.n = 0
+
+    def append(self, t: float, q: np.ndarray, p: np.ndarray, v: np.ndarray) -> None:
+        if self.n == len(self.t):
+            self._drop(1)
+        i = self.n
+        self.t[i], self.q[i], self.p[i], self.v[i] = t, q, p, v
+        self.n += 1
+
+    def _drop(self, k: int) -> None:
+        for a in (self.t, self.q, self.p, self.v):
+            a[:self.n - k] = a[k:self.n]
+        self.n -= k
+
+    def latest(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        i = self.n - 1
+        return self.q[i], self.p[i], self.v[i]
+
+    def correct(self, t_h: float, q_e: np.ndarray, p_e: np.ndarray, v_e: np.ndarray) -> None:
+        """Move the past from t_h on onto the filter's state at t_h (see the module)."""
+        k = int(np.searchsorted(self.t[:self.n], t_h - 1e-7))
+        if k >= self.n:  # the present is the horizon (no delay): take the filter's state
+            self.append(t_h, q_e, p_e, v_e)
+            return
+        if k > 0:
+            self._drop(k)
+        n = self.n
+        dq = quat_mul(q_e, quat_conj(self.q[0]))
+        dq /= np.linalg.norm(dq)  # (a unit q's inverse is its conjugate: keep them unit)
+        Rd = rot(dq)
+        T = (self.t[:n] - self.t[0])[:, None]
+        p0, v0 = self.p[0].copy(), self.v[0].copy()
+        half_g = 0.5 * G_ENU * T * T
+        self.p[:n] = p_e + v_e * T + (self.p[:n] - p0 - v0 * T - half_g) @ Rd.T + half_g
+        self.v[:n] = v_e + (self.v[:n] - v0 - G_ENU * T) @ Rd.T + G_ENU * T
+        w, x, y, z = dq
+        Q = self.q[:n]
+        self.q[:n] = np.stack([
+            w * Q[:, 0] - x * Q[:, 1] - y * Q[:, 2] - z * Q[:, 3],
+            w * Q[:, 1] + x * Q[:, 0] + y * Q[:, 3] - z * Q[:, 2],
+            w * Q[:, 2] - x * Q[:, 3] + y * Q[:, 0] + z * Q[:, 1],
+            w * Q[:, 3] + x * Q[:, 2] - y * Q[:, 1] + z * Q[:, 0]], axis=1)
+        self.q[:n] /= np.linalg.norm(self.q[:n], axis=1)[:, None]
+
+
+@dataclass(slots=True)
+class _Align:
+    acc: list[np.ndarray] = field(default_factory=list)
+    gyro: list[np.ndarray] = field(default_factory=list)
+    baro: list[float] = field(default_factory=list)
+    mag: np.ndarray | None = None
+    ev_q: np.ndarray | None = None
+    ev_p: np.ndarray | None = None
+
+
+class Estimator:
+    def __init__(self, cfg: EstimatorConfig = EstimatorConfig()) -> None:
+        self.cfg = cfg
+        self.ekf = ErrorStateEkf()
+        self.out = OutputBuffer()
+        self.imu: collections.deque[tuple[float, np.ndarray, np.ndarray, float]] = collections.deque()
+        self.meas: list[_Measurement] = []
+        self._order = 0
+        self.aligned = False
+        self.aligned_at_s = math.nan
+        self._align = _Align()
+        self.t_imu_s: float | None = None
+        self.rates = np.zeros(3)  # the latest bias-corrected body rates, FLU
+        self.baro_ref_m: float | None = None  # baro altitude of the local origin
+        self.origin: tuple[float, float, float] | None = None  # lat, lon, alt of local 0
+        self.has_gps = self.has_ev = False
+        self.src = {k: SourceStatus() for k in ("gps_pos", "gps_vel", "baro", "mag", "ev_pos",
+                                                "ev_att", "ev_vel")}
+        self.late = 0  # measurements older than the horizon when they came
+        self.resets = 0  # resets onto a position source after a lock-out
+
+    # -- what arrives ---------------------------------------------------------------------------
+    @property
+    def horizon_s(self) -> float:
+        return max(self.cfg.gps_delay_s if self.has_gps else 0.0,
+                   self.cfg.ev_delay_s if self.has_ev else 0.0)
+
+    def _queue(self, t_valid: float, kind: str, data: tuple) -> None:
+        self._order += 1
+        self.meas.append(_Measurement(t_valid, kind, data, self._order))
+
+    def on_gps(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float,
+               vel_enu: tuple[float, float, float]) -> tuple[float, float, float] | None:
+        """A 3D fix (stamped t_s on arrival). Returns the local origin when this fix set it."""
+        self.has_gps = True
+        set_origin = None
+        if self.origin is None:
+            if not self.aligned:
+                return None  # the origin is where the vehicle is once aligned
+            here = self.out.latest()[1]
+            self.origin = fr.enu_to_geodetic((-here[0], -here[1], -here[2]),
+                                             (lat_deg, lon_deg, alt_m))
+            set_origin = self.origin
+        pos = fr.geodetic_to_enu(lat_deg, lon_deg, alt_m, self.origin)
+        self._queue(t_s - self.cfg.gps_delay_s, "gps", (np.array(pos), np.array(vel_enu)))
+        return set_origin
+
+    def on_baro(self, t_s: float, alt_m: float) -> None:
+        if not self.aligned:
+            self._align.baro.append(alt_m)
+            return
+        if self.baro_ref_m is not None:
+            self._queue(t_s, "baro", (alt_m - self.baro_ref_m,))
+
+    def on_mag(self, t_s: float, mag_flu: np.ndarray) -> None:
+        if not self.aligned:
+            self._align.mag = mag_flu
+            return
+        self._queue(t_s, "mag", (mag_flu,))
+
+    def on_vision(self, t_s: float, pos_enu: np.ndarray, q_enu: np.ndarray,
+                  vel_enu: np.ndarray | None) -> None:
+        self.has_ev = True
+        if not self.aligned:
+            self._align.ev_q, self._align.ev_p = q_enu, pos_enu
+            return
+        self._queue(t_s - self.cfg.ev_delay_s, "ev", (pos_enu, q_enu, vel_enu))
+
+    def on_imu(self, t_s: float, gyro_flu: np.ndarray, acc_flu: np.ndarray) -> None:
+        """One IMU sample: the output predictor steps, the filter catches up to the horizon."""
+        if self.t_imu_s is not None and t_s <= self.t_imu_s:
+            return  # a repeat (the simulator re-sent a tick) or out of order
+        dt = 0.004 if self.t_imu_s is None else min(0.05, t_s - self.t_imu_s)
+        self.t_imu_s = t_s
+        if not self.aligned:
+            self._collect(t_s, gyro_flu, acc_flu)
+            return
+        e = self.ekf
+        self.rates = gyro_flu - e.bg
+        q, p, v = self.out.latest()
+        f = acc_flu - e.ba
+        a_w = rot(q) @ f + G_ENU
+        q_next = quat_mul(q, quat_exp(self.rates * dt))
+        self.out.append(t_s, q_next / np.linalg.norm(q_next),
+                        p + v * dt + 0.5 * a_w * dt * dt, v + a_w * dt)
+        self.imu.append((t_s, gyro_flu, acc_flu, dt))
+        stepped = False
+        while self.imu and self.imu[0][0] <= t_s - self.horizon_s + 1e-7:
+            ts, g, a, d = self.imu.popleft()
+            e.predict(g, a, d)
+            e.t_s = ts
+            self._fuse_due(ts)
+            stepped = True
+        if stepped:
+            self.out.correct(e.t_s, e.q, e.p, e.v)
+
+    # -- alignment ------------------------------------------------------------------------------
+    def _collect(self, t_s: float, gyro: np.ndarray, acc: np.ndarray) -> None:
+        al = self._align
+        al.acc.append(acc)
+        al.gyro.append(gyro)
+        if len(al.acc) > ALIGN_SAMPLES:
+            al.acc.pop(0)
+            al.gyro.pop(0)
+        heading_known = al.mag is not None or al.ev_q is not None
+        if len(al.acc) < ALIGN_SAMPLES or not heading_known or (self.has_gps is False
+                                                                and al.ev_p is None):
+            return
+        f = np.mean(al.acc, axis=0)
+        phi = math.atan2(f[1], f[2])
+        theta = math.atan2(-f[0], math.hypot(f[1], f[2]))
+        if al.ev_q is not None:
+            psi = euler_of(al.ev_q)[2]
+        else:
+            assert al.mag is not None
+            u = rot(quat_of_euler(phi, theta, 0.0)) @ al.mag
+            ea = self.cfg.earth_field_enu
+            psi = math.atan2(ea[1], ea[0]) - math.atan2(u[1], u[0])
+        q = quat_of_euler(phi, theta, psi)
+        p = al.ev_p if al.ev_p is not None else np.zeros(3)
+        bg = np.mean(al.gyro, axis=0)
+        sig = np.array([0.02, 0.02, 0.05 if al.ev_q is None else 0.01, 0.3, 0.3, 0.3,
+                        0.1, 0.1, 0.1, 0.002, 0.002, 0.002, 0.2, 0.2, 0.2])
+        t_h = t_s - self.horizon_s
+        self.ekf.reset(q, p, np.zeros(3), bg, sig, t_h)
+        self.out = OutputBuffer()
+        self.out.append(t_s, q, p, np.zeros(3))
+        if al.baro:
+            self.baro_ref_m = float(np.mean(al.baro[-25:])) - float(p[2])
+        self.aligned, self.aligned_at_s = True, t_s
+        self.meas = [m for m in self.meas if m.t_valid_s >= t_h]
+
+    # -- fusion ----------------------------------------------------------------------------------
+    def _fuse_due(self, t_h: float) -> None:
+        if not self.meas:
+            return
+        due = [m for m in self.meas if m.t_valid_s <= t_h + 1e-7]
+        if not due:
+            return
+        self.meas = [m for m in self.meas if m.t_valid_s > t_h + 1e-7]
+        for m in sorted(due, key=lambda m: (m.t_valid_s, m.order)):
+            if m.t_valid_s < t_h - 0.006:
+                self.late += 1  # came after its time had passed: fused now, a little stale
+            self._fuse(m, t_h)
+
+    def _fuse(self, m: _Measurement, t_h: float) -> None:
+        c, e, src = self.cfg, self.ekf, self.src
+        if m.kind == "gps":
+            pos, vel = m.data
+            sp, sv = c.gps_pos_sigma, c.gps_vel_sigma
+            sig = np.array([sp[0], sp[0], sp[1]])
+            src["gps_pos"].take(e.fuse_position(pos, sig, c.gate), t_h)
+            src["gps_vel"].take(e.fuse_velocity(vel, np.array([sv[0], sv[0], sv[1]]), c.gate), t_h)
+            self._unlock("gps_pos", pos, sig, vel, t_h)
+        elif m.kind == "baro":
+            src["baro"].take(e.fuse_height(m.data[0], c.baro_sigma, c.gate), t_h)
+        elif m.kind == "mag":
+            src["mag"].take(e.fuse_heading(m.data[0], np.array(c.earth_field_enu), c.mag_sigma,
+                                           c.gate), t_h)
+        elif m.kind == "ev":
+            pos, q, vel = m.data
+            src["ev_pos"].take(e.fuse_position(pos, np.full(3, c.ev_pos_sigma), c.gate), t_h)
+            self._unlock("ev_pos", pos, np.full(3, c.ev_pos_sigma), vel, t_h)
+            src["ev_att"].take(e.fuse_attitude(q, c.ev_att_sigma, c.gate), t_h)
+            if vel is not None:
+                src["ev_vel"].take(e.fuse_velocity(vel, np.full(3, c.ev_vel_sigma), c.gate), t_h)
+
+    def _unlock(self, name: str, pos: np.ndarray, sigma: np.ndarray, vel: np.ndarray | None,
+                t_h: float) -> None:
+        """A position source rejected for LOCKOUT_S while it keeps coming, and no other one
+        fused meanwhile, means the estimate has left it, not that it is wrong: reset onto it
+        (position, and velocity if given), as EKF2 resets onto GPS after its innovation
+        checks fail for too long."""
+        st = self.src[name]
+        if st.fused and t_h - st.last_fused_s < LOCKOUT_S:
+            return
+        other = self.src["ev_pos" if name == "gps_pos" else "gps_pos"]
+        if t_h - other.last_fused_s < LOCKOUT_S:
+            return  # another source holds the estimate: this one is the odd one out
+        if not st.fused and t_h - self.aligned_at_s < LOCKOUT_S:
+            return
+        e = self.ekf
+        e.p = pos.copy()
+        e.P[3:6, :] = 0.0
+        e.P[:, 3:6] = 0.0
+        e.P[3:6, 3:6] = np.diag(sigma ** 2)
+        if vel is not None:
+            e.v = vel.copy()
+            e.P[6:9, :] = 0.0
+            e.P[:, 6:9] = 0.0
+            e.P[6:9, 6:9] = np.eye(3) * 0.05 ** 2
+        st.last_fused_s = t_h
+        self.resets += 1
+
+    # -- what it says ----------------------------------------------------------------------------
+    def state12(self) -> State12 | None:
+        """The present estimate as the controllers' 12-state (None before alignment)."""
+        if not self.aligned:
+            return None
+        q, p, v = self.out.latest()
+        phi, theta, psi = euler_of(q)
+        r = self.rates
+        dphi, dtheta, dpsi = fr.euler_rates(phi, theta, float(r[0]), float(r[1]), float(r[2]))
+        return State12(float(p[0]), float(v[0]), float(p[1]), float(v[1]), float(p[2]),
+                       float(v[2]), phi, dphi, theta, dtheta, psi, dpsi)
+
+    def not_ready(self, t_s: float) -> str:
+        """The pre-arm check: why the estimate is not good enough to fly on yet, or ""."""
+        if not self.aligned:
+            al = self._align
+            if al.mag is None and al.ev_q is None:
+                return "retry: estimator: no heading (mag/vision)"
+            if not self.has_gps and al.ev_p is None:
+                return "retry: estimator: no position (GPS/vision)"
+            return "retry: estimator aligning"
+        if t_s - self.aligned_at_s < 1.0 + self.horizon_s:
+            return "retry: estimator converging"
+        s = self.ekf.sigmas()
+        pos_src = max(self.src["gps_pos"].last_fused_s, self.src["ev_pos"].last_fused_s)
+        if t_s - pos_src > 0.5 + self.horizon_s:
+            return "estimator: no position fused for 0.5 s"
+        worst = max(math.degrees(float(np.max(s[ATT]))), 0.0)
+        if worst > 3.0:
+            return f"retry: estimator: attitude sigma {worst:.1f} deg"
+        if float(np.max(s[3:6])) > 0.3 or float(np.max(s[6:9])) > 0.2:
+            return "retry: estimator: position not converged"
+        return ""
+
+    @property
+    def biases(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.ekf.bg, self.ekf.ba
+
+
+__all__ = ["Estimator", "EstimatorConfig", "OutputBuffer", "SourceStatus", "BA", "BG"]

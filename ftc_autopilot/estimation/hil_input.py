@@ -1,0 +1,137 @@
+"""What the simulator's sensor messages tell the estimator, and what it says back.
+
+HIL_SENSOR (IMU every tick, mag and baro when their `fields_updated` bits say so), HIL_GPS
+and vision ODOMETRY in MAVLink's frames (NED world, FRD body) are turned into the estimator's
+(ENU, FLU); ESTIMATOR_STATUS is built from its covariance and innovation test ratios as PX4
+fills it. The FTC_EKF_* parameters configure it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ftc_autopilot.estimation.ekf import quat_of_euler
+from ftc_autopilot.estimation.estimator import Estimator, EstimatorConfig
+from ftc_core import frames as fr
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.hil import ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS
+
+M = mavlink
+PRESSURE_ALT_BIT = 1 << 11
+SHORT = {"gps_pos": "inn_gps_p", "gps_vel": "inn_gps_v", "baro": "inn_baro", "mag": "inn_mag",
+         "ev_pos": "inn_ev_p", "ev_att": "inn_ev_a", "ev_vel": "inn_ev_v"}
+
+
+def _flu(x: float, y: float, z: float) -> np.ndarray:
+    return np.array([x, -y, -z], dtype=float)  # FRD <-> FLU
+
+
+def _finite(*v: float) -> bool:
+    return all(math.isfinite(a) for a in v)
+
+
+class HilEstimator:
+    """The estimator fed from HIL messages; `t_s` is the latest IMU time."""
+
+    def __init__(self, cfg: EstimatorConfig = EstimatorConfig()) -> None:
+        self.est = Estimator(cfg)
+        self.t_s: float | None = None
+        self.bad = 0  # messages with non-finite fields, dropped
+
+    def reset(self) -> None:
+        """A new simulator: align anew."""
+        self.est = Estimator(self.est.cfg)
+        self.t_s = None
+
+    def configure(self, params: dict[str, float]) -> None:
+        """The FTC_EKF_* parameters in force."""
+        cfg = self.est.cfg
+        gps, ev = params["FTC_EKF_GPS_DLY"] * 1e-3, params["FTC_EKF_EV_DLY"] * 1e-3
+        if (gps, ev) != (cfg.gps_delay_s, cfg.ev_delay_s):
+            self.est.cfg = replace(cfg, gps_delay_s=gps, ev_delay_s=ev)
+
+    # -- in -------------------------------------------------------------------------------------
+    def on_sensor(self, m: mavlink.MAVLink_message, params: dict[str, float]) -> bool:
+        """HIL_SENSOR: True when it carried an IMU sample the filter took (a tick)."""
+        self.configure(params)
+        t = m.time_usec * 1e-6
+        bits = int(m.fields_updated)
+        est = self.est
+        if bits & MAG_BITS == MAG_BITS and _finite(m.xmag, m.ymag, m.zmag):
+            est.on_mag(t, _flu(m.xmag, m.ymag, m.zmag))
+        if bits & PRESSURE_ALT_BIT and bits & BARO_BITS and _finite(m.pressure_alt):
+            est.on_baro(t, float(m.pressure_alt))
+        need = ACCEL_BITS | GYRO_BITS
+        vals = (m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro)
+        if bits & need != need or not _finite(*vals):
+            self.bad += 1
+            return False
+        if self.t_s is not None and t <= self.t_s:
+            return False
+        self.t_s = t
+        est.on_imu(t, _flu(m.xgyro, m.ygyro, m.zgyro), _flu(m.xacc, m.yacc, m.zacc))
+        return True
+
+    def on_gps(self, m: mavlink.MAVLink_message) -> tuple[float, float, float] | None:
+        """HIL_GPS: a 3D fix is fused; returns the local origin when this fix set it."""
+        if m.fix_type < 3:
+            return None
+        t = m.time_usec * 1e-6
+        vel = (m.ve * 0.01, m.vn * 0.01, -m.vd * 0.01)
+        return self.est.on_gps(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, vel)
+
+    def on_odometry(self, m: mavlink.MAVLink_message) -> None:
+        """Vision ODOMETRY (LOCAL_NED pose; twist in BODY_FRD or LOCAL_NED)."""
+        q = [float(v) for v in m.q]
+        if not _finite(m.x, m.y, m.z, *q) or not any(q):
+            self.bad += 1
+            return
+        t = m.time_usec * 1e-6
+        pos = np.array(fr.ned_to_enu((m.x, m.y, m.z)))
+        q_enu = quat_of_euler(*fr.quat_ned_to_euler_enu(q))
+        vel = None
+        if _finite(m.vx, m.vy, m.vz):
+            v = (m.vx, m.vy, m.vz)
+            if m.child_frame_id == M.MAV_FRAME_BODY_FRD:
+                v = fr.body_to_world_ned(q, v)
+            vel = np.array(fr.ned_to_enu(v))
+        self.est.on_vision(t, pos, q_enu, vel)
+
+    # -- out ------------------------------------------------------------------------------------
+    def not_ready(self) -> str:
+        return self.est.not_ready(self.t_s if self.t_s is not None else 0.0)
+
+    def status_message(self, time_us: int) -> mavlink.MAVLink_message:
+        """ESTIMATOR_STATUS as PX4 fills it: the flags of what the solution provides and the
+        innovation test ratios (1 is the gate)."""
+        est = self.est
+        s, src = est.ekf.sigmas(), est.src
+        flags = 0
+        if est.aligned:
+            flags = (M.ESTIMATOR_ATTITUDE | M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_VELOCITY_VERT
+                     | M.ESTIMATOR_POS_HORIZ_REL | M.ESTIMATOR_POS_VERT_ABS
+                     | M.ESTIMATOR_PRED_POS_HORIZ_REL)
+            if est.origin is not None:
+                flags |= M.ESTIMATOR_POS_HORIZ_ABS | M.ESTIMATOR_PRED_POS_HORIZ_ABS
+        else:
+            flags = M.ESTIMATOR_UNINITIALIZED
+        pos = max(src["gps_pos"].ratio, src["ev_pos"].ratio)
+        vel = max(src["gps_vel"].ratio, src["ev_vel"].ratio)
+        return M.MAVLink_estimator_status_message(
+            time_us, flags, vel, pos, max(pos, src["baro"].ratio), src["mag"].ratio, 0.0, 0.0,
+            float(math.hypot(s[3], s[4])), float(s[5]))
+
+    def innovations(self) -> dict[str, float]:
+        """NAMED_VALUE_FLOAT names (at most 10 characters) and values: the norm of each
+        source's latest innovation (m, m/s, rad) and of the two bias estimates."""
+        out = {}
+        for name, st in self.est.src.items():
+            if st.innovation:
+                out[SHORT[name]] = float(np.linalg.norm(st.innovation))
+        bg, ba = self.est.biases
+        out["ekf_bg"] = float(np.linalg.norm(bg))
+        out["ekf_ba"] = float(np.linalg.norm(ba))
+        return out
