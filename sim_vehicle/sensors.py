@@ -23,7 +23,7 @@ import numpy as np
 
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
-from ftc_core.mavlink.hil import due, state_messages
+from ftc_core.mavlink.hil import BARO_BITS, MAG_BITS, due, state_messages
 
 PRESETS = ("ideal", "mocap", "px4_gazebo")
 GYRO_RANGE_RAD_S = math.radians(2000.0)
@@ -42,6 +42,16 @@ class ImuNoise:
     acc_walk: float = 6.0e-3  # m/s^3/sqrt(Hz)
     acc_tau_s: float = 300.0
     acc_turn_on: float = 0.196  # m/s^2
+
+
+@dataclass(frozen=True, slots=True)
+class MagBaroNoise:
+    """gazebo_magnetometer_plugin and gazebo_barometer_plugin (SPEC 8)."""
+
+    mag_density: float = 0.4e-3  # gauss/sqrt(Hz), sampled at 100 Hz
+    mag_walk: float = 6.4e-6  # gauss/s/sqrt(Hz)
+    mag_tau_s: float = 600.0
+    baro_sigma_m: float = 0.09  # 1 Pa RMS at sea level, as height
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +90,9 @@ class Sensors:
         if preset != "ideal":
             self.gyro_bias = GaussMarkov(rng, imu.gyro_walk, imu.gyro_tau_s, self.dt, imu.gyro_turn_on)
             self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, self.dt, imu.acc_turn_on)
+        if preset == "px4_gazebo":
+            mb = self.mag_baro = MagBaroNoise()
+            self.mag_bias = GaussMarkov(rng, mb.mag_walk, mb.mag_tau_s, 0.01, 0.0)
         delay = mocap.latency_s if preset == "mocap" else GPS_DELAY_S
         self.delay_ticks = delay * ctrl_hz  # may be fractional: interpolated
         self.past: collections.deque[tuple[list[float], int]] = collections.deque(
@@ -100,6 +113,8 @@ class Sensors:
                if m.get_type() == "HIL_SENSOR"]
         sensor = out[0]
         sensor.xgyro, sensor.ygyro, sensor.zgyro = rates_noisy
+        if self.preset == "px4_gazebo":
+            self._mag_baro(sensor)
         if self.preset == "mocap":
             out.append(self._odometry(t_us, rates_noisy))
         elif with_gps:
@@ -117,6 +132,19 @@ class Sensors:
         lim = GYRO_RANGE_RAD_S
         rates = tuple(max(-lim, min(lim, float(g + n))) for g, n in zip(gyro_frd, g_noise))
         return acc, rates  # type: ignore[return-value]
+
+    def _mag_baro(self, sensor: mavlink.MAVLink_message) -> None:
+        """White noise and a Gauss-Markov bias on the mag (per 100 Hz sample), white noise
+        on the baro height (and its pressure, 0.12 hPa per metre near the ground)."""
+        mb, rng = self.mag_baro, self.rng
+        if sensor.fields_updated & MAG_BITS == MAG_BITS:
+            n = rng.normal(0.0, mb.mag_density * math.sqrt(100.0), 3) + self.mag_bias.step()
+            sensor.xmag, sensor.ymag, sensor.zmag = (sensor.xmag + n[0], sensor.ymag + n[1],
+                                                     sensor.zmag + n[2])
+        if sensor.fields_updated & BARO_BITS == BARO_BITS:
+            dh = float(rng.normal(0.0, mb.baro_sigma_m))
+            sensor.pressure_alt += dh
+            sensor.abs_pressure -= 0.12 * dh
 
     def _delayed(self) -> list[float]:
         """The truth delay_ticks ago, interpolated between the two ticks around it."""

@@ -90,11 +90,12 @@ def euler_of(q: np.ndarray) -> tuple[float, float, float]:
 
 @dataclass(frozen=True, slots=True)
 class ImuNoise:
-    """Continuous noise densities the filter assumes (SPEC 8's sensor, with a margin)."""
+    """Continuous noise densities the filter assumes: SPEC 8's IMU (PX4's Gazebo iris), so
+    the filter is consistent on the presets that have it."""
 
-    gyro: float = 3.0e-4  # rad/s/sqrt(Hz)
-    acc: float = 3.0e-3  # m/s^2/sqrt(Hz)
-    gyro_walk: float = 4.0e-5  # rad/s^2/sqrt(Hz)
+    gyro: float = 1.8665e-4  # rad/s/sqrt(Hz)
+    acc: float = 1.86e-3  # m/s^2/sqrt(Hz)
+    gyro_walk: float = 3.8785e-5  # rad/s^2/sqrt(Hz)
     acc_walk: float = 6.0e-3  # m/s^3/sqrt(Hz)
 
 
@@ -206,8 +207,12 @@ class ErrorStateEkf:
         angle between them is the world-frame yaw error."""
         m_w = rot(self.q) @ mag_body
         y = math.remainder(math.atan2(earth[1], earth[0]) - math.atan2(m_w[1], m_w[0]), math.tau)
+        # R_est m = exp(-dtheta) earth = earth + earth x dtheta: the heading of that moves
+        # with the yaw error one for one and with a tilt error by the inclination (about
+        # twice at 63 deg: a tilt error is a heading error to a magnetometer)
+        J = skew(earth)
         H = np.zeros((1, N))
-        H[0, 2] = 1.0
+        H[0, ATT] = -(earth[0] * J[1] - earth[1] * J[0]) / (earth[0] ** 2 + earth[1] ** 2)
         return self.update(np.array([y]), H, np.array([sigma * sigma]), gate)
 
     # -- reading -------------------------------------------------------------------------------------

@@ -41,13 +41,15 @@ LOCKOUT_S = 1.0  # a position source rejected this long: the estimate is reset o
 class EstimatorConfig:
     gps_delay_s: float = 0.12  # the built-in simulator's GPS (PX4's EKF2_GPS_DELAY: 0.11)
     ev_delay_s: float = 0.0  # vision latency (EKF2_EV_DELAY)
-    gps_pos_sigma: tuple[float, float] = (0.006, 0.010)  # m, horizontal / vertical
-    gps_vel_sigma: tuple[float, float] = (0.015, 0.030)  # m/s
+    # the built-in px4_gazebo GPS with HIL_GPS's quantisation (1e-7 deg: 1.1 cm north, 0.75
+    # cm east at 47 deg; 1 cm/s): 3-4 mm / 6 mm and 1.3 / 2.5 cm/s
+    gps_pos_sigma: tuple[float, float] = (0.004, 0.006)  # m, horizontal / vertical
+    gps_vel_sigma: tuple[float, float] = (0.0135, 0.0255)  # m/s
     ev_pos_sigma: float = 0.002  # m
     ev_att_sigma: float = math.radians(0.2)
     ev_vel_sigma: float = 0.015  # m/s
-    baro_sigma: float = 0.10  # m
-    mag_sigma: float = 0.03  # rad of heading
+    baro_sigma: float = 0.09  # m (1 Pa)
+    mag_sigma: float = 0.02  # rad of heading (4 mgauss of noise on a 0.215 gauss horizontal field)
     gate: float = 5.0  # sigmas (EKF2's default innovation gates)
     earth_field_enu: tuple[float, float, float] = (0.00771, 0.21523, -0.42741)  # gauss
 

@@ -131,3 +131,14 @@ def test_the_output_predictor_moves_the_present_with_a_late_correction():
     # the velocity increments since were zero (coasting), so only the attitude turns
     assert np.allclose(v, [2.0, 1.0, 0.0]) and np.allclose(p, [0.24, 0.12, 0.0])
     assert abs(euler_of(q)[2] - math.pi / 2) < 1e-9
+
+
+def test_the_estimator_is_consistent_over_a_seeded_batch():
+    """Five seeded px4_gazebo flights in-process (tools/estimator_nees.py): the batch mean of
+    the normalised estimation error squared (attitude, position, velocity) lies within its
+    chi-square 95 % bounds: the filter's covariance says how wrong it is, neither over- nor
+    under-confident."""
+    from tools.estimator_nees import batch
+
+    _, mean, lo, hi = batch(5, 20.0, "px4_gazebo")
+    assert lo <= mean <= hi, (mean, lo, hi)
