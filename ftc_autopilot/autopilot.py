@@ -72,7 +72,7 @@ class Autopilot:
         if self.ekf is not None:
             self._hil_handlers["ODOMETRY"] = self.ekf.on_odometry
             self.hil.on_connect = self.ekf.reset
-            self.telemetry.estimator = self.ekf
+            self.telemetry.estimator = self.failsafes.estimator = self.ekf
         self._tick_due: float | None = None  # an IMU sample came: tick once the bytes are read
         self.hil_lost = False
         self.last_state_wall: float | None = None

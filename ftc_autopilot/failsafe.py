@@ -4,6 +4,7 @@ with the simulator, so a slow tick is waited for, as PX4 waits for its simulator
 
 from __future__ import annotations
 
+from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.services.out import Notice, Out
 from ftc_core.mavlink.codec import mavlink
@@ -19,6 +20,8 @@ class Failsafes:
         self.last_gcs_hb: float | None = None  # wall time of a ground station's heartbeat
         self.gcs_lost = False
         self.gcs_lost_t: float | None = None  # simulated time it was declared lost
+        self.estimator: HilEstimator | None = None  # flying on it: its failsafe too
+        self.nav_lost = False
 
     def gcs_heartbeat(self, now: float) -> list[Out]:
         self.last_gcs_hb = now
@@ -28,6 +31,26 @@ class Failsafes:
         return [Notice("GCS link back", M.MAV_SEVERITY_NOTICE)]
 
     def on_tick(self, t_s: float, now: float) -> list[Out]:
+        return self._estimate(t_s) + self._gcs(t_s, now)
+
+    def _estimate(self, t_s: float) -> list[Out]:
+        """What the estimator noticed, said; no position aiding for FTC_EKF_NOAID s while
+        flying (GPS and vision lost or rejected): land where dead-reckoning says it is."""
+        est = self.estimator
+        if est is None:
+            return []
+        out: list[Out] = [Notice(text, CRIT if bad else M.MAV_SEVERITY_NOTICE)
+                          for bad, text in est.est.health_events(t_s)]
+        core = self.core
+        lost = est.est.no_position_s(t_s) > core.params.values["FTC_EKF_NOAID"]
+        if lost and not self.nav_lost and core.armed and core.nav.flying \
+                and core.nav.mode != Mode.LAND:
+            core.nav.land(t_s, core.pos, core.yaw)
+            out.append(Notice("Failsafe: no position aiding, landing", CRIT))
+        self.nav_lost = lost
+        return out
+
+    def _gcs(self, t_s: float, now: float) -> list[Out]:
         """FTC_GCS_ACT: 0 nothing, 1 hold and after FTC_GCS_HOLD s land, 2 return."""
         core, v = self.core, self.core.params.values
         act = int(v["FTC_GCS_ACT"])

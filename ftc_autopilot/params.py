@@ -56,6 +56,9 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
                      "px4_gazebo GPS is 120 ms late)"),
         ParamDef("FTC_EKF_EV_DLY", 0.0, 0.0, 300.0,
                  doc="vision (ODOMETRY) delay, ms (PX4's EKF2_EV_DELAY; mocap preset: 10)"),
+        ParamDef("FTC_EKF_NOAID", 1.0, 0.2, 30.0,
+                 doc="no position fused (GPS and vision lost or rejected) this long while "
+                     "flying: land on dead-reckoning, s (PX4's COM_POS_FS_DELAY)"),
     ]
     for ch in CHANNELS:
         for field, tag in GAIN_TAG.items():

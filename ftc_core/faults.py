@@ -160,12 +160,32 @@ MOTOR_FAILURE_NAME = {v: k for k, v in MOTOR_FAILURE.items()}
 MOTOR_UNIT = 101  # FAILURE_UNIT_SYSTEM_MOTOR
 
 
+# FAILURE_UNIT -> the SIM_* parameter holding that sensor's FAILURE_TYPE (0 OK)
+SENSOR_UNITS = {0: "SIM_GYRO_FAIL", 1: "SIM_ACC_FAIL", 2: "SIM_MAG_FAIL", 3: "SIM_BARO_FAIL",
+                4: "SIM_GPS_FAIL"}
+SENSOR_UNIT_NAME = {0: "gyro", 1: "accel", 2: "mag", 3: "baro", 4: "GPS"}
+# FAILURE_TYPE: OK, OFF, STUCK, GARBAGE, WRONG, (SLOW), DELAYED
+FAILURE_TYPE_NAME = {0: "OK", 1: "OFF", 2: "STUCK", 3: "GARBAGE", 4: "WRONG", 6: "DELAYED"}
+# what each sensor can be made to do (an IMU that is OFF or DELAYED is no flight to simulate:
+# the lockstep tick is the IMU sample)
+SENSOR_TYPES = {0: (0, 2, 3, 4), 1: (0, 2, 3, 4), 2: (0, 1, 2, 3, 4), 3: (0, 1, 2, 3, 4),
+                4: (0, 1, 2, 3, 4, 6)}
+
+
 def inject_refusal(unit: float, ftype: float, instance: float) -> tuple[bool, str] | None:
     """Why an INJECT_FAILURE cannot be simulated, or None: (unsupported, reason), where
     unsupported is MAV_RESULT_UNSUPPORTED (a unit or type not simulated) and otherwise
     MAV_RESULT_DENIED (a rotor that does not exist). Both processes check with this."""
+    if unit in SENSOR_UNITS:
+        if ftype not in SENSOR_TYPES[int(unit)]:
+            kinds = ", ".join(f"{t} {FAILURE_TYPE_NAME[t]}" for t in SENSOR_TYPES[int(unit)])
+            return True, f"{SENSOR_UNIT_NAME[int(unit)]} failure {ftype:g} not simulated ({kinds})"
+        if instance not in (0, 1):
+            return False, f"{SENSOR_UNIT_NAME[int(unit)]} instance {instance:g}: one sensor (0/1)"
+        return None
     if unit != MOTOR_UNIT:
-        return True, f"failure unit {unit:g} not simulated (motors: {MOTOR_UNIT})"
+        return True, (f"failure unit {unit:g} not simulated (motors {MOTOR_UNIT}, sensors "
+                      "0 gyro, 1 accel, 2 mag, 3 baro, 4 GPS)")
     if ftype not in MOTOR_FAILURE_NAME:
         return True, f"failure type {ftype:g} not simulated (0 OK, 1 OFF, 2 STUCK)"
     if instance != int(instance) or not 0 <= instance <= 4:

@@ -16,6 +16,11 @@ SIM_ACT_DLY      real time only: each actuator command acts from the tick this m
                  link's; the autopilot sets it from the round trip it measures); 0: on arrival
 SIM_LOCKSTEP     read-only: 1 lockstep, 0 real time (the autopilot compensates link delay
                  only in real time: in lockstep every tick waits for its own command)
+SIM_GPS_FAIL, SIM_MAG_FAIL, SIM_BARO_FAIL, SIM_GYRO_FAIL, SIM_ACC_FAIL
+                 the sensor's MAVLink FAILURE_TYPE in force: 0 OK, 1 OFF, 2 STUCK (the last
+                 reading repeated), 3 GARBAGE (random), 4 WRONG (plausible but wrong: GPS
+                 20 m east, mag turned 90 deg, baro 10 m high, gyro and accel biased), 6
+                 DELAYED (GPS 0.5 s later); INJECT_FAILURE on a sensor unit sets it
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ftc_core.faults import MOTOR_FAILURE, FaultError, FaultState, motor_indices
+from ftc_core.faults import (MOTOR_FAILURE, SENSOR_UNITS, FaultError, FaultState,
+                             motor_indices)
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +54,7 @@ SIM_PARAMS: tuple[SimParam, ...] = (
     SimParam("SIM_GUST_ENA", 0, 1, True, 0),
     SimParam("SIM_ACT_DLY", 0, 50, True, 0),
     SimParam("SIM_LOCKSTEP", 0, 1, True, 1, readonly=True),
+    *(SimParam(name, 0, 6, True, 0) for name in SENSOR_UNITS.values()),
 )
 BY_NAME = {p.name: p for p in SIM_PARAMS}
 
@@ -90,6 +97,18 @@ def fault_state(values: dict[str, float]) -> FaultState:
         ch_eff=tuple(values[f"SIM_CH_EFF{i}"] for i in range(1, 5)),  # type: ignore[arg-type]
         ch_bias=tuple(values[f"SIM_CH_BIAS{i}"] for i in range(1, 5)),  # type: ignore[arg-type]
         mass_scale=values["SIM_MASS_MUL"], gust=values["SIM_GUST_ENA"] >= 0.5)
+
+
+def sensor_failures(values: dict[str, float]) -> dict[int, int]:
+    """FAILURE_UNIT -> FAILURE_TYPE of every sensor not OK."""
+    return {u: int(values[n]) for u, n in SENSOR_UNITS.items() if int(values[n])}
+
+
+def inject_sensor(values: dict[str, float], unit: int, ftype: int) -> dict[str, float]:
+    """INJECT_FAILURE on a sensor unit as its SIM_*_FAIL value."""
+    out = dict(values)
+    out[SENSOR_UNITS[unit]] = float(ftype)
+    return out
 
 
 def inject(values: dict[str, float], instance: int, ftype: int) -> dict[str, float]:

@@ -24,6 +24,7 @@ import numpy as np
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.hil import BARO_BITS, MAG_BITS, due, state_messages
+from sim_vehicle.sensor_faults import DELAYED, GPS_EXTRA_DELAY_S, SensorFaults
 
 PRESETS = ("ideal", "mocap", "px4_gazebo")
 GYRO_RANGE_RAD_S = math.radians(2000.0)
@@ -96,18 +97,29 @@ class Sensors:
         delay = mocap.latency_s if preset == "mocap" else GPS_DELAY_S
         self.delay_ticks = delay * ctrl_hz  # may be fractional: interpolated
         self.past: collections.deque[tuple[list[float], int]] = collections.deque(
-            maxlen=int(math.ceil(self.delay_ticks)) + 2)
+            maxlen=int(math.ceil(self.delay_ticks + GPS_EXTRA_DELAY_S * ctrl_hz)) + 2)
+        self.faults = SensorFaults(rng)
+
+    @property
+    def failures(self) -> dict[int, int]:
+        return self.faults.active
+
+    @failures.setter
+    def failures(self, active: dict[int, int]) -> None:
+        self.faults.active = dict(active)
 
     def messages(self, x: Sequence[float], acc_flu: Sequence[float], t_us: int,
                  home: Sequence[float], tick: int) -> list[mavlink.MAVLink_message]:
         with_gps = due(tick, self.ctrl_hz, 10.0)
         self.past.append((list(x), t_us))
+        late = GPS_EXTRA_DELAY_S * self.ctrl_hz if self.failures.get(4) == DELAYED else 0.0
         if self.preset == "ideal":  # truth; the GPS, as every GPS here, 120 ms late
             out = state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, False)
             if with_gps:
-                gps = state_messages(self._delayed(), acc_flu, t_us, home, tick, self.ctrl_hz, True)
+                gps = state_messages(self._delayed(late), acc_flu, t_us, home, tick,
+                                     self.ctrl_hz, True)
                 out.insert(1, gps[1])  # after HIL_SENSOR, as state_messages orders them
-            return out
+            return self.faults.apply(out) if self.failures else out
         acc_noisy, rates_noisy = self._imu(x, acc_flu)
         out = [m for m in state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False)
                if m.get_type() == "HIL_SENSOR"]
@@ -118,8 +130,8 @@ class Sensors:
         if self.preset == "mocap":
             out.append(self._odometry(t_us, rates_noisy))
         elif with_gps:
-            out += self._gps(home, tick, t_us)
-        return out
+            out += self._gps(home, tick, t_us, late)
+        return self.faults.apply(out) if self.failures else out
 
     def _imu(self, x: Sequence[float], acc_flu: Sequence[float]
              ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -146,9 +158,9 @@ class Sensors:
             sensor.pressure_alt += dh
             sensor.abs_pressure -= 0.12 * dh
 
-    def _delayed(self) -> list[float]:
-        """The truth delay_ticks ago, interpolated between the two ticks around it."""
-        d = self.delay_ticks
+    def _delayed(self, extra_ticks: float = 0.0) -> list[float]:
+        """The truth delay_ticks (+ extra) ago, interpolated between the ticks around it."""
+        d = self.delay_ticks + extra_ticks
         k = int(math.floor(d))
         newest = len(self.past) - 1
         a = self.past[max(0, newest - k)][0]
@@ -176,8 +188,9 @@ class Sensors:
             *fr.enu_to_ned(tuple(pos)), list(q), *vel_frd, *rates, nan21, nan21, 0,
             mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100)
 
-    def _gps(self, home: Sequence[float], tick: int, t_us: int) -> list[mavlink.MAVLink_message]:
-        x = self._delayed()
+    def _gps(self, home: Sequence[float], tick: int, t_us: int, late: float = 0.0
+             ) -> list[mavlink.MAVLink_message]:
+        x = self._delayed(late)
         rng = self.rng
         pos = [x[0], x[2], x[4]] + rng.normal(0.0, (0.003, 0.003, 0.006))
         vel = [x[1], x[3], x[5]] + rng.normal(0.0, (0.013, 0.013, 0.025))

@@ -25,7 +25,8 @@ import numpy as np
 
 from ftc_core import simparams
 from ftc_core.defaults import HOME_GEO
-from ftc_core.faults import MOTOR_FAILURE_NAME, inject_refusal
+from ftc_core.faults import (FAILURE_TYPE_NAME, MOTOR_FAILURE_NAME, SENSOR_UNIT_NAME, SENSOR_UNITS,
+                             inject_refusal)
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
 
 from ftc_core.mavlink.codec import Codec, mavlink
@@ -127,6 +128,7 @@ class SimServer:
     # -- faults ---------------------------------------------------------------------------
     def _refresh_faults(self, why: str) -> None:
         self.sim.set_faults(simparams.fault_state(self.values))
+        self.sensors.failures = simparams.sensor_failures(self.values)
         self.log.events.append((self.sim.t_s, why))
         if self.o.verbose:
             print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
@@ -136,6 +138,12 @@ class SimServer:
         if refused is not None:
             return mavlink.MAV_RESULT_UNSUPPORTED if refused[0] else mavlink.MAV_RESULT_DENIED
         ftype, inst = int(msg.param2), int(msg.param3)
+        unit = int(msg.param1)
+        if unit in SENSOR_UNITS:
+            self.values = simparams.inject_sensor(self.values, unit, ftype)
+            self._refresh_faults(f"INJECT_FAILURE {SENSOR_UNIT_NAME[unit]} "
+                                 f"{FAILURE_TYPE_NAME[ftype]}")
+            return mavlink.MAV_RESULT_ACCEPTED
         self.values = simparams.inject(self.values, inst, ftype)
         name = MOTOR_FAILURE_NAME[ftype].upper()
         self._refresh_faults(f"INJECT_FAILURE motor {inst or 'all'} {name}")

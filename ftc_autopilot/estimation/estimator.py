@@ -35,6 +35,9 @@ from ftc_core.state import State12
 
 ALIGN_SAMPLES = 100  # 0.4 s at 250 Hz, the vehicle at rest
 LOCKOUT_S = 1.0  # a position source rejected this long: the estimate is reset onto it (EKF2)
+SILENT_S = 1.0  # a source that has said nothing this long is lost
+# the measurement groups a user hears about, and the fusion sources of each
+GROUPS = {"GPS": ("gps_pos",), "mag": ("mag",), "baro": ("baro",), "vision": ("ev_pos",)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,6 +169,9 @@ class Estimator:
                                                 "ev_att", "ev_vel")}
         self.late = 0  # measurements older than the horizon when they came
         self.resets = 0  # resets onto a position source after a lock-out
+        self.arrived: dict[str, float] = {}  # group -> the time its last measurement came
+        self._said: dict[str, str] = {}  # group -> "lost" / "rejected" once said
+        self._rejected: dict[str, list[np.ndarray]] = {}  # recent innovations while locked out
 
     # -- what arrives ---------------------------------------------------------------------------
     @property
@@ -181,6 +187,7 @@ class Estimator:
                vel_enu: tuple[float, float, float]) -> tuple[float, float, float] | None:
         """A 3D fix (stamped t_s on arrival). Returns the local origin when this fix set it."""
         self.has_gps = True
+        self.arrived["GPS"] = t_s
         set_origin = None
         if self.origin is None:
             if not self.aligned:
@@ -194,6 +201,7 @@ class Estimator:
         return set_origin
 
     def on_baro(self, t_s: float, alt_m: float) -> None:
+        self.arrived["baro"] = t_s
         if not self.aligned:
             self._align.baro.append(alt_m)
             return
@@ -201,6 +209,7 @@ class Estimator:
             self._queue(t_s, "baro", (alt_m - self.baro_ref_m,))
 
     def on_mag(self, t_s: float, mag_flu: np.ndarray) -> None:
+        self.arrived["mag"] = t_s
         if not self.aligned:
             self._align.mag = mag_flu
             return
@@ -209,6 +218,7 @@ class Estimator:
     def on_vision(self, t_s: float, pos_enu: np.ndarray, q_enu: np.ndarray,
                   vel_enu: np.ndarray | None) -> None:
         self.has_ev = True
+        self.arrived["vision"] = t_s
         if not self.aligned:
             self._align.ev_q, self._align.ev_p = q_enu, pos_enu
             return
@@ -321,6 +331,16 @@ class Estimator:
         checks fail for too long."""
         st = self.src[name]
         if st.fused and t_h - st.last_fused_s < LOCKOUT_S:
+            self._rejected.pop(name, None)
+            return
+        # only onto a source that is steady: its offset from the estimate holding still
+        # (the estimate drifted off a good source); a STUCK source's offset grows as the
+        # vehicle moves, GARBAGE's jumps: those are refused, not followed
+        hist = self._rejected.setdefault(name, [])
+        hist.append(pos - self.ekf.p)
+        del hist[:-10]
+        if len(hist) < 10 or float(np.max(np.std(np.array(hist), axis=0))) > 3.0 * float(
+                np.max(sigma)) + 0.02:
             return
         other = self.src["ev_pos" if name == "gps_pos" else "gps_pos"]
         if t_h - other.last_fused_s < LOCKOUT_S:
@@ -339,6 +359,40 @@ class Estimator:
             e.P[6:9, 6:9] = np.eye(3) * 0.05 ** 2
         st.last_fused_s = t_h
         self.resets += 1
+
+    def no_position_s(self, t_s: float) -> float:
+        """How long no position source has been fused (inf before any)."""
+        last = max(self.src["gps_pos"].last_fused_s, self.src["ev_pos"].last_fused_s)
+        return t_s - self.horizon_s - last
+
+    def health_events(self, t_s: float) -> list[tuple[bool, str]]:
+        """What changed about each measurement group, once: (bad, text). A group is lost
+        when it has said nothing for SILENT_S, rejected when it keeps coming but has not been
+        fused for LOCKOUT_S (innovation test failed), and back when either ends."""
+        if not self.aligned:
+            return []
+        out = []
+        for group, names in GROUPS.items():
+            if group not in self.arrived:
+                continue
+            st = self.src[names[0]]
+            state = ""
+            if t_s - self.arrived[group] > SILENT_S:
+                state = "lost"
+            elif st.fused and t_s - self.horizon_s - st.last_fused_s > LOCKOUT_S:
+                state = "rejected"
+            said = self._said.get(group, "")
+            if state == said:
+                continue
+            self._said[group] = state
+            if state == "lost":
+                out.append((True, f"EKF: {group} lost" + (", dead-reckoning" if group in
+                                                          ("GPS", "vision") else "")))
+            elif state == "rejected":
+                out.append((True, f"EKF: {group} rejected (test ratio {st.ratio:.0f})"))
+            else:
+                out.append((False, f"EKF: {group} fused again"))
+        return out
 
     # -- what it says ----------------------------------------------------------------------------
     def state12(self) -> State12 | None:

@@ -21,7 +21,7 @@ from ftc_autopilot.control.predictor import MIN_SAMPLES, DelayPredictor
 from ftc_autopilot.services.out import Addr
 from ftc_core import frames as fr
 from ftc_core import simparams
-from ftc_core.faults import motor_indices
+from ftc_core.faults import SENSOR_UNITS, motor_indices
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.hil import StateError, x12_from_hil_state, x12_from_odometry
 from ftc_core.state import State12
@@ -201,7 +201,8 @@ class HilLink:
         for pend in list(self.pending_cmds):
             if pend.command == msg.command:
                 self.pending_cmds.remove(pend)
-                if msg.command == M.MAV_CMD_INJECT_FAILURE and msg.result == M.MAV_RESULT_ACCEPTED:
+                if (msg.command == M.MAV_CMD_INJECT_FAILURE and msg.result == M.MAV_RESULT_ACCEPTED
+                        and int(pend.params[0]) not in SENSOR_UNITS):
                     for i in motor_indices(int(pend.params[2])):
                         self.motor_failure[i] = int(pend.params[1])
                 return pend
@@ -220,10 +221,14 @@ class HilLink:
                 self.sim_speed = 0.8 * self.sim_speed + 0.2 * factor
         self.pred.add_rtt((now_ns - ts1_ns) * 1e-9 * self.sim_speed)
 
-    def failure_set(self, ftype: float, instance: float) -> bool:
-        """Whether INJECT_FAILURE (motors) of this type is in force on these rotors, as the
-        simulator last confirmed it: from its SIM_MOT_* parameters when it has them (a rotor
-        degraded by parameter is not OK), else from its ACKs."""
+    def failure_set(self, unit: float, ftype: float, instance: float) -> bool:
+        """Whether INJECT_FAILURE of this type is in force on this unit, as the simulator
+        last confirmed it: a sensor's from its SIM_*_FAIL parameter; the rotors' from its
+        SIM_MOT_* parameters when it has them (a rotor degraded by parameter is not OK),
+        else from its ACKs."""
+        if int(unit) in SENSOR_UNITS:
+            name = SENSOR_UNITS[int(unit)]
+            return name in self.confirmed and int(self.values[name]) == int(ftype)
         idx, ft = motor_indices(int(instance)), int(ftype)
         if "SIM_MOT_EFF1" not in self.confirmed:
             return all(self.motor_failure[i] == ft for i in idx)

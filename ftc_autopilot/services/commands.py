@@ -95,7 +95,7 @@ class CommandService:
             M.MAV_CMD_MISSION_START: lambda: nav.mode == Mode.MISSION,
             # done once; again would jump back to an item already passed
             M.MAV_CMD_DO_SET_MISSION_CURRENT: lambda: True,
-            M.MAV_CMD_INJECT_FAILURE: lambda: self.hil.failure_set(p[1], p[2]),
+            M.MAV_CMD_INJECT_FAILURE: lambda: self.hil.failure_set(p[0], p[1], p[2]),
         }
         return cmd in holds and holds[cmd]()
 
@@ -148,7 +148,7 @@ class CommandService:
         ftype, inst = p[1], p[2]
         if not self.hil.up:
             return M.MAV_RESULT_FAILED, "no simulator link"
-        if self.hil.failure_set(ftype, inst):
+        if self.hil.failure_set(p[0], ftype, inst):
             return M.MAV_RESULT_ACCEPTED, ""  # already so (a second STUCK would re-latch)
         self.hil.forward_failure(p, addr, src, self.now())
         return None
