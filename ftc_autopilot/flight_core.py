@@ -126,6 +126,14 @@ class FlightCore:
             if self.armed:
                 self.ctl.reset()
             self.alloc = None
+        elif self.nav.landed_since is not None:
+            # down and still during a landing: spool down to idle, as PX4's land detector
+            # does on ground contact, instead of letting the cascade chase a reference
+            # below the ground with a vanishing collective (its tilt demand then grows
+            # without bound: a flip on the ground, seen flying on the estimate)
+            rotors = (IDLE_FRAC,) * 4
+            self.ctl.reset()
+            self.alloc = None
         else:
             self.alloc = self.ctl.update(x, sp)
             rotors = tuple(self.alloc.rotor_frac)

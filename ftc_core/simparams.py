@@ -21,6 +21,7 @@ SIM_GPS_FAIL, SIM_MAG_FAIL, SIM_BARO_FAIL, SIM_GYRO_FAIL, SIM_ACC_FAIL
                  reading repeated), 3 GARBAGE (random), 4 WRONG (plausible but wrong: GPS
                  20 m east, mag turned 90 deg, baro 10 m high, gyro and accel biased), 6
                  DELAYED (GPS 0.5 s later); INJECT_FAILURE on a sensor unit sets it
+SIM_EV_DLY       the mocap preset's ODOMETRY latency, ms (its default: 10)
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ SIM_PARAMS: tuple[SimParam, ...] = (
     SimParam("SIM_ACT_DLY", 0, 50, True, 0),
     SimParam("SIM_LOCKSTEP", 0, 1, True, 1, readonly=True),
     *(SimParam(name, 0, 6, True, 0) for name in SENSOR_UNITS.values()),
+    SimParam("SIM_EV_DLY", 0.0, 200.0, False, 10.0),
 )
 BY_NAME = {p.name: p for p in SIM_PARAMS}
 

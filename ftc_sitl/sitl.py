@@ -294,12 +294,15 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
 def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = False,
              verbose: bool = False, hil_via: Callable[[int], int] | None = None,
              shapes: str = "tuned", speed: float | None = None,
-             state_source: str | None = None) -> FlightLog:
+             state_source: str | None = None, params: dict[str, float] | None = None
+             ) -> FlightLog:
     """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set).
 
     The autopilot flies on truth (ODOMETRY) with the `ideal` sensors, the paper's
     assumption 1 and its reproduction, and on its estimator with any other preset; the
-    vision latency of `mocap` is set as a lab sets EKF2_EV_DELAY to its measured one."""
+    vision latency of `mocap` is set as a lab sets EKF2_EV_DELAY to its measured one.
+    params: set over MAVLink before the flight (FTC_* the autopilot's, SIM_* the
+    simulator's), after that latency."""
     source = state_source or ("odometry" if sc.sensors == "ideal" else "ekf")
     workdir.mkdir(parents=True, exist_ok=True)
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))
@@ -315,6 +318,10 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
         gcs.wait_heartbeat()
         if source == "ekf" and sc.sensors == "mocap":
             gcs.param_set("FTC_EKF_EV_DLY", MocapNoise().latency_s * 1e3)
+        for name, value in (params or {}).items():
+            got = gcs.param_set(name, value)
+            if got != value:
+                raise GcsError(f"{name} = {value:g} refused (it stays {got:g})")
         fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:
         procs.stop()

@@ -17,7 +17,7 @@ from __future__ import annotations
 import collections
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -99,6 +99,14 @@ class Sensors:
         self.past: collections.deque[tuple[list[float], int]] = collections.deque(
             maxlen=int(math.ceil(self.delay_ticks + GPS_EXTRA_DELAY_S * ctrl_hz)) + 2)
         self.faults = SensorFaults(rng)
+
+    def set_mocap_latency(self, latency_s: float) -> None:
+        """The motion-capture pose's latency (SIM_EV_DLY), mocap preset only."""
+        if self.preset == "mocap" and latency_s != self.mocap.latency_s:
+            self.mocap = replace(self.mocap, latency_s=latency_s)
+            self.delay_ticks = latency_s * self.ctrl_hz
+            self.past = collections.deque(self.past, maxlen=int(math.ceil(
+                self.delay_ticks + GPS_EXTRA_DELAY_S * self.ctrl_hz)) + 2)
 
     @property
     def failures(self) -> dict[int, int]:

@@ -129,6 +129,7 @@ class SimServer:
     def _refresh_faults(self, why: str) -> None:
         self.sim.set_faults(simparams.fault_state(self.values))
         self.sensors.failures = simparams.sensor_failures(self.values)
+        self.sensors.set_mocap_latency(self.values["SIM_EV_DLY"] * 1e-3)
         self.log.events.append((self.sim.t_s, why))
         if self.o.verbose:
             print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
