@@ -34,7 +34,24 @@ from ftc_core import frames as fr
 from ftc_core.state import State12
 
 ALIGN_SAMPLES = 100  # 0.4 s at 250 Hz, the vehicle at rest
-LOCKOUT_S = 1.0  # a position source rejected this long: the estimate is reset onto it (EKF2)
+LOCKOUT_S = 0.5  # a position source rejected this long: the estimate may be reset onto it
+# the uncertainty a reset opens up: attitude, position, velocity, gyro and accel biases
+RESET_SIGMA = np.array([0.05] * 3 + [0.0] * 3 + [0.1] * 3 + [0.05] * 3 + [0.5] * 3)
+
+
+def coherent(hist: np.ndarray, sigma: float, with_vel: bool) -> bool:
+    """Rows (t, position innovation, velocity innovation): whether they are the smooth
+    drift of an estimate off a true source (see Estimator._unlock)."""
+    t = hist[:, 0] - hist[-1, 0]
+    A = np.stack([np.ones_like(t), t], axis=1)
+    coef, *_ = np.linalg.lstsq(A, hist[:, 1:4], rcond=None)
+    resid = hist[:, 1:4] - A @ coef
+    if float(np.max(np.abs(resid))) > 3.0 * sigma + 0.02:
+        return False
+    if not with_vel:
+        return True
+    rate = coef[1]  # m/s: how fast the position innovation drifts
+    return float(np.max(np.abs(rate - np.mean(hist[:, 4:7], axis=0)))) < 0.15
 SILENT_S = 1.0  # a source that has said nothing this long is lost
 # the measurement groups a user hears about, and the fusion sources of each
 GROUPS = {"GPS": ("gps_pos",), "mag": ("mag",), "baro": ("baro",), "vision": ("ev_pos",)}
@@ -326,38 +343,35 @@ class Estimator:
     def _unlock(self, name: str, pos: np.ndarray, sigma: np.ndarray, vel: np.ndarray | None,
                 t_h: float) -> None:
         """A position source rejected for LOCKOUT_S while it keeps coming, and no other one
-        fused meanwhile, means the estimate has left it, not that it is wrong: reset onto it
-        (position, and velocity if given), as EKF2 resets onto GPS after its innovation
-        checks fail for too long."""
+        fused meanwhile: either the source is wrong or the estimate has left it (an IMU
+        fault, a bias step). Reset onto it when it is coherent, as EKF2 resets onto GPS
+        after its innovation checks fail for too long: its innovations drift smoothly (a
+        straight line through them leaves at most 3 sigma) and, with a velocity, the drift
+        rate of the position innovation is the velocity innovation (the source moves as a
+        vehicle does). A STUCK source moving vehicle fails the second, GARBAGE the first;
+        a constant offset (WRONG, spoofing) passes, as it does EKF2's. On a reset the
+        attitude and the biases are opened up, so that what made the estimate leave is
+        learnt again."""
         st = self.src[name]
-        if st.fused and t_h - st.last_fused_s < LOCKOUT_S:
-            self._rejected.pop(name, None)
-            return
-        # only onto a source that is steady: its offset from the estimate holding still
-        # (the estimate drifted off a good source); a STUCK source's offset grows as the
-        # vehicle moves, GARBAGE's jumps: those are refused, not followed
         hist = self._rejected.setdefault(name, [])
-        hist.append(pos - self.ekf.p)
-        del hist[:-10]
-        if len(hist) < 10 or float(np.max(np.std(np.array(hist), axis=0))) > 3.0 * float(
-                np.max(sigma)) + 0.02:
+        if st.fused and t_h - st.last_fused_s < LOCKOUT_S:
+            hist.clear()
             return
+        dv = np.zeros(3) if vel is None else vel - self.ekf.v
+        hist.append(np.concatenate([[t_h], pos - self.ekf.p, dv]))
+        del hist[:-8]
         other = self.src["ev_pos" if name == "gps_pos" else "gps_pos"]
-        if t_h - other.last_fused_s < LOCKOUT_S:
-            return  # another source holds the estimate: this one is the odd one out
-        if not st.fused and t_h - self.aligned_at_s < LOCKOUT_S:
+        if len(hist) < 5 or t_h - other.last_fused_s < LOCKOUT_S or not coherent(
+                np.array(hist), float(np.max(sigma)), vel is not None):
             return
         e = self.ekf
         e.p = pos.copy()
-        e.P[3:6, :] = 0.0
-        e.P[:, 3:6] = 0.0
-        e.P[3:6, 3:6] = np.diag(sigma ** 2)
         if vel is not None:
             e.v = vel.copy()
-            e.P[6:9, :] = 0.0
-            e.P[:, 6:9] = 0.0
-            e.P[6:9, 6:9] = np.eye(3) * 0.05 ** 2
+        e.P = np.diag(np.maximum(np.diag(e.P), RESET_SIGMA ** 2))  # correlations dropped
+        e.P[3:6, 3:6] = np.diag(sigma ** 2)
         st.last_fused_s = t_h
+        hist.clear()
         self.resets += 1
 
     def no_position_s(self, t_s: float) -> float:

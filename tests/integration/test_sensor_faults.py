@@ -38,6 +38,15 @@ def truth(procs: Processes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return z["t_s"], z["x"][:, :12], z["crash"]
 
 
+def hover_after(procs: Processes, t_fault: float) -> tuple[np.ndarray, float, float]:
+    """The truth from the fault on (no crash asserted): the states, the largest horizontal
+    excursion from the hover point and the largest height error (m)."""
+    t, x, crash = truth(procs)
+    assert not str(crash)
+    x = x[t >= t_fault]
+    return x, float(np.max(np.hypot(x[:, 0], x[:, 2]))), float(np.max(np.abs(x[:, 4] - 2.0)))
+
+
 def test_mag_and_baro_faults_are_noticed_and_flown_through(tmp_path):
     """Hovering at 2 m: the mag turned 90 deg (WRONG) is rejected, said, and the heading
     held on the gyro; OK, and it is fused again. The baro GARBAGE and then OFF: rejected,
@@ -60,19 +69,16 @@ def test_mag_and_baro_faults_are_noticed_and_flown_through(tmp_path):
     finally:
         procs.stop()
         gcs.close()
-    t, x, crash = truth(procs)
-    after = t >= t_fault
-    assert not str(crash)
-    assert np.max(np.hypot(x[after, 0], x[after, 2])) < 0.10
-    assert np.max(np.abs(x[after, 4] - 2.0)) < 0.10
-    assert np.max(np.abs(np.degrees(x[after, 10] - x[after, 10][0]))) < 3.0
+    x, away, dz = hover_after(procs, t_fault)
+    assert away < 0.10 and dz < 0.10
+    assert np.max(np.abs(np.degrees(x[:, 10] - x[0, 10]))) < 3.0
 
 
 def test_gps_faults_are_refused_and_a_lost_gps_lands_on_dead_reckoning(tmp_path):
-    """Hovering at 2 m on GPS alone: GARBAGE (fixes 1 km away) is rejected and not followed;
-    STUCK then WRONG (20 m east) are rejected; DELAYED (0.5 s late) too. OK: fused again.
-    OFF: lost, dead-reckoning, and after FTC_EKF_NOAID the vehicle lands where it is: no
-    crash, on the ground within 1 m of the hover point."""
+    """Hovering at 2 m on GPS alone: GARBAGE (fixes up to 1 km away) is rejected and not
+    followed (the estimator's reset onto a rejected source needs it coherent); OK: fused
+    again. OFF: lost, dead-reckoning, and after FTC_EKF_NOAID the vehicle lands where it
+    is: no crash, on the ground within 1 m of the hover point."""
     procs, gcs = start(tmp_path)
     try:
         for ftype, said in ((GARBAGE, "EKF: GPS rejected"), (OK, "EKF: GPS fused again"),
@@ -89,6 +95,28 @@ def test_gps_faults_are_refused_and_a_lost_gps_lands_on_dead_reckoning(tmp_path)
     t, x, crash = truth(procs)
     assert not str(crash)
     assert abs(x[-1, 4]) < 0.05 and math.hypot(x[-1, 0], x[-1, 2]) < 1.0
+
+
+def test_a_gyro_bias_step_is_learnt_again_not_flown_away_on(tmp_path):
+    """Hovering at 2 m: the gyro WRONG (a 0.05 rad/s bias step on x, six times PX4's turn-on
+    sigma). The attitude estimate drifts until the GPS is rejected; the GPS is coherent (it
+    moves as a vehicle does), so the estimate is reset onto it with the attitude and biases
+    opened up, the bias is learnt and the GPS fused again: the vehicle stays within 1.5 m,
+    no failsafe landing."""
+    procs, gcs = start(tmp_path)
+    try:
+        t_fault = gcs.t_sim
+        mark = len(gcs.texts)
+        assert inject(gcs, GYRO, WRONG) == M.MAV_RESULT_ACCEPTED
+        assert gcs.text_since(mark, "EKF: GPS fused again", timeout=30) is not None, gcs.texts
+        gcs.wait_sim_time(gcs.t_sim + 8.0)
+        assert not any("Failsafe" in t for t in gcs.texts[mark:]), gcs.texts[mark:]
+    finally:
+        procs.stop()
+        gcs.close()
+    x, away, dz = hover_after(procs, t_fault)
+    assert away < 1.5 and dz < 0.2
+    assert math.hypot(x[-1, 0], x[-1, 2]) < 0.1  # back on the hover point
 
 
 def test_imu_failures_that_cannot_be_flown_are_refused(tmp_path):
