@@ -24,7 +24,7 @@ from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.failsafe import Failsafes
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.links.gcs import GcsLink, GcsLinks
-from ftc_autopilot.links.hil import EKF_INPUTS, STATE_MSG, HilLink, unread_ids
+from ftc_autopilot.links.hil import EKF_POSE, STATE_MSG, HilLink, ekf_inputs, unread_ids
 from ftc_autopilot.options import AutopilotOptions, Counters
 from ftc_autopilot.params import ParamTable, definitions
 from ftc_autopilot.services.commands import CommandService, ack
@@ -49,9 +49,9 @@ class Autopilot:
         table = ParamTable(definitions(load_gains()[0]))
         table.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.core = FlightCore(params, table, shapes=opts.shapes, home_geo=opts.home)
-        self.state_type = STATE_MSG[opts.state_source]
+        self.state_type = "HIL_SENSOR" if opts.state_source in EKF_POSE else STATE_MSG[opts.state_source]
         self.state_id = getattr(M, f"MAVLINK_MSG_ID_{self.state_type}")
-        self.ekf = HilEstimator() if opts.state_source == "ekf" else None
+        self.ekf = HilEstimator() if opts.state_source in EKF_POSE else None
         self.hil = HilLink(opts.hil, Codec(opts.sysid, opts.compid, unread_ids(
             opts.state_source, opts.home_from_sim)), self.core.pred)
         self.gcs_codec = Codec(opts.sysid, opts.compid)
@@ -70,7 +70,9 @@ class Autopilot:
             "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self._on_timesync,
             "STATUSTEXT": self._relay_text, "HIL_GPS": self._home_from_gps}
         if self.ekf is not None:
-            self._hil_handlers["ODOMETRY"] = self.ekf.on_odometry
+            ekf = self.ekf  # the pose message each estimator source fuses
+            self._hil_handlers[EKF_POSE[opts.state_source]] = ekf.on_odometry if (
+                opts.state_source == "ekf") else lambda m: ekf.on_hil_state(m, self.o.home)
             self.hil.on_connect = self.ekf.reset
             self.telemetry.estimator = self.failsafes.estimator = self.ekf
         self._tick_due: float | None = None  # an IMU sample came: tick once the bytes are read
@@ -110,7 +112,7 @@ class Autopilot:
 
     def _sensors(self) -> tuple[int, int, int]:
         up = self.hil.up and not self.hil_lost
-        used = ({self.state_id} if self.ekf is None else self.hil.seen_ids & EKF_INPUTS)
+        used = ({self.state_id} if self.ekf is None else self.hil.seen_ids & ekf_inputs(self.o.state_source))
         return TelemetryService.sensor_masks(self.hil.seen_ids, used, up, not self.not_ready())
 
     def _compensate(self) -> bool:

@@ -31,6 +31,9 @@ class FlightLog:
     crash: str | None = None
     crash_t_s: float | None = None
     meta: dict[str, str] = field(default_factory=dict)
+    # SITL only: the position the autopilot flew on (its estimate, as LOCAL_POSITION_NED
+    # told the ground station), ENU, at the truth's ticks; None offline
+    est_pos: np.ndarray | None = None
 
     @classmethod
     def allocate(cls, n: int) -> FlightLog:
@@ -44,13 +47,15 @@ class FlightLog:
             setattr(self, name, getattr(self, name)[:n])
 
     def save(self, path: str | Path) -> None:
-        np.savez_compressed(
-            path, t_s=self.t_s, x=self.x, ref_pos=self.ref_pos, ref_yaw=self.ref_yaw,
+        arrays: dict[str, np.ndarray] = dict(
+            t_s=self.t_s, x=self.x, ref_pos=self.ref_pos, ref_yaw=self.ref_yaw,
             wrench_cmd=self.wrench_cmd, wrench_true=self.wrench_true, rotor_frac=self.rotor_frac,
             saturated=self.saturated, chan=self.chan,
             crash=np.array(self.crash or ""), crash_t_s=np.array(
-                np.nan if self.crash_t_s is None else self.crash_t_s),
-        )
+                np.nan if self.crash_t_s is None else self.crash_t_s))
+        if self.est_pos is not None:
+            arrays["est_pos"] = self.est_pos
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: str | Path) -> FlightLog:
@@ -61,4 +66,5 @@ class FlightLog:
             log.crash = crash or None
             ct = float(z["crash_t_s"])
             log.crash_t_s = None if np.isnan(ct) else ct
+            log.est_pos = z["est_pos"] if "est_pos" in z else None
         return log

@@ -50,6 +50,10 @@ def plot_flight(logs: dict[str, FlightLog], path: str | Path, title: str,
         # on a log scale from 10 um: metres of a transient and millimetres of a gust both show
         err = np.linalg.norm(log.x[:, [0, 2, 4]] - log.ref_pos, axis=1)
         axes[3, 0].semilogy(t, np.maximum(err, ERR_FLOOR), label=name)
+        if log.est_pos is not None:  # SITL: how far what the autopilot flew on was from truth
+            est_err = np.linalg.norm(log.est_pos - log.x[:, [0, 2, 4]], axis=1)
+            axes[3, 0].semilogy(t, np.maximum(est_err, ERR_FLOOR), ":", lw=0.9,
+                                label=f"{name} |estimate - truth|")
         yaw_err = np.abs(np.angle(np.exp(1j * (log.x[:, 10] - log.ref_yaw))))
         axes[3, 1].semilogy(t, np.maximum(yaw_err, ERR_FLOOR), label=name)
     crashed = [(n, lg) for n, lg in logs.items() if lg.crash_t_s is not None]

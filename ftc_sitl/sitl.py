@@ -193,6 +193,7 @@ class FlightRecord:
     landed: bool = False
     crash: str | None = None
     last_pos_ned: tuple[float, float, float] | None = None
+    estimates: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, NED
 
     def on_message(self, m, gcs: Gcs) -> None:  # noqa: ANN001
         t = m.get_type()
@@ -200,6 +201,7 @@ class FlightRecord:
             self.setpoints.append((m.time_boot_ms * 1e-3, m.x, m.y, m.z, m.yaw))
         elif t == "LOCAL_POSITION_NED":
             self.last_pos_ned = (m.x, m.y, m.z)
+            self.estimates.append((m.time_boot_ms * 1e-3, m.x, m.y, m.z))
             if self.setpoints and self.crash is None:
                 sp = self.setpoints[-1]
                 away = math.dist(self.last_pos_ned, sp[1:4])
@@ -282,6 +284,11 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
     log.wrench_cmd = np.array([mixer((c * p.w_max) ** 2, p) for c in controls[sel]]).reshape(-1, 4)
     log.saturated = np.any((controls[sel] >= 0.999) | (controls[sel] <= 0.001), axis=1)
     log.meta = {"scenario": sc.name, "controller": controller, "vehicle": p.name}
+    if len(rec.estimates) > 1:  # what the autopilot flew on, beside the truth
+        est = np.array(rec.estimates)
+        log.est_pos = np.column_stack([np.interp(t[sel], est[:, 0], est[:, 2]),
+                                       np.interp(t[sel], est[:, 0], est[:, 1]),
+                                       -np.interp(t[sel], est[:, 0], est[:, 3])])
     if crash or rec.crash:
         log.crash = crash or rec.crash
         log.crash_t_s = float(t[-1] - rec.t0)

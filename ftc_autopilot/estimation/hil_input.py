@@ -17,7 +17,8 @@ from ftc_autopilot.estimation.ekf import quat_of_euler
 from ftc_autopilot.estimation.estimator import Estimator, EstimatorConfig
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
-from ftc_core.mavlink.hil import ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS
+from ftc_core.mavlink.hil import (ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, StateError,
+                                  x12_from_hil_state)
 
 M = mavlink
 PRESSURE_ALT_BIT = 1 << 11
@@ -99,6 +100,17 @@ class HilEstimator:
                 v = fr.body_to_world_ned(q, v)
             vel = np.array(fr.ned_to_enu(v))
         self.est.on_vision(t, pos, q_enu, vel)
+
+    def on_hil_state(self, m: mavlink.MAVLink_message, home: tuple[float, float, float]) -> None:
+        """HIL_STATE_QUATERNION as a pose: its truth quantised (degE7, mm, cm/s), fused
+        like a vision pose with no latency, the local frame at home."""
+        try:
+            x = x12_from_hil_state(m, home)
+        except StateError:
+            self.bad += 1
+            return
+        q = quat_of_euler(x.phi_rad, x.theta_rad, x.psi_rad)
+        self.est.on_vision(m.time_usec * 1e-6, np.array(x.pos_enu_m), q, np.array(x.vel_enu_m_s))
 
     # -- out ------------------------------------------------------------------------------------
     def not_ready(self) -> str:

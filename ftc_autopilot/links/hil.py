@@ -43,16 +43,24 @@ class Pending:
 
 
 STATE_MSG = {"odometry": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION", "ekf": "HIL_SENSOR"}
-EKF_INPUTS = frozenset({M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
-                        M.MAVLINK_MSG_ID_ODOMETRY})
+# the state sources the estimator flies, and the pose message each fuses with the IMU and
+# GPS: `ekf` a vision ODOMETRY, `hil_state` PX4's quantised HIL_STATE_QUATERNION (flown raw,
+# its cm/s steps lost MPSO-RBF the helix)
+EKF_POSE = {"ekf": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION"}
+
+
+def ekf_inputs(state_source: str) -> frozenset[int]:
+    return frozenset({M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
+                      getattr(M, f"MAVLINK_MSG_ID_{EKF_POSE[state_source]}")})
 
 
 def unread_ids(state_source: str, home_from_sim: bool) -> frozenset[int]:
     """The simulator's messages a state source never reads (split off undecoded): the
-    estimator fuses all but HIL_STATE_QUATERNION; a truth source reads its own message (and
-    HIL_GPS for home, unless home was given)."""
-    if state_source == "ekf":
-        return frozenset({M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION})
+    estimator fuses all but the other pose message; a truth source reads its own message
+    (and HIL_GPS for home, unless home was given)."""
+    if state_source in EKF_POSE:
+        other = "HIL_STATE_QUATERNION" if state_source == "ekf" else "ODOMETRY"
+        return frozenset({getattr(M, f"MAVLINK_MSG_ID_{other}")})
     state_id = getattr(M, f"MAVLINK_MSG_ID_{STATE_MSG[state_source]}")
     unused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
               M.MAVLINK_MSG_ID_ODOMETRY} - {state_id}
