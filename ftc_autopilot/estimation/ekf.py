@@ -39,7 +39,7 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def quat_exp(theta: np.ndarray) -> np.ndarray:
     """The unit quaternion of the rotation vector theta (rad)."""
-    a = float(np.linalg.norm(theta))
+    a = math.sqrt(float(theta @ theta))
     if a < 1e-12:
         return np.array([1.0, 0.5 * theta[0], 0.5 * theta[1], 0.5 * theta[2]])
     s = math.sin(0.5 * a) / a
@@ -139,7 +139,7 @@ class ErrorStateEkf:
         self.p = self.p + self.v * dt + 0.5 * a_w * dt * dt
         self.v = self.v + a_w * dt
         self.q = quat_mul(self.q, quat_exp(w * dt))
-        self.q /= np.linalg.norm(self.q)
+        self.q /= math.sqrt(float(self.q @ self.q))
         F = np.eye(N)
         F[ATT, BG] = -R * dt
         F[POS, VEL] = np.eye(3) * dt
@@ -155,37 +155,74 @@ class ErrorStateEkf:
     def update(self, y: np.ndarray, H: np.ndarray, r_var: np.ndarray, gate: float) -> Fusion:
         """Fuse innovation y = z - h(x) with Jacobian H (rows of the error state) and
         measurement variances r_var; rejected when a component is beyond gate sigmas."""
+        return self.update_many([(y, H, r_var)], gate)[0]
+
+    def update_many(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate: float
+                    ) -> list[Fusion]:
+        """Measurements of one instant (a GPS fix's position and velocity, a vision pose)
+        fused in one update: each part gated on its own (EKF2's test ratio), the accepted
+        ones stacked (one gain instead of one per part: the same result for independent
+        noises, a third of the cost)."""
+        H = np.vstack([h for _, h, _ in parts])
+        r = np.concatenate([rv for _, _, rv in parts])
         PHt = self.P @ H.T
-        S = H @ PHt + np.diag(r_var)
-        var = np.diag(S).copy()
-        ratio = float(np.max(y * y / (gate * gate * var)))
-        if not ratio <= 1.0:
-            return Fusion(False, ratio, y, var)
-        K = np.linalg.solve(S, PHt.T).T
-        dx = K @ y
-        ikh = np.eye(N) - K @ H
-        self.P = ikh @ self.P @ ikh.T + K @ np.diag(r_var) @ K.T  # Joseph form
+        var = np.einsum("ij,ji->i", H, PHt) + r
+        out: list[Fusion] = []
+        keep: list[int] = []
+        k = 0
+        for y, h, _ in parts:
+            n = len(y)
+            v = var[k:k + n]
+            ratio = float(np.max(y * y / (gate * gate * v)))
+            ok = ratio <= 1.0
+            out.append(Fusion(ok, ratio, y, v))
+            if ok:
+                keep.extend(range(k, k + n))
+            k += n
+        if not keep:
+            return out
+        y_all = np.concatenate([f.innovation for f in out if f.accepted])
+        Hk, PHk, rk = H[keep], PHt[:, keep], r[keep]
+        S = Hk @ PHk + np.diag(rk)
+        K = np.linalg.solve(S, PHk.T).T
+        self.P = self.P - K @ PHk.T
         self.P = 0.5 * (self.P + self.P.T)
-        self._inject(dx)
-        return Fusion(True, ratio, y, var)
+        self._inject(K @ y_all)
+        return out
+
+    def position_part(self, z: np.ndarray, sigma: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        H = np.zeros((3, N))
+        H[:, POS] = np.eye(3)
+        return z - self.p, H, np.asarray(sigma, dtype=float) ** 2
+
+    def velocity_part(self, z: np.ndarray, sigma: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        H = np.zeros((3, N))
+        H[:, VEL] = np.eye(3)
+        return z - self.v, H, np.asarray(sigma, dtype=float) ** 2
+
+    def attitude_part(self, q_meas: np.ndarray, sigma: float
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A whole attitude (vision): the innovation is the world-frame rotation from the
+        estimate to the measurement."""
+        H = np.zeros((3, N))
+        H[:, ATT] = np.eye(3)
+        return quat_log(quat_mul(q_meas, quat_conj(self.q))), H, np.full(3, sigma * sigma)
 
     def _inject(self, dx: np.ndarray) -> None:
         self.q = quat_mul(quat_exp(dx[ATT]), self.q)
-        self.q /= np.linalg.norm(self.q)
+        self.q /= math.sqrt(float(self.q @ self.q))
         self.p = self.p + dx[POS]
         self.v = self.v + dx[VEL]
         self.bg = self.bg + dx[BG]
         self.ba = self.ba + dx[BA]
 
     def fuse_position(self, z: np.ndarray, sigma: np.ndarray, gate: float) -> Fusion:
-        H = np.zeros((3, N))
-        H[:, POS] = np.eye(3)
-        return self.update(z - self.p, H, np.asarray(sigma) ** 2, gate)
+        return self.update(*self.position_part(z, sigma), gate)
 
     def fuse_velocity(self, z: np.ndarray, sigma: np.ndarray, gate: float) -> Fusion:
-        H = np.zeros((3, N))
-        H[:, VEL] = np.eye(3)
-        return self.update(z - self.v, H, np.asarray(sigma) ** 2, gate)
+        return self.update(*self.velocity_part(z, sigma), gate)
 
     def fuse_height(self, z: float, sigma: float, gate: float) -> Fusion:
         H = np.zeros((1, N))
@@ -193,12 +230,7 @@ class ErrorStateEkf:
         return self.update(np.array([z - self.p[2]]), H, np.array([sigma * sigma]), gate)
 
     def fuse_attitude(self, q_meas: np.ndarray, sigma: float, gate: float) -> Fusion:
-        """A whole attitude (vision): the innovation is the world-frame rotation from the
-        estimate to the measurement."""
-        y = quat_log(quat_mul(q_meas, quat_conj(self.q)))
-        H = np.zeros((3, N))
-        H[:, ATT] = np.eye(3)
-        return self.update(y, H, np.full(3, sigma * sigma), gate)
+        return self.update(*self.attitude_part(q_meas, sigma), gate)
 
     def fuse_heading(self, mag_body: np.ndarray, earth: np.ndarray, sigma: float,
                      gate: float) -> Fusion:

@@ -139,21 +139,16 @@ class OutputBuffer:
             self._drop(k)
         n = self.n
         dq = quat_mul(q_e, quat_conj(self.q[0]))
-        dq /= np.linalg.norm(dq)  # (a unit q's inverse is its conjugate: keep them unit)
+        dq /= math.sqrt(float(dq @ dq))  # (a unit q's inverse is its conjugate: keep them unit)
         Rd = rot(dq)
         T = (self.t[:n] - self.t[0])[:, None]
         p0, v0 = self.p[0].copy(), self.v[0].copy()
-        half_g = 0.5 * G_ENU * T * T
-        self.p[:n] = p_e + v_e * T + (self.p[:n] - p0 - v0 * T - half_g) @ Rd.T + half_g
-        self.v[:n] = v_e + (self.v[:n] - v0 - G_ENU * T) @ Rd.T + G_ENU * T
+        gT = G_ENU * T
+        self.p[:n] = p_e + v_e * T + (self.p[:n] - p0 - (v0 + 0.5 * gT) * T) @ Rd.T + 0.5 * gT * T
+        self.v[:n] = v_e + (self.v[:n] - v0 - gT) @ Rd.T + gT
         w, x, y, z = dq
-        Q = self.q[:n]
-        self.q[:n] = np.stack([
-            w * Q[:, 0] - x * Q[:, 1] - y * Q[:, 2] - z * Q[:, 3],
-            w * Q[:, 1] + x * Q[:, 0] + y * Q[:, 3] - z * Q[:, 2],
-            w * Q[:, 2] - x * Q[:, 3] + y * Q[:, 0] + z * Q[:, 1],
-            w * Q[:, 3] + x * Q[:, 2] - y * Q[:, 1] + z * Q[:, 0]], axis=1)
-        self.q[:n] /= np.linalg.norm(self.q[:n], axis=1)[:, None]
+        left = np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
+        self.q[:n] = self.q[:n] @ left.T  # dq (x) q for every row; unit times unit
 
 
 @dataclass(slots=True)
@@ -185,6 +180,7 @@ class Estimator:
         self.src = {k: SourceStatus() for k in ("gps_pos", "gps_vel", "baro", "mag", "ev_pos",
                                                 "ev_att", "ev_vel")}
         self.late = 0  # measurements older than the horizon when they came
+        self._fused = False  # a measurement fused since the output predictor was moved
         self.resets = 0  # resets onto a position source after a lock-out
         self.arrived: dict[str, float] = {}  # group -> the time its last measurement came
         self._said: dict[str, str] = {}  # group -> "lost" / "rejected" once said
@@ -256,18 +252,19 @@ class Estimator:
         f = acc_flu - e.ba
         a_w = rot(q) @ f + G_ENU
         q_next = quat_mul(q, quat_exp(self.rates * dt))
-        self.out.append(t_s, q_next / np.linalg.norm(q_next),
+        self.out.append(t_s, q_next / math.sqrt(float(q_next @ q_next)),
                         p + v * dt + 0.5 * a_w * dt * dt, v + a_w * dt)
         self.imu.append((t_s, gyro_flu, acc_flu, dt))
-        stepped = False
         while self.imu and self.imu[0][0] <= t_s - self.horizon_s + 1e-7:
             ts, g, a, d = self.imu.popleft()
             e.predict(g, a, d)
             e.t_s = ts
             self._fuse_due(ts)
-            stepped = True
-        if stepped:
+        # without a fusion the filter integrated the samples the output predictor did, with
+        # the same biases: nothing to move (the next fusion takes up any remainder)
+        if self._fused:
             self.out.correct(e.t_s, e.q, e.p, e.v)
+            self._fused = False
 
     # -- alignment ------------------------------------------------------------------------------
     def _collect(self, t_s: float, gyro: np.ndarray, acc: np.ndarray) -> None:
@@ -317,6 +314,7 @@ class Estimator:
             if m.t_valid_s < t_h - 0.006:
                 self.late += 1  # came after its time had passed: fused now, a little stale
             self._fuse(m, t_h)
+        self._fused = True
 
     def _fuse(self, m: _Measurement, t_h: float) -> None:
         c, e, src = self.cfg, self.ekf, self.src
@@ -324,8 +322,10 @@ class Estimator:
             pos, vel = m.data
             sp, sv = c.gps_pos_sigma, c.gps_vel_sigma
             sig = np.array([sp[0], sp[0], sp[1]])
-            src["gps_pos"].take(e.fuse_position(pos, sig, c.gate), t_h)
-            src["gps_vel"].take(e.fuse_velocity(vel, np.array([sv[0], sv[0], sv[1]]), c.gate), t_h)
+            fp, fv = e.update_many([e.position_part(pos, sig),
+                                    e.velocity_part(vel, np.array([sv[0], sv[0], sv[1]]))], c.gate)
+            src["gps_pos"].take(fp, t_h)
+            src["gps_vel"].take(fv, t_h)
             self._unlock("gps_pos", pos, sig, vel, t_h)
         elif m.kind == "baro":
             src["baro"].take(e.fuse_height(m.data[0], c.baro_sigma, c.gate), t_h)
@@ -334,11 +334,14 @@ class Estimator:
                                            c.gate), t_h)
         elif m.kind == "ev":
             pos, q, vel = m.data
-            src["ev_pos"].take(e.fuse_position(pos, np.full(3, c.ev_pos_sigma), c.gate), t_h)
-            self._unlock("ev_pos", pos, np.full(3, c.ev_pos_sigma), vel, t_h)
-            src["ev_att"].take(e.fuse_attitude(q, c.ev_att_sigma, c.gate), t_h)
+            sig = np.full(3, c.ev_pos_sigma)
+            parts = [e.position_part(pos, sig), e.attitude_part(q, c.ev_att_sigma)]
             if vel is not None:
-                src["ev_vel"].take(e.fuse_velocity(vel, np.full(3, c.ev_vel_sigma), c.gate), t_h)
+                parts.append(e.velocity_part(vel, np.full(3, c.ev_vel_sigma)))
+            fused = e.update_many(parts, c.gate)
+            for name, f in zip(("ev_pos", "ev_att", "ev_vel"), fused):
+                src[name].take(f, t_h)
+            self._unlock("ev_pos", pos, sig, vel, t_h)
 
     def _unlock(self, name: str, pos: np.ndarray, sigma: np.ndarray, vel: np.ndarray | None,
                 t_h: float) -> None:
