@@ -14,6 +14,8 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
@@ -247,13 +249,27 @@ class Gcs:
             self.param_get(name, timeout)
         ptype = self.param_types.get(name, M.MAV_PARAM_TYPE_REAL32)
         end = time.monotonic() + timeout
-        while time.monotonic() < end:
+        seen: float | None = None
+        refusals = 0  # attempts answered with another value
+        while time.monotonic() < end and refusals < 2:
             self.conn.mav.param_set_send(*self.target, name.encode(), float(value), ptype)
-            m = self.recv("PARAM_VALUE", min(self.retry_s, max(0.0, end - time.monotonic())),
-                          lambda m: m.param_id == name)
-            if m is not None:
-                return float(m.param_value)
-        raise GcsError(f"no PARAM_VALUE for {name}")
+            wait_end = min(end, time.monotonic() + self.retry_s)
+            answered = False
+            while time.monotonic() < wait_end:
+                m = self.recv("PARAM_VALUE", max(0.0, wait_end - time.monotonic()),
+                              lambda m: m.param_id == name)
+                if m is None:
+                    break
+                seen = float(m.param_value)
+                if seen == float(np.float32(value)):
+                    return seen
+                # another value: the refusal (the vehicle echoes the value it kept), or a
+                # late answer to an earlier read; a second attempt answered so is a refusal
+                answered = True
+            refusals += answered
+        if seen is None:
+            raise GcsError(f"no PARAM_VALUE for {name}")
+        return seen
 
     def param_get(self, name: str, timeout: float = 3.0) -> float:
         end = time.monotonic() + timeout
