@@ -250,3 +250,28 @@ def test_the_simulators_accelerometer_reads_what_the_motion_did():
         peak = max(peak, sim.specific_force()[2])
     assert sim.crash is None and sim.on_ground
     assert peak > 0.5 * 0.8 / 0.004  # the stop: 0.8 m/s within a tick (clipped at 16 g)
+
+
+def test_gyroscopic_coupling_against_its_analytic_value():
+    """SPEC 1: phi'' has -Ir Wr theta' / Ixx and theta'' has +Ir Wr phi' / Iyy (Wr = W2 + W4
+    - W1 - W3). With no torque (W1 = W3, W2 = W4), level, and only theta' (then only phi')
+    non-zero, the angular accelerations are that term alone, in the reference derivatives
+    and in the simulator's hot-path rhs; a flipped sign in either fails."""
+    from ftc_core.model import NO_DISTURBANCE, TrueConditions, derivatives, make_rhs
+
+    p = load_profile("quad_tw5")
+    cond = TrueConditions(mass_kg=p.mass_kg)
+    w = [600.0, 650.0, 600.0, 650.0]
+    wr = 100.0
+    rhs = make_rhs(p, cond, NO_DISTURBANCE)
+    for phid, thd in ((0.0, 0.7), (0.4, 0.0)):
+        x = [0.0] * 12
+        x[7], x[9] = phid, thd
+        drag_phi = -p.kphi * phid * abs(phid) / p.ixx
+        drag_th = -p.ktheta * thd * abs(thd) / p.iyy
+        want_phi = -p.ir * wr * thd / p.ixx + drag_phi
+        want_th = p.ir * wr * phid / p.iyy + drag_th
+        for got in (derivatives(x + w, w, p, cond, NO_DISTURBANCE)[:12], rhs(x, w)):
+            assert got[7] == pytest.approx(want_phi, rel=1e-12, abs=1e-15)
+            assert got[9] == pytest.approx(want_th, rel=1e-12, abs=1e-15)
+        assert abs(want_phi if thd else want_th) > 1e-3  # the term is there to be seen

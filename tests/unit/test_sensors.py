@@ -89,3 +89,35 @@ def test_the_accelerometer_noise_is_in_the_sensor_frame():
     zs = [msgs[0].zacc for msgs in run("mocap", 500)]
     assert np.mean(zs) == pytest.approx(-9.81, abs=0.8)  # a turn-on bias of 0.2 m/s^2 sigma
     assert not math.isnan(np.mean(zs))
+
+
+def test_px4_gazebo_noise_statistics_match_their_nominal_values():
+    """Through the simulator's sensor path (20 s at rest, px4_gazebo): the gyro's and the
+    accelerometer's white noise (from successive differences, which the slow biases leave
+    alone) is density / sqrt(dt) within 10 %; the Gauss-Markov biases' random walk is the
+    nominal one within 10 % (their step increments over sqrt(dt)); the baro's noise is 9 cm
+    and the mag's 4 mgauss (0.4 mgauss/sqrt(Hz) at 100 Hz) within 10 %."""
+    from sim_vehicle.sensors import GaussMarkov, ImuNoise, MagBaroNoise
+
+    n, dt = 5000, 1.0 / HZ
+    s = Sensors("px4_gazebo", np.random.default_rng(3), HZ)
+    gyro, acc, baro, mag = [], [], [], []
+    for k in range(n):
+        (m, *_) = s.messages([0.0] * 12, (0.0, 0.0, 9.81), k * 4000, HOME, k)
+        gyro.append((m.xgyro, m.ygyro, m.zgyro))
+        acc.append((m.xacc, m.yacc, m.zacc))
+        if m.fields_updated & (1 << 11):
+            baro.append(m.pressure_alt)
+        if m.fields_updated & (0b111 << 6) == 0b111 << 6:
+            mag.append((m.xmag, m.ymag, m.zmag))
+    imu = ImuNoise()
+    for series, density in ((gyro, imu.gyro_density), (acc, imu.acc_density)):
+        white = np.std(np.diff(np.array(series), axis=0), axis=0) / math.sqrt(2.0)
+        assert np.allclose(white, density / math.sqrt(dt), rtol=0.10), white
+    assert np.std(baro) == pytest.approx(MagBaroNoise().baro_sigma_m, rel=0.10)
+    mag_white = np.std(np.diff(np.array(mag), axis=0), axis=0) / math.sqrt(2.0)
+    assert np.allclose(mag_white, MagBaroNoise().mag_density * 10.0, rtol=0.10), mag_white
+    for walk, tau in ((imu.gyro_walk, imu.gyro_tau_s), (imu.acc_walk, imu.acc_tau_s)):
+        gm = GaussMarkov(np.random.default_rng(4), walk, tau, dt, 0.0)
+        steps = np.diff(np.array([gm.step().copy() for _ in range(20000)]), axis=0)
+        assert np.allclose(np.std(steps, axis=0) / math.sqrt(dt), walk, rtol=0.10)
