@@ -116,6 +116,10 @@ def _parser() -> tuple[argparse.ArgumentParser, argparse.ArgumentParser]:
     pa.add_argument("value", nargs="?", type=float)
     fa = sub.add_parser("fault", help="motor / channel / mass / gust faults (SIM_*, INJECT_FAILURE)")
     _fault_args(fa)
+    se = sub.add_parser("sensor", help="a sensor failure, as PX4's `failure` command "
+                        "(MAV_CMD_INJECT_FAILURE): e.g. `sensor gps off`, `sensor mag ok`")
+    se.add_argument("unit", choices=tuple(SENSOR_UNIT))
+    se.add_argument("type", choices=tuple(SENSOR_TYPE))
     mo = sub.add_parser("monitor", help="one status line (5 Hz on a terminal, 1 Hz into a pipe)")
     mo.add_argument("--seconds", type=float, default=30.0)
     rc = sub.add_parser("record", help="write every message both ways to a tlog")
@@ -294,6 +298,9 @@ def _run(gcs: Gcs, args: argparse.Namespace, prep: dict) -> int:  # noqa: C901
         return _param(gcs, args)
     if c == "fault":
         return _fault(gcs, args)
+    if c == "sensor":
+        return _command(gcs, M.MAV_CMD_INJECT_FAILURE, SENSOR_UNIT[args.unit],
+                        SENSOR_TYPE[args.type], 0.0)
     return _watch(gcs, args)
 
 
@@ -313,6 +320,11 @@ def _param(gcs: Gcs, args: argparse.Namespace) -> int:
     why = _said(gcs, mark)
     print(f"{args.name} = {args.value:g} refused, kept at {got:g}" + (f": {why}" if why else ""))
     return 1
+
+
+# MAVLink FAILURE_UNIT / FAILURE_TYPE, by PX4's `failure` command's names
+SENSOR_UNIT = {"gyro": 0, "accel": 1, "mag": 2, "baro": 3, "gps": 4}
+SENSOR_TYPE = {"ok": 0, "off": 1, "stuck": 2, "garbage": 3, "wrong": 4, "delayed": 6}
 
 
 def fault_event(f: argparse.Namespace) -> Event:

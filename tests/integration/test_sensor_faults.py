@@ -6,6 +6,8 @@ keeps flying on what is left, or lands on dead-reckoning when no position is lef
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 from pymavlink import mavutil
@@ -121,7 +123,9 @@ def test_a_gyro_bias_step_is_learnt_again_not_flown_away_on(tmp_path):
 
 def test_imu_failures_that_cannot_be_flown_are_refused(tmp_path):
     """An IMU that is OFF (the lockstep tick is its sample) is not simulated: UNSUPPORTED,
-    with the reason; a sensor instance that does not exist: DENIED."""
+    with the reason; a sensor instance that does not exist: DENIED. `ftc-gcs sensor`, as
+    typed, says the same: `sensor gps off` ACCEPTED (exit 0), `sensor gyro off` the reason
+    (exit 1)."""
     gcs = Gcs.open("udpin:127.0.0.1:0")
     procs = Processes(tmp_path, "quad_tw5", "mpso_rbf", extra_sim_args=["--sensors", "px4_gazebo"])
     procs.start(gcs.local_port)
@@ -131,6 +135,13 @@ def test_imu_failures_that_cannot_be_flown_are_refused(tmp_path):
         assert inject(gcs, GYRO, OFF) == M.MAV_RESULT_UNSUPPORTED
         assert gcs.command(M.MAV_CMD_INJECT_FAILURE, GPS, OFF, 3) == M.MAV_RESULT_DENIED
         assert gcs.text_since(mark, "gyro failure 1 not simulated", timeout=3) is not None
+        for args, code, said in ((["sensor", "gps", "off"], 0, "ACCEPTED"),
+                                 (["sensor", "gps", "ok"], 0, "ACCEPTED"),
+                                 (["sensor", "gyro", "off"], 1, "UNSUPPORTED: gyro failure 1 not")):
+            run = subprocess.run([sys.executable, "-m", "ftc_sitl.gcs_cli", "--connect",
+                                  f"udpout:127.0.0.1:{procs.ap_gcs_port}", *args],
+                                 capture_output=True, text=True, timeout=60)
+            assert run.returncode == code and said in run.stdout, (args, run.stdout, run.stderr)
     finally:
         procs.stop()
         gcs.close()
