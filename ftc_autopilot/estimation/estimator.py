@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ftc_autopilot.estimation.ekf import (
-    ATT, BA, BG, G_ENU, ErrorStateEkf, Fusion, euler_of, quat_conj, quat_exp, quat_mul,
+    ATT, G_ENU, ErrorStateEkf, Fusion, euler_of, quat_conj, quat_exp, quat_mul,
     quat_of_euler, rot)
 from ftc_core import frames as fr
 from ftc_core.state import State12
@@ -449,5 +449,3 @@ class Estimator:
     def biases(self) -> tuple[np.ndarray, np.ndarray]:
         return self.ekf.bg, self.ekf.ba
 
-
-__all__ = ["Estimator", "EstimatorConfig", "OutputBuffer", "SourceStatus", "BA", "BG"]
