@@ -41,8 +41,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--shapes", default="tuned", help="RBF shapes: tuned, grid or a YAML path")
     ap.add_argument("--state-source", choices=("ekf", "odometry", "hil_state"), default="ekf",
                     help="ekf: the estimator fusing whatever the simulator sends (IMU, GPS, "
-                         "baro, mag, vision ODOMETRY); odometry / hil_state: fly on that "
-                         "message as truth (the paper's assumption 1)")
+                         "baro, mag, vision ODOMETRY); hil_state: the estimator with PX4's "
+                         "quantised HIL_STATE_QUATERNION as its pose; odometry: fly on "
+                         "ODOMETRY as truth (the paper's assumption 1)")
     ap.add_argument("--home", default=None,
                     help="lat,lon,alt_amsl of home (default: from the simulator's first GPS "
                          "fix, as PX4; PX4's " + HOME_ARG + " until then)")

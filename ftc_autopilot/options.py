@@ -18,7 +18,7 @@ class AutopilotOptions:
     compid: int = 1
     home: tuple[float, float, float] = HOME_GEO
     home_from_sim: bool = False  # take home from the simulator's first GPS fix (no --home)
-    state_source: str = "ekf"  # ekf (the estimator) | odometry | hil_state (truth pass-through)
+    state_source: str = "ekf"  # ekf | hil_state (the estimator) | odometry (truth as is)
     controller: str = "mpso_rbf"
     shapes: str = "tuned"
     verbose: bool = False
