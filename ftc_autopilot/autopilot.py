@@ -111,9 +111,9 @@ class Autopilot:
         return ekf or self.hil.not_ready(time.monotonic(), self._compensate())
 
     def _sensors(self) -> tuple[int, int, int]:
-        up = self.hil.up and not self.hil_lost
         used = ({self.state_id} if self.ekf is None else self.hil.seen_ids & ekf_inputs(self.o.state_source))
-        return TelemetryService.sensor_masks(self.hil.seen_ids, used, up, not self.not_ready())
+        return TelemetryService.sensor_masks(self.hil.seen_ids, used, self.hil.up and not self.hil_lost,
+                                             not self.not_ready(), self.ekf.unhealthy_mask() if self.ekf else 0)
 
     def _compensate(self) -> bool:
         return self.core.params.values["FTC_DLY_COMP"] >= 0.5

@@ -382,6 +382,11 @@ class Estimator:
         last = max(self.src["gps_pos"].last_fused_s, self.src["ev_pos"].last_fused_s)
         return t_s - self.horizon_s - last
 
+    @property
+    def failing(self) -> set[str]:
+        """The measurement groups last said lost or rejected."""
+        return {g for g, state in self._said.items() if state}
+
     def health_events(self, t_s: float) -> list[tuple[bool, str]]:
         """What changed about each measurement group, once: (bad, text). A group is lost
         when it has said nothing for SILENT_S, rejected when it keeps coming but has not been

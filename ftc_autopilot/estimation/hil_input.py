@@ -22,6 +22,9 @@ from ftc_core.mavlink.hil import (ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, St
 
 M = mavlink
 PRESSURE_ALT_BIT = 1 << 11
+GROUP_BITS = {"GPS": M.MAV_SYS_STATUS_SENSOR_GPS, "mag": M.MAV_SYS_STATUS_SENSOR_3D_MAG,
+              "baro": M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
+              "vision": M.MAV_SYS_STATUS_SENSOR_VISION_POSITION}
 SHORT = {"gps_pos": "inn_gps_p", "gps_vel": "inn_gps_v", "baro": "inn_baro", "mag": "inn_mag",
          "ev_pos": "inn_ev_p", "ev_att": "inn_ev_a", "ev_vel": "inn_ev_v"}
 
@@ -113,6 +116,13 @@ class HilEstimator:
         self.est.on_vision(m.time_usec * 1e-6, np.array(x.pos_enu_m), q, np.array(x.vel_enu_m_s))
 
     # -- out ------------------------------------------------------------------------------------
+    def unhealthy_mask(self) -> int:
+        """SYS_STATUS sensor bits of what the estimator says is lost or rejected."""
+        mask = 0
+        for group in self.est.failing:
+            mask |= GROUP_BITS[group]
+        return mask
+
     def not_ready(self) -> str:
         return self.est.not_ready(self.t_s if self.t_s is not None else 0.0)
 

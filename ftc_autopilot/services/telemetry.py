@@ -76,19 +76,20 @@ class TelemetryService:
 
     @staticmethod
     def sensor_masks(seen_ids: set[int], used_ids: set[int], link_ok: bool,
-                     prearm_ok: bool = False) -> tuple[int, int, int]:
+                     prearm_ok: bool = False, failing: int = 0) -> tuple[int, int, int]:
         """What SYS_STATUS says, truthfully: present what the simulator sends, enabled what
         the controller flies on (the state source, or what the estimator fuses) and the motor
         outputs, healthy what is enabled and arriving over a live link; and, as PX4, the
         pre-arm checks' verdict in MAV_SYS_STATUS_PREARM_CHECK (QGC's "Ready to fly",
-        MAVSDK's health.is_armable)."""
+        MAVSDK's health.is_armable); `failing` (what the estimator says is lost or
+        rejected) is not healthy."""
         motors = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_PREARM_CHECK
         present = enabled = motors
         for mid in seen_ids:
             present |= SENSOR_BITS.get(mid, 0)
         for mid in used_ids:
             enabled |= SENSOR_BITS.get(mid, 0)
-        health = (enabled & present) if link_ok else 0
+        health = (enabled & present & ~failing) if link_ok else 0
         if not prearm_ok:
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         return present, enabled, health

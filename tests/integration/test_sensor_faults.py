@@ -80,14 +80,21 @@ def test_gps_faults_are_refused_and_a_lost_gps_lands_on_dead_reckoning(tmp_path)
     """Hovering at 2 m on GPS alone: GARBAGE (fixes up to 1 km away) is rejected and not
     followed (the estimator's reset onto a rejected source needs it coherent); OK: fused
     again. OFF: lost, dead-reckoning, and after FTC_EKF_NOAID the vehicle lands where it
-    is: no crash, on the ground within 1 m of the hover point."""
+    is: no crash, on the ground within 1 m of the hover point. SYS_STATUS's GPS health bit
+    follows: clear while rejected or lost, set when fused again."""
     procs, gcs = start(tmp_path)
     try:
-        for ftype, said in ((GARBAGE, "EKF: GPS rejected"), (OK, "EKF: GPS fused again"),
-                            (OFF, "EKF: GPS lost")):
+        gps = M.MAV_SYS_STATUS_SENSOR_GPS
+        for ftype, said, healthy in ((GARBAGE, "EKF: GPS rejected", False),
+                                     (OK, "EKF: GPS fused again", True),
+                                     (OFF, "EKF: GPS lost", False)):
             mark = len(gcs.texts)
             assert inject(gcs, GPS, ftype) == M.MAV_RESULT_ACCEPTED
             assert gcs.text_since(mark, said, timeout=20) is not None, gcs.texts[mark:]
+            # SYS_STATUS says it too (the next one after the estimator did)
+            st = gcs.recv("SYS_STATUS", 5)
+            st = gcs.recv("SYS_STATUS", 5)
+            assert bool(st.onboard_control_sensors_health & gps) == healthy, (said, st)
             gcs.wait_sim_time(gcs.t_sim + 1.0)
         assert gcs.text_since(0, "Failsafe: no position aiding, landing", timeout=20) is not None
         assert gcs.text_since(0, "Landed", timeout=60) is not None, gcs.texts

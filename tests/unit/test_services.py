@@ -351,6 +351,9 @@ def test_sys_status_says_what_is_sent_and_what_is_flown_on():
     fused = {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS}  # the estimator's inputs
     present, enabled, health = TelemetryService.sensor_masks(gazebo, fused, True)
     assert enabled & S == S and health & S == S
+    gps = M.MAV_SYS_STATUS_SENSOR_GPS  # the estimator says the GPS is lost or rejected
+    health = TelemetryService.sensor_masks(gazebo, fused, True, failing=gps)[2]
+    assert not health & gps and health & M.MAV_SYS_STATUS_SENSOR_3D_GYRO
     assert TelemetryService.sensor_masks(ours, {M.MAVLINK_MSG_ID_ODOMETRY}, False)[2] == 0
     hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
     hil.decoded_ids |= gazebo
