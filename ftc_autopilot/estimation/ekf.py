@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_core import frames as fr
+
 G_ENU = np.array([0.0, 0.0, -9.80665])
 N = 15
 ATT, POS, VEL, BG, BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
@@ -72,20 +74,12 @@ def rot(q: np.ndarray) -> np.ndarray:
 
 
 def quat_of_euler(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Z-Y-X Euler angles (the paper's) -> quaternion."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    """Z-Y-X Euler angles (the paper's) -> quaternion (frames.quat_zyx, as an array)."""
+    return np.array(fr.quat_zyx(phi, theta, psi))
 
 
 def euler_of(q: np.ndarray) -> tuple[float, float, float]:
-    w, x, y, z = q
-    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return phi, theta, psi
+    return fr.euler_of_quat(q.tolist())
 
 
 @dataclass(frozen=True, slots=True)

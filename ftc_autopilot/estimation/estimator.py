@@ -176,7 +176,6 @@ class Estimator:
         self.rates = np.zeros(3)  # the latest bias-corrected body rates, FLU
         self.baro_ref_m: float | None = None  # baro altitude of the local origin
         self.origin: tuple[float, float, float] | None = None  # lat, lon, alt of local 0
-        self.has_gps = self.has_ev = False
         self.src = {k: SourceStatus() for k in ("gps_pos", "gps_vel", "baro", "mag", "ev_pos",
                                                 "ev_att", "ev_vel")}
         self.late = 0  # measurements older than the horizon when they came
@@ -185,6 +184,14 @@ class Estimator:
         self.arrived: dict[str, float] = {}  # group -> the time its last measurement came
         self._said: dict[str, str] = {}  # group -> "lost" / "rejected" once said
         self._rejected: dict[str, list[np.ndarray]] = {}  # recent innovations while locked out
+
+    @property
+    def has_gps(self) -> bool:
+        return "GPS" in self.arrived
+
+    @property
+    def has_ev(self) -> bool:
+        return "vision" in self.arrived
 
     # -- what arrives ---------------------------------------------------------------------------
     @property
@@ -199,7 +206,6 @@ class Estimator:
     def on_gps(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float,
                vel_enu: tuple[float, float, float]) -> tuple[float, float, float] | None:
         """A 3D fix (stamped t_s on arrival). Returns the local origin when this fix set it."""
-        self.has_gps = True
         self.arrived["GPS"] = t_s
         set_origin = None
         if self.origin is None:
@@ -230,7 +236,6 @@ class Estimator:
 
     def on_vision(self, t_s: float, pos_enu: np.ndarray, q_enu: np.ndarray,
                   vel_enu: np.ndarray | None) -> None:
-        self.has_ev = True
         self.arrived["vision"] = t_s
         if not self.aligned:
             self._align.ev_q, self._align.ev_p = q_enu, pos_enu
@@ -275,7 +280,7 @@ class Estimator:
             al.acc.pop(0)
             al.gyro.pop(0)
         heading_known = al.mag is not None or al.ev_q is not None
-        if len(al.acc) < ALIGN_SAMPLES or not heading_known or (self.has_gps is False
+        if len(al.acc) < ALIGN_SAMPLES or not heading_known or (not self.has_gps
                                                                 and al.ev_p is None):
             return
         f = np.mean(al.acc, axis=0)

@@ -30,7 +30,7 @@ SHORT = {"gps_pos": "inn_gps_p", "gps_vel": "inn_gps_v", "baro": "inn_baro", "ma
 
 
 def _flu(x: float, y: float, z: float) -> np.ndarray:
-    return np.array([x, -y, -z], dtype=float)  # FRD <-> FLU
+    return np.array(fr.flu_to_frd((x, y, z)))  # the same half turn both ways
 
 
 def _finite(*v: float) -> bool:
