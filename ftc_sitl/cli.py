@@ -25,7 +25,6 @@ from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import GcsError
 from ftc_sitl.metrics import Metrics, format_table, score
-from ftc_sitl.plot import plot_flight
 from ftc_sitl.scenario import (SENSOR_PRESETS, Scenario, ScenarioError, check_criteria,
                                load_scenario)
 from ftc_sitl.sitl import SitlError
@@ -90,19 +89,35 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
     logs, rows = {}, []
     for c in controllers:
         log = fly(sc, c, args.offline, out, args)
-        log.save(out / f"series_{c}.npz")
+        if args.series != "none":
+            log.save(out / f"series_{c}.npz", compressed=args.series == "compressed")
         logs[c] = log
         onset = sc.onset_s
         if log.meta.get("onset_s"):  # SITL: the onset the simulator logged
             onset = float(log.meta["onset_s"])
             print(f"{c}: fault onset at helix t = {onset:.3f} s (mission asks {sc.onset_s} s)")
         rows.append(score(log, onset, planned_duration_s=sc.duration_s))
-    plot_path = Path(args.plot) if args.plot else out / "flight.png"
-    plot_flight(logs, plot_path, f"{sc.name} ({mode}, {sc.vehicle})", sc.onset_s)
-    print(f"plot: {plot_path}   series: {out}/series_*.npz"
-          + ("" if args.offline else f"   tlog: {out}/flight.tlog   truth: {out}/truth.npz"))
+    _outputs_written(args, sc, mode, out, logs)
     json_path = Path(args.json) if args.json else out / "metrics.json"
     return _report(rows, [sc] * len(rows), json_path)
+
+
+def _outputs_written(args: argparse.Namespace, sc: Scenario, mode: str, out: Path,
+                     logs: dict[str, FlightLog]) -> None:
+    """The plot (unless --no-plot: then matplotlib is never imported) and what was saved."""
+    shown = []
+    if not args.no_plot:
+        from ftc_sitl.plot import plot_flight  # matplotlib only when a plot is drawn
+
+        plot_path = Path(args.plot) if args.plot else out / "flight.png"
+        plot_flight(logs, plot_path, f"{sc.name} ({mode}, {sc.vehicle})", sc.onset_s)
+        shown.append(f"plot: {plot_path}")
+    if args.series != "none":
+        shown.append(f"series: {out}/series_*.npz")
+    if not args.offline:
+        shown.append(f"tlog: {out}/flight.tlog   truth: {out}/truth.npz")
+    if shown:
+        print("   ".join(shown))
 
 
 def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
@@ -150,6 +165,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="MPSO-RBF networks: tuned (shipped file), grid, or a YAML path")
         p.add_argument("--json", default=None, help="write the metrics JSON here")
         p.add_argument("--plot", default=None, help="write the plot PNG here")
+        p.add_argument("--no-plot", action="store_true", help="draw no plot (no matplotlib)")
+        p.add_argument("--series", choices=("compressed", "raw", "none"), default="compressed",
+                       help="how to save series_<controller>.npz (raw: faster, larger)")
         p.add_argument("--out", default=None, help="output folder (unset: out/<mission>_...)")
         p.add_argument("--duration", type=float, default=None, help="override duration_s")
         p.add_argument("--realtime", action="store_true",

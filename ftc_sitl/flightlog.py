@@ -46,7 +46,7 @@ class FlightLog:
                      "rotor_frac", "saturated", "chan"):
             setattr(self, name, getattr(self, name)[:n])
 
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path, compressed: bool = True) -> None:
         arrays: dict[str, np.ndarray] = dict(
             t_s=self.t_s, x=self.x, ref_pos=self.ref_pos, ref_yaw=self.ref_yaw,
             wrench_cmd=self.wrench_cmd, wrench_true=self.wrench_true, rotor_frac=self.rotor_frac,
@@ -55,7 +55,7 @@ class FlightLog:
                 np.nan if self.crash_t_s is None else self.crash_t_s))
         if self.est_pos is not None:
             arrays["est_pos"] = self.est_pos
-        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
+        (np.savez_compressed if compressed else np.savez)(path, **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: str | Path) -> FlightLog:

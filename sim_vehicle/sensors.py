@@ -23,8 +23,10 @@ import numpy as np
 
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
-from ftc_core.mavlink.hil import BARO_BITS, MAG_BITS, due, state_messages
+from ftc_core.mavlink.hil import BARO_BITS, MAG_BITS, STATE_STREAMS, due, state_messages
 from sim_vehicle.sensor_faults import DELAYED, GPS_EXTRA_DELAY_S, SensorFaults
+
+GPS_ID, SENSOR_ID = mavlink.MAVLINK_MSG_ID_HIL_GPS, mavlink.MAVLINK_MSG_ID_HIL_SENSOR
 
 PRESETS = ("ideal", "mocap", "px4_gazebo")
 GYRO_RANGE_RAD_S = math.radians(2000.0)
@@ -117,20 +119,32 @@ class Sensors:
         self.faults.active = dict(active)
 
     def messages(self, x: Sequence[float], acc_flu: Sequence[float], t_us: int,
-                 home: Sequence[float], tick: int) -> list[mavlink.MAVLink_message]:
+                 home: Sequence[float], tick: int, off: frozenset[int] = frozenset()
+                 ) -> list[mavlink.MAVLink_message]:
+        """This tick's messages, less the streams in ``off`` (turned off by the receiver).
+
+        ``ideal`` does not build those; the noisy presets draw their noise all the same (a
+        stream turned off must not change the others' random draws) and drop them at the end.
+        """
         with_gps = due(tick, self.ctrl_hz, 10.0)
         self.past.append((list(x), t_us))
         late = GPS_EXTRA_DELAY_S * self.ctrl_hz if self.failures.get(4) == DELAYED else 0.0
-        if self.preset == "ideal":  # truth; the GPS, as every GPS here, 120 ms late
+        if self.preset == "ideal" and not self.failures:  # truth, built only where wanted
+            out = state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, False,
+                                 off | {GPS_ID})
+            if with_gps and GPS_ID not in off:  # the GPS, as every GPS here, 120 ms late
+                out.insert(0 if SENSOR_ID in off else 1, self._ideal_gps(acc_flu, t_us, home,
+                                                                         tick, late))
+            return out
+        if self.preset == "ideal":  # with sensor faults (which start from HIL_SENSOR)
             out = state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, False)
             if with_gps:
-                gps = state_messages(self._delayed(late), acc_flu, t_us, home, tick,
-                                     self.ctrl_hz, True)
-                out.insert(1, gps[1])  # after HIL_SENSOR, as state_messages orders them
-            return self.faults.apply(out) if self.failures else out
+                out.insert(1, self._ideal_gps(acc_flu, t_us, home, tick, late))
+            out = self.faults.apply(out)
+            return [m for m in out if m.get_msgId() not in off] if off else out
         acc_noisy, rates_noisy = self._imu(x, acc_flu)
-        out = [m for m in state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False)
-               if m.get_type() == "HIL_SENSOR"]
+        out = state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False,
+                             STATE_STREAMS - {SENSOR_ID})
         sensor = out[0]
         sensor.xgyro, sensor.ygyro, sensor.zgyro = rates_noisy
         if self.preset == "px4_gazebo":
@@ -139,7 +153,14 @@ class Sensors:
             out.append(self._odometry(t_us, rates_noisy))
         elif with_gps:
             out += self._gps(home, tick, t_us, late)
-        return self.faults.apply(out) if self.failures else out
+        if self.failures:
+            out = self.faults.apply(out)
+        return [m for m in out if m.get_msgId() not in off] if off else out
+
+    def _ideal_gps(self, acc_flu: Sequence[float], t_us: int, home: Sequence[float], tick: int,
+                   late: float) -> mavlink.MAVLink_message:
+        return state_messages(self._delayed(late), acc_flu, t_us, home, tick, self.ctrl_hz,
+                              True, STATE_STREAMS - {GPS_ID})[0]
 
     def _imu(self, x: Sequence[float], acc_flu: Sequence[float]
              ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -203,5 +224,5 @@ class Sensors:
         pos = [x[0], x[2], x[4]] + rng.normal(0.0, (0.003, 0.003, 0.006))
         vel = [x[1], x[3], x[5]] + rng.normal(0.0, (0.013, 0.013, 0.025))
         x_noisy = [pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], *x[6:12]]
-        msgs = state_messages(x_noisy, (0.0, 0.0, 9.81), t_us, home, tick, self.ctrl_hz, True)
-        return [m for m in msgs if m.get_type() == "HIL_GPS"]
+        return state_messages(x_noisy, (0.0, 0.0, 9.81), t_us, home, tick, self.ctrl_hz, True,
+                              STATE_STREAMS - {GPS_ID})

@@ -30,6 +30,7 @@ from ftc_core.faults import (FAILURE_TYPE_NAME, MOTOR_FAILURE_NAME, SENSOR_UNIT_
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
 
 from ftc_core.mavlink.codec import Codec, mavlink
+from ftc_core.mavlink.hil import STATE_STREAMS
 from ftc_core.vehicle import VehicleParams
 from sim_vehicle.sensors import Sensors
 from sim_vehicle.simulator import InitialState, Simulator
@@ -118,6 +119,7 @@ class SimServer:
         self.counters = {"bad_controls": 0, "ignored": 0, "stale_controls": 0}
         self._tick_us = 0
         self._last_bundle = b""
+        self.streams_off: frozenset[int] = frozenset()  # turned off by this connection's peer
         self._crash_told = False
         self.stop = False
         self._cmd_us = -1  # time_usec of the command in force (real time: newest wins)
@@ -162,6 +164,10 @@ class SimServer:
             return self._on_actuator(msg)
         if t == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_INJECT_FAILURE:
             self._on_inject(msg, conn)
+        elif t == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            self._send(conn, self.codec.pack(mavlink.MAVLink_command_ack_message(
+                msg.command, self._set_interval(msg.param1, msg.param2), 0, 0,
+                msg.get_srcSystem(), msg.get_srcComponent())))
         elif t == "PARAM_SET":
             self._on_param_set(msg, conn)
         elif t == "TIMESYNC" and msg.tc1 == 0:
@@ -180,6 +186,22 @@ class SimServer:
         else:
             self.counters["ignored"] += 1
         return False
+
+    def _set_interval(self, msg_id: float, interval_us: float) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL on a state stream: -1 turns it off (the autopilot
+        says what it never reads, and the simulator stops building and packing it), 0 back
+        to its default rate; another rate is not offered (a lockstep stream's rate is the
+        tick's, the GPS's 10 Hz)."""
+        mid = int(msg_id) if math.isfinite(msg_id) else -1
+        if mid not in STATE_STREAMS:
+            return mavlink.MAV_RESULT_DENIED
+        if interval_us == -1:
+            self.streams_off = self.streams_off | {mid}
+        elif interval_us == 0:
+            self.streams_off = self.streams_off - {mid}
+        else:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        return mavlink.MAV_RESULT_ACCEPTED
 
     def _on_actuator(self, msg: mavlink.MAVLink_message) -> bool:
         if self.o.lockstep and msg.time_usec != self._tick_us:
@@ -240,7 +262,8 @@ class SimServer:
         acc = sim.specific_force()
         t_us = int(round(self.tick * self.dt * 1e6))
         self._tick_us = t_us
-        msgs = self.sensors.messages(sim.x[:12], acc, t_us, self.o.home, self.tick)
+        msgs = self.sensors.messages(sim.x[:12], acc, t_us, self.o.home, self.tick,
+                                     self.streams_off)
         data = b"".join(self.codec.pack(m) for m in msgs)
         if sim.crash is not None and not self._crash_told:
             self._crash_told = True
@@ -323,6 +346,7 @@ class SimServer:
             resend_at = time.monotonic() + RESEND_S
 
     def _run_connection(self, conn: socket.socket) -> None:
+        self.streams_off = frozenset()  # a new autopilot gets every stream until it says
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         conn.setblocking(False)
         wall0, sim0 = time.monotonic(), self.sim.t_s

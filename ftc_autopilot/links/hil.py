@@ -13,7 +13,7 @@ deadlines); callers pass `now` in.
 from __future__ import annotations
 
 import socket
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 import time
 from dataclasses import dataclass
 
@@ -23,7 +23,7 @@ from ftc_core import frames as fr
 from ftc_core import simparams
 from ftc_core.faults import SENSOR_UNITS, motor_indices
 from ftc_core.mavlink.codec import Codec, mavlink
-from ftc_core.mavlink.hil import StateError, x12_from_hil_state, x12_from_odometry
+from ftc_core.mavlink.hil import STATE_STREAMS, StateError, x12_from_hil_state, x12_from_odometry
 from ftc_core.state import State12
 
 M = mavlink
@@ -110,10 +110,19 @@ class HilLink:
             self.decoded_ids.clear()  # and says anew what it sends
             self.codec.skipped_ids.clear()
             self.send(M.MAVLink_param_request_list_message(0, 0))
+            self.streams_off(self.codec.skip_ids)
             if self.on_connect is not None:
                 self.on_connect()  # (the estimator aligns anew on a new simulator)
             return True
         return False
+
+    def streams_off(self, ids: Collection[int]) -> None:
+        """Ask the simulator not to send the state streams this end never reads
+        (MAV_CMD_SET_MESSAGE_INTERVAL, interval -1): it then neither builds nor packs them.
+        A simulator that ignores the request costs nothing: the codec skips those frames."""
+        for mid in sorted(STATE_STREAMS & set(ids)):
+            self.send(M.MAVLink_command_long_message(
+                0, 0, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(mid), -1.0, 0, 0, 0, 0, 0))
 
     def receive(self) -> list[mavlink.MAVLink_message] | None:
         """What has arrived, decoded; None when the simulator closed the link."""
@@ -287,6 +296,7 @@ class HilLink:
             return None
         here = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
         self.codec.skip_ids = self.codec.skip_ids | {M.MAVLINK_MSG_ID_HIL_GPS}
+        self.streams_off({M.MAVLINK_MSG_ID_HIL_GPS})
         return fr.enu_to_geodetic((-x[0], -x[2], -x[4]), here)
 
     # -- per tick ---------------------------------------------------------------------------------

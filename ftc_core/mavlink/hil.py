@@ -42,12 +42,18 @@ def due(tick: int, tick_hz: float, rate_hz: float) -> bool:
     return tick == 0 or math.floor(tick * rate_hz / tick_hz) > math.floor((tick - 1) * rate_hz / tick_hz)
 
 
+STATE_STREAMS = frozenset({mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_HIL_GPS,
+                           mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
+                           mavlink.MAVLINK_MSG_ID_ODOMETRY})
+
+
 def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
-                   home: Sequence[float], tick: int, ctrl_hz: float, with_gps: bool
-                   ) -> list[mavlink.MAVLink_message]:
+                   home: Sequence[float], tick: int, ctrl_hz: float, with_gps: bool,
+                   off: frozenset[int] = frozenset()) -> list[mavlink.MAVLink_message]:
     """One tick's bundle: HIL_SENSOR, [HIL_GPS], HIL_STATE_QUATERNION, ODOMETRY (last).
 
     x is the 12-state (ENU, Euler); accel_flu the accelerometer's specific force (FLU).
+    Message ids in ``off`` are not built (a stream the receiver turned off).
     """
     phi, theta, psi = x[6], x[8], x[10]
     q = fr.euler_enu_to_quat_ned(phi, theta, psi)
@@ -61,11 +67,13 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
         fields |= MAG_BITS
     if due(tick, ctrl_hz, 50.0):
         fields |= BARO_BITS
-    mag = fr.world_ned_to_body(q, EARTH_FIELD_NED_GAUSS)
-    out = [mavlink.MAVLink_hil_sensor_message(
-        t_us, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2],
-        isa_pressure_hpa(alt), 0.0, alt, isa_temperature_c(alt), fields, 0)]
-    if with_gps:
+    out = []
+    if mavlink.MAVLINK_MSG_ID_HIL_SENSOR not in off:
+        mag = fr.world_ned_to_body(q, EARTH_FIELD_NED_GAUSS)
+        out.append(mavlink.MAVLink_hil_sensor_message(
+            t_us, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2],
+            isa_pressure_hpa(alt), 0.0, alt, isa_temperature_c(alt), fields, 0))
+    if with_gps and mavlink.MAVLINK_MSG_ID_HIL_GPS not in off:
         ground = math.hypot(vel_ned[0], vel_ned[1])
         cog = (math.degrees(math.atan2(vel_ned[1], vel_ned[0])) % 360.0) if ground > 0.05 else 0.0
         out.append(mavlink.MAVLink_hil_gps_message(
@@ -73,14 +81,16 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
             0 if ground != ground else min(65534, round(ground * 100)),
             *(_i16(v * 100) for v in vel_ned),
             min(35999, round(cog * 100)), 14, 0, 0))
-    acc_mg = [_i16(a / 9.80665 * 1000) for a in acc]
-    out.append(mavlink.MAVLink_hil_state_quaternion_message(
-        t_us, list(q), gyro[0], gyro[1], gyro[2], _i32(lat * 1e7), _i32(lon * 1e7),
-        _i32(alt * 1000), *(_i16(v * 100) for v in vel_ned), 0, 0, *acc_mg))
-    vel_frd = fr.world_ned_to_body(q, vel_ned)  # ODOMETRY's twist is in child_frame_id
-    out.append(mavlink.MAVLink_odometry_message(
-        t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *pos_ned, list(q),
-        *vel_frd, *gyro, NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100))
+    if mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION not in off:
+        acc_mg = [_i16(a / 9.80665 * 1000) for a in acc]
+        out.append(mavlink.MAVLink_hil_state_quaternion_message(
+            t_us, list(q), gyro[0], gyro[1], gyro[2], _i32(lat * 1e7), _i32(lon * 1e7),
+            _i32(alt * 1000), *(_i16(v * 100) for v in vel_ned), 0, 0, *acc_mg))
+    if mavlink.MAVLINK_MSG_ID_ODOMETRY not in off:
+        vel_frd = fr.world_ned_to_body(q, vel_ned)  # ODOMETRY's twist is in child_frame_id
+        out.append(mavlink.MAVLink_odometry_message(
+            t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *pos_ned, list(q),
+            *vel_frd, *gyro, NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100))
     return out
 
 

@@ -28,7 +28,7 @@ def start_sim(port: int, truth, stderr=None) -> subprocess.Popen:  # noqa: ANN00
     p = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
                           "--fast", "--truth-log", str(truth)], stdout=subprocess.PIPE, stderr=stderr,
                          text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    Processes._read_port(p)
+    p.port = Processes._read_port(p)  # type: ignore[attr-defined]  # (port 0: any free one)
     return p
 
 
@@ -198,6 +198,9 @@ def plain_px4_simulator(srv: socket.socket, seen: dict, stop_flag, kinds: tuple[
                             seen["cut"] = True  # motors off in the air
                     elif m.get_type() != "HIL_ACTUATOR_CONTROLS":
                         seen["ignored"].add(m.get_type())  # PARAM_*, TIMESYNC: no answer
+                        if m.get_type() == "COMMAND_LONG" and m.param2 == -1 \
+                                and m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+                            seen["asked_off"].add(int(m.param1))
             sim.step(cmd, dt)
             seen["z_max"] = max(seen["z_max"], float(sim.x[4]))
             seen["z"] = float(sim.x[4])
@@ -215,7 +218,7 @@ def start_plain_px4(kinds: tuple[str, ...], ap_args: tuple[str, ...] = (),
     srv.listen(1)
     srv.settimeout(30)
     seen = {"z_max": 0.0, "z": 0.0, "stalled": False, "ignored": set(), "cut": False,
-            "z_hold": []}
+            "z_hold": [], "asked_off": set()}
     stop_flag = threading.Event()
     thread = threading.Thread(target=plain_px4_simulator, daemon=True,
                               args=(srv, seen, stop_flag, kinds, stall_at_m, gps_delay_ticks))
@@ -280,6 +283,8 @@ def test_a_sensors_only_px4_simulator_is_flown_on_the_estimate(tmp_path):
     for bit in (M.MAV_SYS_STATUS_SENSOR_3D_GYRO, M.MAV_SYS_STATUS_SENSOR_GPS):
         assert st.onboard_control_sensors_enabled & bit and st.onboard_control_sensors_health & bit
     assert any(t.startswith("Home from GPS") for t in texts)  # the EKF's origin, as EKF2's
+    # the one stream the estimator never reads was asked off (a PX4 simulator ignores that)
+    assert seen["asked_off"] == {M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION}
 
 
 def test_a_sensors_only_simulator_refuses_a_truth_state_source_and_says_why(tmp_path):

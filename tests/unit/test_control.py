@@ -140,6 +140,20 @@ def test_command_filter_tracks_step_with_consistent_derivatives():
     assert_allclose(np.gradient(yds, DT)[5:-5], ydds[5:-5], atol=2.0)
 
 
+@pytest.mark.parametrize("zeta", [0.3, 1.0, 1.0 + 1e-13, 2.5])
+def test_command_filter_closed_form_is_the_matrix_exponential(zeta):
+    """The closed-form discretisation equals scipy's expm of the augmented system (held
+    input), under-, critically and over-damped."""
+    from scipy.linalg import expm
+
+    wn, dt = 40.0, DT
+    a = np.array([[0.0, 1.0, 0.0], [-wn**2, -2.0 * zeta * wn, wn**2], [0.0, 0.0, 0.0]])
+    phi = expm(a * dt)
+    f = CommandFilter(wn, zeta, dt)
+    assert_allclose(np.array(f._a), phi[:2, :2], rtol=1e-12, atol=1e-15)
+    assert_allclose(np.array(f._b), phi[:2, 2], rtol=1e-12, atol=1e-15)
+
+
 def test_allocation_unsaturated_is_exact():
     p = load_profile("quad_tw5")
     wrench = (15.0, 0.05, -0.03, 0.01)
