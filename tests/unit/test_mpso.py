@@ -94,3 +94,55 @@ def test_rbf_fit_recovers_a_network_it_can_represent():
     lb, ub = task.bounds()
     r = minimise(task.fitness, lb, ub, np.random.default_rng(3), MpsoOptions(swarm=40, iters=80))
     assert r.best_f < 0.25 * np.std(y)  # 15-D and multimodal: a good basin, not the exact one
+
+
+class Spy:
+    """A fitness that records every batch it is asked to evaluate."""
+
+    def __init__(self, f):  # noqa: ANN001
+        self.f, self.calls = f, []
+
+    def __call__(self, b):  # noqa: ANN001
+        self.calls.append(np.array(b, copy=True))
+        return self.f(b)
+
+    def mutations(self, swarm: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """(iteration, the swarm just moved, the mutated particles) for every mutation: a
+        batch smaller than the swarm follows that iteration's update."""
+        out, it = [], -1
+        for k, c in enumerate(self.calls[1:], start=1):
+            if len(c) == swarm:
+                it += 1
+            else:
+                out.append((it, self.calls[k - 1], c))
+        return out
+
+
+@pytest.mark.parametrize("trigger", ["diversity", "stagnation"])
+def test_each_trigger_alone_mutates_and_the_mutants_move(trigger):
+    """With only one trigger on, the swarm is mutated exactly where that trigger fired, and
+    every mutant was moved off the position the swarm update gave it (a no-op mutation, a
+    disabled trigger, or a trigger that records but does not act all fail here); the run
+    then differs from plain PSO's."""
+    if trigger == "diversity":  # a swarm collapsing on the sphere's optimum
+        f, opts = sphere, MpsoOptions(swarm=20, iters=100, stagnation_trigger=False)
+    else:  # a flat fitness: nothing improves, the swarm stays spread
+        f, opts = (lambda b: np.ones(len(b))), MpsoOptions(swarm=20, iters=200,
+                                                          diversity_trigger=False)
+    lb, ub = -np.ones(3), np.ones(3)
+    spy = Spy(f)
+    r = minimise(spy, lb, ub, np.random.default_rng(1), opts)
+    col = 0 if trigger == "diversity" else 1
+    muts = spy.mutations(opts.swarm)
+    assert len(muts) >= 3, f"{trigger}: {len(muts)} mutations"
+    assert all(r.fired[it, col] for it, _, _ in muts)
+    for it, swarm, mutants in muts:
+        step = opts.mutation_scale * (ub - lb) * (1.0 - it / opts.iters)
+        moved = np.min(np.linalg.norm(mutants[:, None, :] - swarm[None], axis=2), axis=1)
+        assert np.all(moved > 1e-3 * np.linalg.norm(step)), (it, moved)
+    plain = Spy(f)
+    minimise(plain, lb, ub, np.random.default_rng(1), MpsoOptions(
+        swarm=opts.swarm, iters=opts.iters, diversity_trigger=False, stagnation_trigger=False))
+    assert not plain.mutations(opts.swarm)
+    later = next(i for i, c in enumerate(spy.calls) if len(c) < opts.swarm)
+    assert not np.array_equal(spy.calls[later + 1], plain.calls[later])  # they move apart
