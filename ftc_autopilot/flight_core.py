@@ -10,7 +10,6 @@ collects in `outbox`; the caller sends it. No socket, no clock.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from ftc_autopilot.config import build_config
@@ -24,6 +23,7 @@ from ftc_autopilot.services.mission import MissionStore
 from ftc_autopilot.services.out import Notice, Out, Reply
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode
+from ftc_core.model import Vec
 from ftc_core.vehicle import VehicleParams
 
 M = mavlink
@@ -65,7 +65,7 @@ class FlightCore:
         self.ctl = self.build_controller()
         self.armed = False
         self.emergency = False  # the motors were cut in flight (HEARTBEAT says EMERGENCY)
-        self.x: Sequence[float] | None = None  # the last state (a State12 from the HIL link)
+        self.x: Vec | None = None  # the last state (a State12 from the HIL link)
         self.t_s = 0.0
         self.sp_t_s = 0.0  # the time the last setpoint is for (ahead of t_s when predicting)
         self.alloc: Allocation | None = None
@@ -96,19 +96,19 @@ class FlightCore:
 
     @property
     def pos(self) -> tuple[float, float, float]:
-        x = self.x or [0.0] * 12
+        x = [0.0] * 12 if self.x is None else self.x
         return (x[0], x[2], x[4])
 
     @property
     def yaw(self) -> float:
-        return self.x[10] if self.x else 0.0
+        return 0.0 if self.x is None else float(self.x[10])
 
     @property
     def flying(self) -> bool:
         return self.nav.flying
 
     # -- the tick -----------------------------------------------------------------------------
-    def step(self, t_s: float, x: Sequence[float], *, predict: bool = False
+    def step(self, t_s: float, x: Vec, *, predict: bool = False
              ) -> tuple[float, ...]:
         """Rotor commands (fractions of W_max) answering the state x measured at t_s.
 

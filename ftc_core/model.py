@@ -15,9 +15,13 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
+from ftc_core.jit import njit
 from ftc_core.vehicle import VehicleParams
 
 N_STATE = 16
+Vec = Sequence[float] | np.ndarray  # a state or rotor vector: a list or a float array
 Wrench = tuple[float, float, float, float]
 Disturbance = tuple[float, float, float, float, float, float]
 NO_DISTURBANCE: Disturbance = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -60,7 +64,7 @@ def inverse_mixer(wrench: Sequence[float], p: VehicleParams) -> tuple[float, flo
     return (a - q - y, a - r + y, a + q - y, a + r + y)
 
 
-def applied_wrench(w: Sequence[float], p: VehicleParams, cond: TrueConditions) -> Wrench:
+def applied_wrench(w: Vec, p: VehicleParams, cond: TrueConditions) -> Wrench:
     """The wrench the airframe feels from rotor speeds w (rad/s) under the true conditions."""
     e = cond.rotor_eff
     u1, u2, u3, u4 = mixer((e[0] * w[0] ** 2, e[1] * w[1] ** 2, e[2] * w[2] ** 2, e[3] * w[3] ** 2), p)
@@ -112,59 +116,112 @@ def derivatives(
     ]
 
 
-def make_rhs(p: VehicleParams, cond: TrueConditions, d: Disturbance
-             ) -> Callable[[list[float], Sequence[float]], list[float]]:
-    """The rigid-body part of :func:`derivatives` (12 entries) for given rotor speeds, with
-    everything constant over a step hoisted out: the same equations, faster (the
-    simulator's hot path; a test checks they agree)."""
-    m = cond.mass_kg
-    e1, e2, e3, e4 = cond.rotor_eff
-    r1, r2, r3, r4 = cond.ch_eff
-    f1, f2, f3, f4 = cond.ch_bias
-    b, lb, dm = p.b, p.arm_m * p.b, p.d_m
-    ixx, iyy, izz, ir = p.ixx, p.iyy, p.izz, p.ir
-    kxm, kym, kzm = p.kx / m, p.ky / m, p.kz / m
-    kphi, kth, kpsi, g = p.kphi, p.ktheta, p.kpsi, p.g
-    d1, d2, d3, d4, d5, d6 = d
-    cos, sin = math.cos, math.sin
+# -- the compiled hot path ----------------------------------------------------------------
+# The same equations as :func:`derivatives`, on packed float arrays, compiled by numba
+# (ftc_core.jit): the simulator, the autopilot's predictor and the batch engine all step
+# the vehicle through these (tests check them against derivatives() and generic RK4).
 
-    def rhs(x: list[float], w: Sequence[float]) -> list[float]:
-        (_, xd, _, yd, _, zd, phi, phid, th, thd, psi, psid) = x
-        w1, w2, w3, w4 = w
-        q1, q2, q3, q4 = e1 * w1 * w1, e2 * w2 * w2, e3 * w3 * w3, e4 * w4 * w4
-        u2 = r2 * lb * (q4 - q2) + f2
-        u3 = r3 * lb * (q3 - q1) + f3
-        u4 = r4 * dm * (q2 + q4 - q1 - q3) + f4
-        wr = w2 + w4 - w1 - w3
-        cphi, sphi, cth, sth, cpsi, spsi = cos(phi), sin(phi), cos(th), sin(th), cos(psi), sin(psi)
-        a = (r1 * b * (q1 + q2 + q3 + q4) + f1) / m
-        return [
-            xd, (cphi * sth * cpsi + sphi * spsi) * a - kxm * xd + d1,
-            yd, (cphi * sth * spsi - sphi * cpsi) * a - kym * yd + d2,
-            zd, cphi * cth * a - g - kzm * zd + d3,
-            phid, ((iyy - izz) * thd * psid - kphi * phid * abs(phid) - ir * wr * thd + u2) / ixx + d4,
-            thd, ((izz - ixx) * phid * psid - kth * thd * abs(thd) + ir * wr * phid + u3) / iyy + d5,
-            psid, ((ixx - iyy) * phid * thd - kpsi * psid * abs(psid) + u4) / izz + d6,
-        ]
-
-    return rhs
+# packed vehicle parameters (pack_params): index names
+(P_B, P_LB, P_DM, P_IXX, P_IYY, P_IZZ, P_IR, P_KX, P_KY, P_KZ, P_KPHI, P_KTH, P_KPSI, P_G,
+ P_TAU, P_WMAX, P_ARM, P_MASS) = range(18)
+# packed true conditions (pack_conditions): mass, rotor_eff[4], ch_eff[4], ch_bias[4], stuck[4]
+C_M, C_E, C_R, C_F, C_STUCK = 0, 1, 5, 9, 13
+N_COND = 17
 
 
-def rk4_rigid_step(rhs: Callable[[list[float], Sequence[float]], list[float]], x: list[float],
-                   w0: Sequence[float], w_mid: Sequence[float], w1: Sequence[float], h: float
-                   ) -> list[float]:
-    """RK4 of the 12 rigid-body states with rotor speeds known at the stage times.
+def pack_params(p: VehicleParams) -> np.ndarray:
+    """VehicleParams as the float array the compiled functions take, shape (18,) (the
+    profile's mass is the controller's nominal one; the plant's is in the conditions)."""
+    return np.array([p.b, p.arm_m * p.b, p.d_m, p.ixx, p.iyy, p.izz, p.ir, p.kx, p.ky, p.kz,
+                     p.kphi, p.ktheta, p.kpsi, p.g, p.tau_m, p.w_max, p.arm_m, p.mass_kg])
 
-    The first-order motor lag is linear, so the rotor speeds are solved exactly rather
-    than integrated: RK4 then only sees them as known inputs at t, t + h/2 and t + h.
+
+def pack_conditions(cond: TrueConditions) -> np.ndarray:
+    """TrueConditions as a float array, shape (17,): mass, rotor_eff, ch_eff, ch_bias, stuck."""
+    return np.array([cond.mass_kg, *cond.rotor_eff, *cond.ch_eff, *cond.ch_bias,
+                     *(1.0 if s else 0.0 for s in cond.rotor_stuck)])
+
+
+@njit
+def rigid_rhs(x: np.ndarray, w1: float, w2: float, w3: float, w4: float, pp: np.ndarray,
+              cc: np.ndarray, d: np.ndarray, out: np.ndarray) -> None:
+    """The rigid-body part of :func:`derivatives` (12 entries, into out) for rotor speeds
+    w1..w4 (rad/s), packed parameters pp, conditions cc and disturbance d (6,)."""
+    m = cc[C_M]
+    xd, yd, zd = x[1], x[3], x[5]
+    phi, phid, th, thd, psi, psid = x[6], x[7], x[8], x[9], x[10], x[11]
+    q1, q2 = cc[C_E] * w1 * w1, cc[C_E + 1] * w2 * w2
+    q3, q4 = cc[C_E + 2] * w3 * w3, cc[C_E + 3] * w4 * w4
+    lb, dm = pp[P_LB], pp[P_DM]
+    u2 = cc[C_R + 1] * lb * (q4 - q2) + cc[C_F + 1]
+    u3 = cc[C_R + 2] * lb * (q3 - q1) + cc[C_F + 2]
+    u4 = cc[C_R + 3] * dm * (q2 + q4 - q1 - q3) + cc[C_F + 3]
+    wr = w2 + w4 - w1 - w3
+    cphi, sphi, cth, sth = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    a = (cc[C_R] * pp[P_B] * (q1 + q2 + q3 + q4) + cc[C_F]) / m
+    ixx, iyy, izz, ir = pp[P_IXX], pp[P_IYY], pp[P_IZZ], pp[P_IR]
+    out[0] = xd
+    out[1] = (cphi * sth * cpsi + sphi * spsi) * a - pp[P_KX] / m * xd + d[0]
+    out[2] = yd
+    out[3] = (cphi * sth * spsi - sphi * cpsi) * a - pp[P_KY] / m * yd + d[1]
+    out[4] = zd
+    out[5] = cphi * cth * a - pp[P_G] - pp[P_KZ] / m * zd + d[2]
+    out[6] = phid
+    out[7] = ((iyy - izz) * thd * psid - pp[P_KPHI] * phid * abs(phid) - ir * wr * thd + u2
+              ) / ixx + d[3]
+    out[8] = thd
+    out[9] = ((izz - ixx) * phid * psid - pp[P_KTH] * thd * abs(thd) + ir * wr * phid + u3
+              ) / iyy + d[4]
+    out[10] = psid
+    out[11] = ((ixx - iyy) * phid * thd - pp[P_KPSI] * psid * abs(psid) + u4) / izz + d[5]
+
+
+@njit
+def substep(x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray, d: np.ndarray,
+            k_half: float, k_full: float, h: float, out: np.ndarray) -> None:
+    """One physics step of the 16-state x into out: rotor speeds through the motor lag
+    (k_half, k_full: its decay over h/2 and h, see lag_factors; stuck rotors frozen), the
+    rigid body by RK4 with those speeds at the stage times.
+
+    The first-order motor lag is linear, so the rotor speeds are solved exactly rather than
+    integrated: RK4 then only sees them as known inputs at t, t + h/2 and t + h.
     """
-    k1 = rhs(x, w0)
+    wm = np.empty(4)
+    wf = np.empty(4)
+    for i in range(4):
+        w0 = x[12 + i]
+        if cc[C_STUCK + i] != 0.0:
+            wm[i] = w0
+            wf[i] = w0
+        else:
+            wm[i] = w_cmd[i] + (w0 - w_cmd[i]) * k_half
+            wf[i] = w_cmd[i] + (w0 - w_cmd[i]) * k_full
+    if pp[P_TAU] <= 0.0:
+        a1, a2, a3, a4 = wf[0], wf[1], wf[2], wf[3]
+    else:
+        a1, a2, a3, a4 = x[12], x[13], x[14], x[15]
+    k1 = np.empty(12)
+    k2 = np.empty(12)
+    k3 = np.empty(12)
+    k4 = np.empty(12)
+    xs = np.empty(12)
+    rigid_rhs(x, a1, a2, a3, a4, pp, cc, d, k1)
     hh = 0.5 * h
-    k2 = rhs([a + hh * b for a, b in zip(x, k1)], w_mid)
-    k3 = rhs([a + hh * b for a, b in zip(x, k2)], w_mid)
-    k4 = rhs([a + h * b for a, b in zip(x, k3)], w1)
+    for i in range(12):
+        xs[i] = x[i] + hh * k1[i]
+    rigid_rhs(xs, wm[0], wm[1], wm[2], wm[3], pp, cc, d, k2)
+    for i in range(12):
+        xs[i] = x[i] + hh * k2[i]
+    rigid_rhs(xs, wm[0], wm[1], wm[2], wm[3], pp, cc, d, k3)
+    for i in range(12):
+        xs[i] = x[i] + h * k3[i]
+    rigid_rhs(xs, wf[0], wf[1], wf[2], wf[3], pp, cc, d, k4)
     h6 = h / 6.0
-    return [a + h6 * (b + 2.0 * (c + e) + f) for a, b, c, e, f in zip(x, k1, k2, k3, k4)]
+    for i in range(12):
+        out[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    for i in range(4):
+        out[12 + i] = wf[i]
 
 
 def rk4_step(
@@ -182,7 +239,7 @@ def rk4_step(
 ACCEL_RANGE_M_S2 = 16.0 * 9.80665  # a MEMS accelerometer's +-16 g (PX4's ICM-20602 setting)
 
 
-def specific_force_body(x: Sequence[float], w: Sequence[float], p: VehicleParams,
+def specific_force_body(x: Vec, w: Vec, p: VehicleParams,
                         cond: TrueConditions, d: Disturbance = NO_DISTURBANCE,
                         on_ground: bool = False) -> tuple[float, float, float]:
     """What an accelerometer reads (m/s^2, body FLU): every force but gravity, over mass.
@@ -205,7 +262,7 @@ def specific_force_body(x: Sequence[float], w: Sequence[float], p: VehicleParams
     return world_to_body_clipped(x, (fx, fy, fz), u1_m)
 
 
-def specific_force_of_motion(x: Sequence[float], dv_enu: Sequence[float], dt_s: float,
+def specific_force_of_motion(x: Vec, dv_enu: Sequence[float], dt_s: float,
                              g: float) -> tuple[float, float, float]:
     """What an integrating accelerometer reads over a step (m/s^2, body FLU, +-16 g): the
     velocity change less gravity's, over the step. It holds everything the model did,
@@ -214,7 +271,7 @@ def specific_force_of_motion(x: Sequence[float], dv_enu: Sequence[float], dt_s: 
     return world_to_body_clipped(x, (dv_enu[0] / dt_s, dv_enu[1] / dt_s, dv_enu[2] / dt_s + g))
 
 
-def world_to_body_clipped(x: Sequence[float], f: Sequence[float], body_z: float = 0.0
+def world_to_body_clipped(x: Vec, f: Sequence[float], body_z: float = 0.0
                           ) -> tuple[float, float, float]:
     """R^T f (+ body_z along the body's z), each axis clipped to the accelerometer range."""
     phi, th, psi = x[6], x[8], x[10]
@@ -232,6 +289,9 @@ def world_to_body_clipped(x: Sequence[float], f: Sequence[float], body_z: float 
 
 CRASH_TILT_RAD = math.radians(80.0)
 CRASH_DESCENT_M_S = 1.0
+# ground_contact's answers: what happened (NONE, or a crash), and the ground contact
+NONE, DIVERGED, TILTED, IMPACT = 0, 1, 2, 3
+RESTING, CLEAR, UNDECIDED = 1, 0, -1
 
 
 def lag_factors(h: float, tau_m: float) -> tuple[float, float]:
@@ -241,39 +301,40 @@ def lag_factors(h: float, tau_m: float) -> tuple[float, float]:
     return 0.0, 0.0
 
 
-def substep(rhs: Callable[[list[float], Sequence[float]], list[float]], x: list[float],
-            w_cmd: Sequence[float], stuck: Sequence[bool], lag: tuple[float, float],
-            tau_m: float, h: float) -> list[float]:
-    """One physics step of the 16-state: rotor speeds through the lag (stuck ones frozen),
-    the rigid body by RK4 with those speeds at the stage times."""
-    k_half, k_full = lag
-    w0 = x[12:16]
-    w_mid = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_half for i in range(4)]
-    w1 = [w0[i] if stuck[i] else w_cmd[i] + (w0[i] - w_cmd[i]) * k_full for i in range(4)]
-    if tau_m <= 0.0:
-        w0 = w1
-    return rk4_rigid_step(rhs, x[:12], w0, w_mid, w1, h) + w1
-
-
-def ground_and_crash(x: list[float], t_s: float) -> tuple[str | None, bool | None]:
-    """Crash checks and resting ground contact, in place on x.
-
-    Returns (crash reason or None, on_ground: True resting, False clear of it, None
-    unchanged: within the 2 cm above the ground where neither is decided)."""
-    if not math.isfinite(sum(x)):
-        return f"numerical divergence at t={t_s:.3f} s", None
+@njit
+def ground_contact(x: np.ndarray) -> tuple[int, int]:
+    """Crash checks and resting ground contact, in place on x: (crash: NONE, DIVERGED,
+    TILTED or IMPACT; contact: RESTING, CLEAR, or UNDECIDED within the 2 cm above the
+    ground where neither is decided)."""
+    total = 0.0
+    for v in x:
+        total += v
+    if not math.isfinite(total):
+        return DIVERGED, UNDECIDED
     if abs(x[6]) > CRASH_TILT_RAD or abs(x[8]) > CRASH_TILT_RAD:
-        return (f"attitude beyond 80 deg (roll {math.degrees(x[6]):.0f}, pitch "
-                f"{math.degrees(x[8]):.0f}) at t={t_s:.3f} s"), None
+        return TILTED, UNDECIDED
     if x[4] < 0.0:
         if x[5] < -CRASH_DESCENT_M_S:
-            return f"ground impact at {-x[5]:.2f} m/s at t={t_s:.3f} s", None
+            return IMPACT, UNDECIDED
         # resting contact: the ground carries the vehicle, friction stops it sliding
         x[4] = 0.0
-        x[5] = max(x[5], 0.0)
+        if 0.0 > x[5]:  # (max(x[5], 0.0) as Python has it, signed zeros included)
+            x[5] = 0.0
         x[1] = x[3] = 0.0
         x[6] = x[7] = x[8] = x[9] = x[11] = 0.0
-        return None, True
+        return NONE, RESTING
     if x[4] > 0.02:
-        return None, False
-    return None, None
+        return NONE, CLEAR
+    return NONE, UNDECIDED
+
+
+def crash_text(code: int, x: Vec, t_s: float) -> str | None:
+    """ground_contact's crash code in words (None: no crash)."""
+    if code == DIVERGED:
+        return f"numerical divergence at t={t_s:.3f} s"
+    if code == TILTED:
+        return (f"attitude beyond 80 deg (roll {math.degrees(x[6]):.0f}, pitch "
+                f"{math.degrees(x[8]):.0f}) at t={t_s:.3f} s")
+    if code == IMPACT:
+        return f"ground impact at {-x[5]:.2f} m/s at t={t_s:.3f} s"
+    return None

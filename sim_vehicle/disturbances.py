@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 
+from ftc_core.jit import njit
 from ftc_core.model import Disturbance
 
 # Channels the gust acts on: x, y, z translation and yaw (SPEC 6).
 _GUST_CHANNELS = (0, 1, 2, 5)
+BLOCK = 4096  # noise rows drawn per Generator call
 
 
 def gust_profile(t_s: float) -> Disturbance:
@@ -24,42 +26,63 @@ def gust_profile(t_s: float) -> Disturbance:
     )
 
 
+@njit
+def gust_sample(t_s: float, noise: np.ndarray, xi: np.ndarray, a: float, b: float,
+                with_noise: bool, out: np.ndarray) -> None:
+    """The gust at t_s into out (6,), advancing the Gauss-Markov noise (6,) by one step
+    with the standard normal draws xi (4,) on the gust channels (x, y, z, yaw)."""
+    if with_noise:
+        noise[0] = a * noise[0] + b * xi[0]
+        noise[1] = a * noise[1] + b * xi[1]
+        noise[2] = a * noise[2] + b * xi[2]
+        noise[5] = a * noise[5] + b * xi[3]
+    out[0] = 0.5 * math.sin(0.5 * t_s) + noise[0]
+    out[1] = 0.5 * math.cos(0.5 * t_s) + noise[1]
+    out[2] = 0.5 * math.sin(0.3 * t_s) + 0.3 + noise[2]
+    out[3] = 0.0
+    out[4] = 0.0
+    out[5] = 0.5 * math.sin(t_s) + noise[5]
+
+
 class Gust:
     """Gust profile plus seeded band-limited noise on the gust channels.
 
     The noise is a first-order Gauss-Markov process per channel with cutoff ``cutoff_hz``,
     scaled so its stationary standard deviation is ``noise_sigma``. It advances once per
-    physics step, so a run is reproducible from the generator's seed.
+    physics step, so a run is reproducible from the generator's seed. The draws come in
+    blocks of 4096 steps (one Generator call each); ``block`` and ``k`` are the current
+    block and the next row of it, for the compiled step that consumes them.
     """
 
     def __init__(self, rng: np.random.Generator, dt_s: float, noise_sigma: float = 0.1,
                  cutoff_hz: float = 2.0) -> None:
         self._rng = rng
-        self._a = math.exp(-2.0 * math.pi * cutoff_hz * dt_s)
-        self._b = noise_sigma * math.sqrt(1.0 - self._a**2)
+        self.a = math.exp(-2.0 * math.pi * cutoff_hz * dt_s)
+        self.b = noise_sigma * math.sqrt(1.0 - self.a**2)
         self.noise_sigma = noise_sigma
-        self._noise = [0.0] * 6
-        self._block = np.empty((0, 4))
-        self._k = 0
+        self.noise = np.zeros(6)
+        self.block = np.empty((0, 4))
+        self.k = 0
+        self.out = np.zeros(6)
 
     def reset(self) -> None:
-        self._noise = [0.0] * 6
+        self.noise[:] = 0.0
 
-    def _draw(self) -> np.ndarray:
-        # draw in blocks: one Generator call per 4096 steps instead of one per step
-        if self._k >= len(self._block):
-            self._block = self._rng.standard_normal((4096, 4))
-            self._k = 0
-        row = self._block[self._k]
-        self._k += 1
-        return row
+    def refill(self) -> None:
+        """A new block of draws once the current one is used up (only then: the stream of
+        draws is the same however the steps are grouped)."""
+        if self.k >= len(self.block):
+            self.block = self._rng.standard_normal((BLOCK, 4))
+            self.k = 0
 
     def sample(self, t_s: float) -> Disturbance:
         """Disturbance at t_s; advances the noise by one step."""
-        base = gust_profile(t_s)
-        if self.noise_sigma > 0.0:
-            xi = self._draw()
-            for j, ch in enumerate(_GUST_CHANNELS):
-                self._noise[ch] = self._a * self._noise[ch] + self._b * float(xi[j])
-        n = self._noise
-        return (base[0] + n[0], base[1] + n[1], base[2] + n[2], 0.0, 0.0, base[5] + n[5])
+        with_noise = self.noise_sigma > 0.0
+        if with_noise:
+            self.refill()
+        gust_sample(t_s, self.noise, self.block[self.k] if with_noise else self.noise[:4],
+                    self.a, self.b, with_noise, self.out)
+        if with_noise:
+            self.k += 1
+        o = self.out
+        return (float(o[0]), float(o[1]), float(o[2]), 0.0, 0.0, float(o[5]))

@@ -262,7 +262,7 @@ class SimServer:
         acc = sim.specific_force()
         t_us = int(round(self.tick * self.dt * 1e6))
         self._tick_us = t_us
-        msgs = self.sensors.messages(sim.x[:12], acc, t_us, self.o.home, self.tick,
+        msgs = self.sensors.messages(sim.x[:12].tolist(), acc, t_us, self.o.home, self.tick,
                                      self.streams_off)
         data = b"".join(self.codec.pack(m) for m in msgs)
         if sim.crash is not None and not self._crash_told:

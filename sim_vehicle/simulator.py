@@ -11,10 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_vehicle.disturbances import Gust
-from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE,
-                            Disturbance, applied_wrench, ground_and_crash, lag_factors, make_rhs,
-                            specific_force_body, specific_force_of_motion, substep)
+from ftc_core.jit import njit
+from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE, NONE,
+                            UNDECIDED, Disturbance, applied_wrench, crash_text, ground_contact,
+                            lag_factors, pack_conditions, pack_params, specific_force_body,
+                            specific_force_of_motion, substep)
+from sim_vehicle.disturbances import Gust, gust_sample
 from ftc_core.faults import FaultState
 from ftc_core.vehicle import VehicleParams
 
@@ -30,6 +32,40 @@ class InitialState:
     airborne: bool = True
 
 
+_warm = False  # advance() loaded in this process
+
+
+@njit
+def advance(x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray, k_half: float,
+            k_full: float, h: float, n: int, t_s: float, gust: bool, noise: np.ndarray,
+            block: np.ndarray, k: int, gust_a: float, gust_b: float, with_noise: bool,
+            d: np.ndarray) -> tuple[np.ndarray, float, int, int, int, int]:
+    """Up to n physics steps of h from the 16-state x (not changed: a new array comes back),
+    the gust sampled before each (its noise drawn from block[k:]), stopping at a crash or
+    when the block is used up. Returns (x, t_s, steps done, crash code, last decided ground
+    contact, next row of the block)."""
+    xa = x.copy()
+    xb = np.empty(16)
+    contact = UNDECIDED
+    for j in range(n):
+        if gust:
+            if with_noise and k >= block.shape[0]:
+                return xa, t_s, j, NONE, contact, k
+            gust_sample(t_s, noise, block[k] if with_noise else noise[:4], gust_a, gust_b,
+                        with_noise, d)
+            if with_noise:
+                k += 1
+        substep(xa, w_cmd, pp, cc, d, k_half, k_full, h, xb)
+        xa, xb = xb, xa
+        t_s += h
+        crash, c = ground_contact(xa)
+        if c != UNDECIDED:
+            contact = c
+        if crash != NONE:
+            return xa, t_s, j + 1, crash, contact, k
+    return xa, t_s, n, NONE, contact, k
+
+
 class Simulator:
     """Quadrotor truth at ``physics_hz`` with the rotor command held over each step call."""
 
@@ -37,24 +73,33 @@ class Simulator:
                  init: InitialState = InitialState(), physics_hz: float = 1000.0,
                  gust_noise_sigma: float = 0.1) -> None:
         self.params = params
+        self._pp = pack_params(params)
         self.dt_phys_s = 1.0 / physics_hz
         self.gust = Gust(rng, self.dt_phys_s, noise_sigma=gust_noise_sigma)
         self.faults = FaultState()
         self._cond = self.faults.conditions(params)
+        self._cc = pack_conditions(self._cond)
         self.t_s = 0.0
         self.crash: str | None = None
         self.disturbance: Disturbance = NO_DISTURBANCE
+        self._d = np.zeros(6)
         w0 = params.hover_speed_rad_s if init.airborne else 0.0
-        x = [0.0] * N_STATE
+        x = np.zeros(N_STATE)  # the 16-state (float64); each step makes a new array
         x[0], x[2], x[4] = init.pos_enu_m
         x[10] = init.yaw_rad
-        x[12:16] = [w0] * 4
+        x[12:16] = w0
         self.x = x
-        self._w_cmd = [w0] * 4
+        self._w_cmd = np.full(4, w0)
         # the last step's velocity change (the accelerometer integrates it); none yet
         self.dv_enu: tuple[float, float, float] | None = None
         self.dv_dt_s = 0.0
         self.on_ground = not init.airborne and init.pos_enu_m[2] <= 0.0
+        global _warm
+        if not _warm:  # load the compiled step at start-up, not at the first tick served
+            g = self.gust
+            advance(self.x, self._w_cmd, self._pp, self._cc, 0.0, 0.0, 1e-3, 1, 0.0, True,
+                    g.noise.copy(), np.zeros((1, 4)), 0, g.a, g.b, True, np.zeros(6))
+            _warm = True
 
     def specific_force(self) -> tuple[float, float, float]:
         """The accelerometer's reading now (m/s^2, body FLU): over the last step, what it
@@ -69,10 +114,11 @@ class Simulator:
         """Switch the plant's true conditions now (stuck rotors freeze at their present speed)."""
         self.faults = fs
         self._cond = fs.conditions(self.params)
+        self._cc = pack_conditions(self._cond)
 
     # -- integration --------------------------------------------------------------------
     @property
-    def rotor_speed_rad_s(self) -> list[float]:
+    def rotor_speed_rad_s(self) -> np.ndarray:
         return self.x[12:16]
 
     @property
@@ -87,34 +133,36 @@ class Simulator:
         """
         if self.crash is not None:
             return
-        p, cond = self.params, self._cond
-        if not self.faults.gust:
-            self.disturbance = NO_DISTURBANCE
-        w_cmd = [min(max(float(c), 0.0), 1.0) * p.w_max for c in rotor_cmd]
-        if any(c != c for c in w_cmd):  # NaN command: hold the previous one
+        p = self.params
+        w_cmd = np.array([min(max(float(c), 0.0), 1.0) * p.w_max for c in rotor_cmd])
+        if np.isnan(w_cmd).any():  # NaN command: hold the previous one
             w_cmd = self._w_cmd
         self._w_cmd = w_cmd
         n = max(1, round(dt_s / self.dt_phys_s))
         h = dt_s / n
-        stuck = cond.rotor_stuck
-        lag = lag_factors(h, p.tau_m)
-        gust = self.faults.gust
-        rhs = make_rhs(p, cond, NO_DISTURBANCE)
-        v0 = (self.x[1], self.x[3], self.x[5])
-        for _ in range(n):
-            if gust:
-                self.disturbance = self.gust.sample(self.t_s)
-                rhs = make_rhs(p, cond, self.disturbance)
-            self.x = substep(rhs, self.x, w_cmd, stuck, lag, p.tau_m, h)
-            self.t_s += h
-            self._ground_and_crash()
-            if self.crash is not None:
-                return
-        self.dv_enu = (self.x[1] - v0[0], self.x[3] - v0[1], self.x[5] - v0[2])
-        self.dv_dt_s = dt_s
-
-    def _ground_and_crash(self) -> None:
-        crash, on_ground = ground_and_crash(self.x, self.t_s)
-        self.crash = crash
-        if on_ground is not None:
-            self.on_ground = on_ground
+        k_half, k_full = lag_factors(h, p.tau_m)
+        gust, g = self.faults.gust, self.gust
+        if not gust:
+            self._d[:] = 0.0
+        with_noise = g.noise_sigma > 0.0
+        x0 = self.x
+        while n > 0:
+            if gust and with_noise:
+                g.refill()
+            x, self.t_s, done, crash, contact, g.k = advance(
+                self.x, w_cmd, self._pp, self._cc, k_half, k_full, h, n, self.t_s, gust,
+                g.noise, g.block, g.k, g.a, g.b, with_noise, self._d)
+            self.x = x
+            n -= done
+            if contact != UNDECIDED:
+                self.on_ground = bool(contact)
+            if crash != NONE:
+                self.crash = crash_text(crash, x, self.t_s)
+                break
+        d = self._d
+        self.disturbance = ((float(d[0]), float(d[1]), float(d[2]), 0.0, 0.0, float(d[5]))
+                            if gust else NO_DISTURBANCE)
+        if self.crash is None:
+            x = self.x
+            self.dv_enu = (float(x[1] - x0[1]), float(x[3] - x0[3]), float(x[5] - x0[5]))
+            self.dv_dt_s = dt_s

@@ -12,15 +12,22 @@ learnt by the z channel is not re-learnt by x and y. For SMC and ASMC the ratio 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ftc_autopilot.control.allocation import Allocation, allocate
-from ftc_autopilot.control.channel import ChannelGains, Robustness, SlidingModeChannel
-from ftc_autopilot.control.filters import CommandFilter
+import numpy as np
+
+from ftc_autopilot.control.allocation import Allocation, allocate_into
+from ftc_autopilot.control.channel import (S_GHAT, S_SAT, ChannelGains, Robustness,
+                                           SlidingModeChannel, cfg_width, channel_step,
+                                           state_width)
+from ftc_autopilot.control.filters import coefficients, filter_step
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
 from ftc_core.defaults import CONTROLLERS
+from ftc_core.jit import njit
+from ftc_core.model import (P_B, P_G, P_IR, P_IXX, P_IYY, P_IZZ, P_KPHI, P_KPSI, P_KTH, P_KX,
+                            P_KY, P_KZ, P_MASS, P_WMAX, Vec, pack_params)
 from ftc_core.vehicle import VehicleParams
 __all__ = ["CHANNELS", "CONTROLLERS", "CascadeConfig", "CascadeController"]
 
@@ -46,8 +53,100 @@ def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+wrap_pi_c = njit(wrap_pi)
+
+_warm = False  # cascade_update loaded in this process
+
+
+def _loaded() -> None:
+    global _warm
+    _warm = True
+
+
+# the cascade's own state and outputs, one float array (cas)
+(A_ROTOR, A_WRENCH, A_ATT, A_EFF, A_SAT, A_ACH, A_FILT, A_COEF, A_TILT, A_DT, A_RBF,
+ A_N) = (0, 4, 8, 10, 11, 15, 19, 23, 31, 32, 33, 34)
+Z, X, Y, PHI, THETA, PSI = range(6)
+
+
+@njit
+def cascade_update(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, cfg: np.ndarray,
+                   st: np.ndarray, cas: np.ndarray) -> None:
+    """One control tick: the 12-state x, the setpoint sp (pos, vel, acc ENU, yaw, yaw rate,
+    yaw acceleration: (12,)), the nominal vehicle pp (pack_params), the six channels' rows
+    cfg and st, the cascade's array cas (in place: its A_ROTOR entries are the answer)."""
+    dt = cas[A_DT]
+    px, vx, py, vy, pz, vz = x[0], x[1], x[2], x[3], x[4], x[5]
+    phi, dphi, th, dth, psi, dpsi = x[6], x[7], x[8], x[9], x[10], x[11]
+    m = pp[P_MASS]
+    ixx, iyy, izz, ir, w_max = pp[P_IXX], pp[P_IYY], pp[P_IZZ], pp[P_IR], pp[P_WMAX]
+    cphi, cth = math.cos(phi), math.cos(th)
+    g_z = cphi * cth / m
+    u1 = channel_step(cfg[Z], st[Z], pz, vz, sp[2], sp[5], sp[8],
+                      -pp[P_G] - pp[P_KZ] * vz / m, g_z, dt)
+    u1 = min(max(u1, 0.0), 4.0 * pp[P_B] * (w_max * w_max))
+    ux = channel_step(cfg[X], st[X], px, vx, sp[0], sp[3], sp[6], -pp[P_KX] * vx / m,
+                      1.0 / m, dt)
+    uy = channel_step(cfg[Y], st[Y], py, vy, sp[1], sp[4], sp[7], -pp[P_KY] * vy / m,
+                      1.0 / m, dt)
+
+    # tilt inversion with the thrust the vehicle is believed to produce
+    eff = 1.0
+    if cas[A_RBF] != 0.0 and g_z > 0.0:
+        eff = min(max(st[Z, S_GHAT] / g_z, 0.1), 1.5)
+    cas[A_EFF] = eff
+    thrust = max(u1 * eff, 1e-6)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    ax, ay = ux / thrust, uy / thrust
+    phi_d = math.asin(_clip1(ax * spsi - ay * cpsi))
+    theta_d = math.asin(_clip1((ax * cpsi + ay * spsi) / max(math.cos(phi_d), 1e-6)))
+    lim = cas[A_TILT]
+    tilt_cut = abs(phi_d) > lim or abs(theta_d) > lim
+    phi_d, theta_d = min(max(phi_d, -lim), lim), min(max(theta_d, -lim), lim)
+    st[X, S_SAT] = st[Y, S_SAT] = 1.0 if tilt_cut else 0.0
+    cas[A_ATT], cas[A_ATT + 1] = phi_d, theta_d
+    coef = cas[A_COEF:A_COEF + 8]
+    phr, phrd, phrdd = filter_step(coef, cas[A_FILT:A_FILT + 2], phi_d)
+    thr, thrd, thrdd = filter_step(coef, cas[A_FILT + 2:A_FILT + 4], theta_d)
+
+    wr = (cas[A_ROTOR + 1] + cas[A_ROTOR + 3] - cas[A_ROTOR] - cas[A_ROTOR + 2]) * w_max
+    f_phi = ((iyy - izz) * dth * dpsi - pp[P_KPHI] * dphi * abs(dphi) - ir * wr * dth) / ixx
+    f_th = ((izz - ixx) * dphi * dpsi - pp[P_KTH] * dth * abs(dth) + ir * wr * dphi) / iyy
+    f_psi = ((ixx - iyy) * dphi * dth - pp[P_KPSI] * dpsi * abs(dpsi)) / izz
+    u2 = channel_step(cfg[PHI], st[PHI], phi, dphi, phr, phrd, phrdd, f_phi, 1.0 / ixx, dt)
+    u3 = channel_step(cfg[THETA], st[THETA], th, dth, thr, thrd, thrdd, f_th, 1.0 / iyy, dt)
+    psi_q = sp[9] + wrap_pi_c(psi - sp[9])  # error taken the short way round
+    u4 = channel_step(cfg[PSI], st[PSI], psi_q, dpsi, sp[9], sp[10], sp[11], f_psi,
+                      1.0 / izz, dt)
+
+    cas[A_WRENCH], cas[A_WRENCH + 1], cas[A_WRENCH + 2], cas[A_WRENCH + 3] = u1, u2, u3, u4
+    sat = cas[A_SAT:A_SAT + 4]
+    allocate_into(u1, u2, u3, u4, pp, cas[A_ROTOR:A_ROTOR + 4], sat,
+                  cas[A_ACH:A_ACH + 4])
+    st[Z, S_SAT], st[PHI, S_SAT], st[THETA, S_SAT], st[PSI, S_SAT] = sat[0], sat[1], sat[2], sat[3]
+
+
+@njit
+def _clip1(v: float) -> float:
+    return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
+
+
+def pack_setpoint(sp: Setpoint, out: np.ndarray) -> np.ndarray:
+    """A Setpoint as cascade_update reads it, into out (12,)."""
+    out[0:3] = sp.pos_enu_m
+    out[3:6] = sp.vel_enu_m_s
+    out[6:9] = sp.acc_enu_m_s2
+    out[9], out[10], out[11] = sp.yaw_rad, sp.yaw_rate_rad_s, sp.yaw_acc_rad_s2
+    return out
+
+
 class CascadeController:
-    """Six channels and the glue between them; ``update`` is one control tick."""
+    """Six channels and the glue between them; ``update`` is one control tick.
+
+    The channels' rows (``cfg``, ``st``), the cascade's own state (``cas``) and the vehicle
+    (``pp``) are the arrays the compiled tick works on; the batch engine steps the same
+    arrays inside its own compiled loop.
+    """
 
     def __init__(self, params: VehicleParams, cfg: CascadeConfig) -> None:
         if cfg.controller not in CONTROLLERS:
@@ -60,79 +159,62 @@ class CascadeController:
         missing = [c for c in CHANNELS if c not in cfg.gains]
         if missing or (kind == "rbf" and any(c not in cfg.shapes for c in CHANNELS)):
             raise ValueError(f"controller config lacks gains or shapes for {missing or 'rbf'}")
+        m_max = max([cfg.shapes[c].n for c in CHANNELS if c in cfg.shapes] + [1])
+        self.cfg_rows = np.zeros((6, cfg_width(m_max)))
+        self.st = np.zeros((6, state_width(m_max)))
         self.ch = {
-            c: SlidingModeChannel(c, kind, cfg.gains[c], cfg.shapes.get(c), cfg.robust,
-                                  cfg.prior, g_ref[c])
-            for c in CHANNELS
+            c: SlidingModeChannel(c, kind, cfg.gains[c], cfg.shapes.get(c) if kind == "rbf"
+                                  else None, cfg.robust, cfg.prior, g_ref[c],
+                                  rows=(self.cfg_rows[i], self.st[i]))
+            for i, c in enumerate(CHANNELS)
         }
-        self.filt_phi = CommandFilter(cfg.filter_wn_rad_s, cfg.filter_zeta, cfg.dt_s)
-        self.filt_theta = CommandFilter(cfg.filter_wn_rad_s, cfg.filter_zeta, cfg.dt_s)
+        self.pp = pack_params(p)
+        self.cas = np.zeros(A_N)
+        self.cas[A_COEF:A_COEF + 8] = coefficients(cfg.filter_wn_rad_s, cfg.filter_zeta,
+                                                   cfg.dt_s)
+        self.cas[A_TILT], self.cas[A_DT] = cfg.max_tilt_rad, cfg.dt_s
+        self.cas[A_RBF] = 1.0 if kind == "rbf" else 0.0
+        self._sp = np.zeros(12)
         self.reset()
+        if not _warm:  # load the compiled tick now, not at the first armed one
+            cascade_update(np.zeros(12), self._sp, self.pp, self.cfg_rows.copy(),
+                           self.st.copy(), self.cas.copy())
+            _loaded()
 
     def reset(self, phi0: float = 0.0, theta0: float = 0.0) -> None:
         for c in self.ch.values():
             c.reset()
-        self.filt_phi.reset(phi0)
-        self.filt_theta.reset(theta0)
-        self.rotor_frac = (0.0, 0.0, 0.0, 0.0)
-        self.wrench_cmd = (0.0, 0.0, 0.0, 0.0)
-        self.att_sp = (0.0, 0.0)
-        self.thrust_eff = 1.0
+        cas = self.cas
+        cas[A_FILT:A_FILT + 4] = (phi0, 0.0, theta0, 0.0)
+        cas[A_ROTOR:A_ROTOR + 8] = 0.0  # rotor fractions and the wrench
+        cas[A_ATT:A_ATT + 2] = 0.0
+        cas[A_EFF] = 1.0
+        cas[A_SAT:A_SAT + 8] = 0.0
         self.last: Allocation | None = None
 
-    def update(self, x: Sequence[float], sp: Setpoint) -> Allocation:
+    @property
+    def rotor_frac(self) -> tuple[float, ...]:
+        return tuple(self.cas[A_ROTOR:A_ROTOR + 4].tolist())
+
+    @property
+    def wrench_cmd(self) -> tuple[float, ...]:
+        return tuple(self.cas[A_WRENCH:A_WRENCH + 4].tolist())
+
+    @property
+    def att_sp(self) -> tuple[float, ...]:
+        return tuple(self.cas[A_ATT:A_ATT + 2].tolist())
+
+    @property
+    def thrust_eff(self) -> float:
+        return float(self.cas[A_EFF])
+
+    def update(self, x: Vec, sp: Setpoint) -> Allocation:
         """One tick. x is the 12-state [x, xd, y, yd, z, zd, phi, phid, th, thd, psi, psid]."""
-        p, cfg, ch, dt = self.p, self.cfg, self.ch, self.cfg.dt_s
-        px, vx, py, vy, pz, vz, phi, dphi, th, dth, psi, dpsi = x[:12]
-        m = p.mass_kg
-        cphi, cth = math.cos(phi), math.cos(th)
-        g_z = cphi * cth / m
-        u1 = ch["z"].step(pz, vz, sp.pos_enu_m[2], sp.vel_enu_m_s[2], sp.acc_enu_m_s2[2],
-                          -p.g - p.kz * vz / m, g_z, dt)
-        u1 = min(max(u1, 0.0), 4.0 * p.b * p.w_max**2)
-        ux = ch["x"].step(px, vx, sp.pos_enu_m[0], sp.vel_enu_m_s[0], sp.acc_enu_m_s2[0],
-                          -p.kx * vx / m, 1.0 / m, dt)
-        uy = ch["y"].step(py, vy, sp.pos_enu_m[1], sp.vel_enu_m_s[1], sp.acc_enu_m_s2[1],
-                          -p.ky * vy / m, 1.0 / m, dt)
-
-        # tilt inversion with the thrust the vehicle is believed to produce
-        eff = 1.0
-        if self.ch["z"].kind == "rbf" and g_z > 0.0:
-            eff = min(max(ch["z"].g_hat / g_z, 0.1), 1.5)
-        self.thrust_eff = eff
-        thrust = max(u1 * eff, 1e-6)
-        cpsi, spsi = math.cos(psi), math.sin(psi)
-        ax, ay = ux / thrust, uy / thrust
-        phi_d = math.asin(_clip1(ax * spsi - ay * cpsi))
-        theta_d = math.asin(_clip1((ax * cpsi + ay * spsi) / max(math.cos(phi_d), 1e-6)))
-        lim = cfg.max_tilt_rad
-        tilt_cut = abs(phi_d) > lim or abs(theta_d) > lim
-        phi_d, theta_d = min(max(phi_d, -lim), lim), min(max(theta_d, -lim), lim)
-        ch["x"].report_saturation(tilt_cut)
-        ch["y"].report_saturation(tilt_cut)
-        self.att_sp = (phi_d, theta_d)
-        phr, phrd, phrdd = self.filt_phi.step(phi_d)
-        thr, thrd, thrdd = self.filt_theta.step(theta_d)
-
-        w = self.rotor_frac
-        wr = (w[1] + w[3] - w[0] - w[2]) * p.w_max
-        f_phi = ((p.iyy - p.izz) * dth * dpsi - p.kphi * dphi * abs(dphi) - p.ir * wr * dth) / p.ixx
-        f_th = ((p.izz - p.ixx) * dphi * dpsi - p.ktheta * dth * abs(dth) + p.ir * wr * dphi) / p.iyy
-        f_psi = ((p.ixx - p.iyy) * dphi * dth - p.kpsi * dpsi * abs(dpsi)) / p.izz
-        u2 = ch["phi"].step(phi, dphi, phr, phrd, phrdd, f_phi, 1.0 / p.ixx, dt)
-        u3 = ch["theta"].step(th, dth, thr, thrd, thrdd, f_th, 1.0 / p.iyy, dt)
-        psi_q = sp.yaw_rad + wrap_pi(psi - sp.yaw_rad)  # error taken the short way round
-        u4 = ch["psi"].step(psi_q, dpsi, sp.yaw_rad, sp.yaw_rate_rad_s, sp.yaw_acc_rad_s2,
-                            f_psi, 1.0 / p.izz, dt)
-
-        self.wrench_cmd = (u1, u2, u3, u4)
-        alloc = allocate(self.wrench_cmd, p)
-        for name, flag in zip(("z", "phi", "theta", "psi"), alloc.saturated):
-            ch[name].report_saturation(flag)
-        self.rotor_frac = alloc.rotor_frac
+        cascade_update(np.asarray(x[:12], dtype=float), pack_setpoint(sp, self._sp), self.pp,
+                       self.cfg_rows, self.st, self.cas)
+        cas = self.cas
+        alloc = Allocation(self.rotor_frac,  # type: ignore[arg-type]
+                           tuple(bool(v) for v in cas[A_SAT:A_SAT + 4]),  # type: ignore[arg-type]
+                           tuple(cas[A_ACH:A_ACH + 4].tolist()))  # type: ignore[arg-type]
         self.last = alloc
         return alloc
-
-
-def _clip1(v: float) -> float:
-    return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)

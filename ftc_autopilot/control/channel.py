@@ -30,7 +30,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ftc_autopilot.control.rbf import RbfShape, activations
+import numpy as np
+
+from ftc_autopilot.control.rbf import RbfShape, activations, gaussians, packed
+from ftc_core.jit import njit
 
 KINDS = ("smc", "asmc", "rbf")
 
@@ -77,12 +80,146 @@ class Robustness:
     domain_limit: bool = True
 
 
+# -- the packed form the compiled step works on ----------------------------------------------
+# A channel is a row of configuration (gains, switches, network) and a row of state (its
+# visible terms and the weights), float64 both; the cascade holds six of each as matrices.
+(K_C, K_ETA, K_VARPI, K_G1, K_G2, K_SIG, K_SIGV, K_WB, K_VBF, K_GMIN, K_ETAR, K_ETAMAX, K_DE,
+ K_DED, K_H0, K_GREF, K_KIND, K_PRIOR_NONE, K_N, K_PROJ, K_SIGMOD, K_WBOUND, K_FREEZE,
+ K_DOMAIN) = range(24)
+K_NET = 24  # the network from here: 3 per neuron, see rbf.gaussians
+(S_ETA_HAT, S_S, S_E, S_ED, S_BLEND, S_FNOM, S_GNOM, S_FHAT, S_GHAT, S_U, S_SAT) = range(11)
+S_W = 11  # W from here, V m_max further on
+SMC, ASMC, RBF = 0, 1, 2
+
+
+def cfg_width(m_max: int) -> int:
+    return K_NET + 3 * m_max
+
+
+def state_width(m_max: int) -> int:
+    return S_W + 2 * m_max
+
+
+@njit
+def channel_step(cfg: np.ndarray, st: np.ndarray, q: float, qd: float, q_d: float,
+                 qd_d: float, qdd_d: float, f_nom: float, g_nom: float, dt: float) -> float:
+    """One channel tick on its packed rows (st updated in place); returns u."""
+    n = int(cfg[K_N])
+    kind = int(cfg[K_KIND])
+    m_max = (st.shape[0] - S_W) // 2
+    e, ed = q - q_d, qd - qd_d
+    s = ed + cfg[K_C] * e
+    prior_none = cfg[K_PRIOR_NONE] != 0.0
+    if prior_none:
+        f_nom, g_nom_model = 0.0, 0.0
+    else:
+        g_nom_model = g_nom
+    f_hat, g_hat = f_nom, g_nom_model
+    h = np.zeros(n)
+    if kind == RBF:
+        gaussians(cfg, K_NET, n, e, ed, h)
+        blend = 1.0
+        if cfg[K_DOMAIN] != 0.0:
+            r = max(abs(e) / cfg[K_DE], abs(ed) / cfg[K_DED])
+            blend = 1.0 if r <= 1.0 else max(0.0, 2.0 - r)
+        st[S_BLEND] = blend
+        if blend < 1.0:  # the network only speaks, and learns, where it was meant to
+            for j in range(n):
+                h[j] = blend * h[j]
+        fw = gv = 0.0
+        for j in range(n):
+            fw += st[S_W + j] * h[j]
+            gv += st[S_W + m_max + j] * h[j]
+        f_hat += fw
+        g_hat += gv
+    g_floor = cfg[K_GMIN] * (cfg[K_GREF] if prior_none else abs(g_nom))
+    projected = cfg[K_PROJ] != 0.0 and g_hat < g_floor
+    if projected or g_hat <= 0.0:
+        g_hat = max(g_floor, 1e-9)
+    eta = st[S_ETA_HAT] if kind == ASMC else cfg[K_ETA]
+    r = s / cfg[K_VARPI]
+    r = -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
+    u = (-f_hat + qdd_d - cfg[K_C] * ed - eta * r) / g_hat
+    if not math.isfinite(u):
+        u = st[S_U]  # keep the last good output rather than poison the cascade
+    st[S_E], st[S_ED], st[S_S], st[S_FHAT], st[S_GHAT], st[S_U] = e, ed, s, f_hat, g_hat, u
+    st[S_FNOM], st[S_GNOM] = f_nom, g_nom
+    frozen = cfg[K_FREEZE] != 0.0 and st[S_SAT] != 0.0
+    if kind == ASMC and not frozen:
+        st[S_ETA_HAT] = min(st[S_ETA_HAT] + cfg[K_ETAR] * abs(s) * dt, cfg[K_ETAMAX])
+    elif kind == RBF and not frozen:
+        _adapt(cfg, st, h, n, m_max, s, u, dt, projected)
+    return u
+
+
+@njit
+def _adapt(cfg: np.ndarray, st: np.ndarray, h: np.ndarray, n: int, m_max: int, s: float,
+           u: float, dt: float, projected: bool) -> None:
+    sig, sig_v = (cfg[K_SIG], cfg[K_SIGV]) if cfg[K_SIGMOD] != 0.0 else (0.0, 0.0)
+    k1, k2 = dt * cfg[K_G1] / cfg[K_H0], dt * cfg[K_G2] / cfg[K_H0]
+    ks, ksig = k1 * s, k1 * sig
+    w0, v0 = S_W, S_W + m_max
+    for j in range(n):
+        wj = st[w0 + j]
+        st[w0 + j] = wj + ks * h[j] - ksig * wj
+    if k2 != 0.0:
+        dv = np.empty(n)
+        toward = 0.0
+        for j in range(n):
+            dv[j] = k2 * (s * h[j] * u - sig_v * st[v0 + j])
+            toward += dv[j] * h[j]
+        # projection: never push g_hat further below its floor
+        if not (projected and toward < 0.0):
+            for j in range(n):
+                st[v0 + j] = st[v0 + j] + dv[j]
+    if cfg[K_WBOUND] != 0.0:
+        _clip_norm(st, w0, n, cfg[K_WB])
+        _clip_norm(st, v0, n, cfg[K_VBF] * cfg[K_GREF])
+
+
+@njit
+def _clip_norm(st: np.ndarray, off: int, n: int, bound: float) -> None:
+    acc = 0.0
+    for j in range(n):
+        acc += st[off + j] * st[off + j]
+    norm = math.sqrt(acc)
+    if norm <= bound or norm == 0.0:
+        return
+    k = bound / norm
+    for j in range(n):
+        st[off + j] = st[off + j] * k
+
+
+def pack_channel(kind: str, gains: ChannelGains, shape: RbfShape | None, robust: Robustness,
+                 prior: str, g_nom_ref: float, h0_sq: float, cfg: np.ndarray) -> None:
+    """A channel's configuration into its row cfg (cfg_width(m) or wider)."""
+    gn, rb = gains, robust
+    cfg[:K_NET] = (gn.c, gn.eta, gn.varpi, gn.gamma1, gn.gamma2, gn.sigma, gn.sigma_v,
+                   gn.w_bound, gn.v_bound_frac, gn.g_min_frac, gn.eta_rate, gn.eta_max,
+                   gn.domain_e, gn.domain_ed, h0_sq, g_nom_ref, KINDS.index(kind),
+                   1.0 if prior == "none" else 0.0, 0 if shape is None else shape.n,
+                   rb.projection, rb.sigma_mod, rb.weight_bound, rb.freeze_on_saturation,
+                   rb.domain_limit)
+    if shape is not None:
+        cfg[K_NET:K_NET + 3 * shape.n] = packed(shape)
+
+
+def _term(i: int) -> property:
+    return property(lambda self: float(self.st[i]))
+
+
 class SlidingModeChannel:
-    """One channel's controller state; ``step`` returns the channel's control input u."""
+    """One channel's controller; ``step`` returns the channel's control input u.
+
+    Its configuration and state live in two float rows (``cfg``, ``st``; views into the
+    cascade's matrices when it is one of six) that the compiled step works on; the
+    attributes below read and write them.
+    """
 
     def __init__(self, name: str, kind: str, gains: ChannelGains,
                  shape: RbfShape | None = None, robust: Robustness = Robustness(),
-                 prior: str = "nominal", g_nom_ref: float = 1.0) -> None:
+                 prior: str = "nominal", g_nom_ref: float = 1.0,
+                 rows: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         if kind not in KINDS:
             raise ValueError(f"channel kind {kind!r} not in {KINDS}")
         if kind == "rbf" and shape is None:
@@ -92,99 +229,63 @@ class SlidingModeChannel:
         self.name, self.kind, self.gains, self.robust, self.prior = name, kind, gains, robust, prior
         self.shape = shape
         self.g_nom_ref = abs(g_nom_ref)  # |g_nom| at hover: scale for the V bound and floor
-        self.saturated = False
+        self.m = shape.n if shape is not None else 0
         self.h0_sq = 1.0
         if shape is not None:
             self.h0_sq = peak_excitation(shape, gains)
+        if rows is None:
+            rows = np.zeros(cfg_width(self.m)), np.zeros(state_width(self.m))
+        self.cfg: np.ndarray = rows[0]
+        self.st: np.ndarray = rows[1]
+        self._m_max = (self.st.shape[0] - S_W) // 2
+        pack_channel(kind, gains, shape, robust, prior, self.g_nom_ref, self.h0_sq, self.cfg)
         self.reset()
 
     def reset(self) -> None:
-        m = self.shape.n if self.shape is not None else 0
-        self.w = [0.0] * m
-        self.v = [0.0] * m
+        st = self.st
+        st[:] = 0.0
         if self.prior == "none" and self.shape is not None:
             h0 = activations(self.shape, 0.0, 0.0)
             hh = sum(x * x for x in h0)
             self.v = [self.g_nom_ref * x / hh for x in h0]
-        self.eta_hat = self.gains.eta
-        self.s = self.e = self.ed = 0.0
-        self.blend = 1.0
-        self.f_nom = self.g_nom = 0.0
-        self.f_hat = 0.0
-        self.g_hat = 0.0
-        self.u = 0.0
-        self.saturated = False
+        st[S_ETA_HAT] = self.gains.eta
+        st[S_BLEND] = 1.0
 
     def report_saturation(self, saturated: bool) -> None:
         """Told by the allocation whether this channel's last u was cut."""
-        self.saturated = saturated
+        self.st[S_SAT] = 1.0 if saturated else 0.0
 
     def step(self, q: float, qd: float, q_d: float, qd_d: float, qdd_d: float,
              f_nom: float, g_nom: float, dt: float) -> float:
         """Control input u for state (q, qd), reference (q_d, qd_d, qdd_d), nominal f, g."""
-        gn = self.gains
-        e, ed = q - q_d, qd - qd_d
-        s = ed + gn.c * e
-        if self.prior == "none":
-            f_nom, g_nom_model = 0.0, 0.0
-        else:
-            g_nom_model = g_nom
-        f_hat, g_hat = f_nom, g_nom_model
-        h: list[float] = []
-        if self.kind == "rbf":
-            assert self.shape is not None
-            h = activations(self.shape, e, ed)
-            blend = self._domain_weight(e, ed)
-            self.blend = blend
-            if blend < 1.0:  # the network only speaks, and learns, where it was meant to
-                h = [blend * hj for hj in h]
-            fw = gv = 0.0
-            for wj, vj, hj in zip(self.w, self.v, h):
-                fw += wj * hj
-                gv += vj * hj
-            f_hat += fw
-            g_hat += gv
-        g_floor = gn.g_min_frac * (abs(g_nom) if self.prior == "nominal" else self.g_nom_ref)
-        projected = self.robust.projection and g_hat < g_floor
-        if projected or g_hat <= 0.0:
-            g_hat = max(g_floor, 1e-9)
-        eta = self.eta_hat if self.kind == "asmc" else gn.eta
-        r = s / gn.varpi
-        r = -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
-        u = (-f_hat + qdd_d - gn.c * ed - eta * r) / g_hat
-        if not math.isfinite(u):
-            u = self.u  # keep the last good output rather than poison the cascade
-        self.e, self.ed, self.s, self.f_hat, self.g_hat, self.u = e, ed, s, f_hat, g_hat, u
-        self.f_nom, self.g_nom = f_nom, g_nom
+        return channel_step(self.cfg, self.st, q, qd, q_d, qd_d, qdd_d, f_nom, g_nom, dt)
 
-        frozen = self.robust.freeze_on_saturation and self.saturated
-        if self.kind == "asmc" and not frozen:
-            self.eta_hat = min(self.eta_hat + gn.eta_rate * abs(s) * dt, gn.eta_max)
-        elif self.kind == "rbf" and not frozen:
-            self._adapt(h, s, u, dt, projected)
-        return u
+    # the visible terms (read-only views of the state row)
+    eta_hat, s, e, ed = _term(S_ETA_HAT), _term(S_S), _term(S_E), _term(S_ED)
+    blend, f_nom, g_nom = _term(S_BLEND), _term(S_FNOM), _term(S_GNOM)
+    f_hat, g_hat, u = _term(S_FHAT), _term(S_GHAT), _term(S_U)
 
-    def _domain_weight(self, e: float, ed: float) -> float:
-        """1 inside the adaptation domain, ramping to 0 at twice its size (smooth switch)."""
-        if not self.robust.domain_limit:
-            return 1.0
-        r = max(abs(e) / self.gains.domain_e, abs(ed) / self.gains.domain_ed)
-        return 1.0 if r <= 1.0 else max(0.0, 2.0 - r)
+    @property
+    def saturated(self) -> bool:
+        return bool(self.st[S_SAT])
 
-    def _adapt(self, h: list[float], s: float, u: float, dt: float, projected: bool) -> None:
-        gn, rb = self.gains, self.robust
-        sig, sig_v = (gn.sigma, gn.sigma_v) if rb.sigma_mod else (0.0, 0.0)
-        k1, k2 = dt * gn.gamma1 / self.h0_sq, dt * gn.gamma2 / self.h0_sq
-        ks, ksig = k1 * s, k1 * sig
-        self.w = [wj + ks * hj - ksig * wj for wj, hj in zip(self.w, h)]
-        if k2 != 0.0:
-            dv = [k2 * (s * hj * u - sig_v * vj) for vj, hj in zip(self.v, h)]
-            # projection: never push g_hat further below its floor
-            if not (projected and sum(d * hj for d, hj in zip(dv, h)) < 0.0):
-                self.v = [vj + d for vj, d in zip(self.v, dv)]
-        if rb.weight_bound:
-            self.w = _clip_norm(self.w, gn.w_bound)
-            self.v = _clip_norm(self.v, gn.v_bound_frac * self.g_nom_ref)
+    @property
+    def w(self) -> list[float]:
+        return self.st[S_W:S_W + self.m].tolist()
+
+    @w.setter
+    def w(self, values: list[float]) -> None:
+        self.st[S_W:S_W + self.m] = values
+
+    @property
+    def v(self) -> list[float]:
+        o = S_W + self._m_max
+        return self.st[o:o + self.m].tolist()
+
+    @v.setter
+    def v(self, values: list[float]) -> None:
+        o = S_W + self._m_max
+        self.st[o:o + self.m] = values
 
 
 def peak_excitation(shape: RbfShape, gains: ChannelGains, n: int = 21) -> float:
@@ -204,10 +305,3 @@ def peak_excitation(shape: RbfShape, gains: ChannelGains, n: int = 21) -> float:
             best = max(best, sum(x * x for x in h))
     return max(best, 1e-6)
 
-
-def _clip_norm(vec: list[float], bound: float) -> list[float]:
-    n = math.sqrt(sum(x * x for x in vec))
-    if n <= bound or n == 0.0:
-        return vec
-    k = bound / n
-    return [x * k for x in vec]

@@ -22,9 +22,13 @@ import collections
 import math
 from collections.abc import Sequence
 
-from ftc_core.model import NO_DISTURBANCE, TrueConditions, ground_and_crash, lag_factors, make_rhs, substep
+import numpy as np
+
+from ftc_core.model import (NONE, TrueConditions, Vec, ground_contact, lag_factors, pack_conditions,
+                            pack_params, substep)
 from ftc_core.vehicle import VehicleParams
 
+_warm = False  # the compiled model loaded in this process (see DelayPredictor.__init__)
 MAX_TICKS = 50  # 200 ms at 250 Hz: beyond that the link is lost, not slow
 MIN_SAMPLES = 5  # round trips measured before the horizon is trusted
 
@@ -37,7 +41,8 @@ class DelayPredictor:
     def __init__(self, p: VehicleParams, dt_s: float) -> None:
         self.p, self.dt = p, dt_s
         # the core model's nominal plant at one RK4 step per tick (no gust, no faults)
-        self._rhs = make_rhs(p, TrueConditions(mass_kg=p.mass_kg), NO_DISTURBANCE)
+        self._pp = pack_params(p)
+        self._cc = pack_conditions(TrueConditions(mass_kg=p.mass_kg))
         self._lag = lag_factors(dt_s, p.tau_m)
         self.times: list[float] = []  # state time each command answered, increasing
         self.cmds: list[tuple[float, ...]] = []
@@ -47,6 +52,15 @@ class DelayPredictor:
         self.rtts: collections.deque[float] = collections.deque(maxlen=15)
         self.slow = 0  # round trips of 1 s or more since the link came up
         self.ticks = 0  # the horizon d in use
+        global _warm
+        if not _warm:
+            # load the compiled model now, at start-up: its first call costs ~0.2 s (numba's
+            # runtime), a stall that mid-flight in real time reads as a 200 ms round trip
+            # (the playout jumped to its 50-tick limit over a lossy link)
+            substep(np.zeros(16), np.zeros(4), self._pp, self._cc, np.zeros(6), *self._lag,
+                    dt_s, np.empty(16))
+            ground_contact(np.ones(16))
+            _warm = True
 
     # -- horizon ----------------------------------------------------------------------------
     def add_rtt(self, rtt_s: float) -> None:
@@ -90,21 +104,25 @@ class DelayPredictor:
             self.w = [wc[i] + (self.w[i] - wc[i]) * self.k_lag for i in range(4)]
         self.t_w = t
 
-    def predict(self, x: Sequence[float], t: float) -> list[float]:
+    def predict(self, x: Vec, t: float) -> list[float]:
         """The 12-state d ticks after the state x measured at t, through the commands that
         will act in between (all already sent)."""
         d = self.ticks
         if d == 0:
             return list(x)
-        xs = list(x) + list(self.w)
-        p, dt, stuck = self.p, self.dt, (False,) * 4
+        xs = np.array([*x[:12], *self.w], dtype=float)
+        nxt = np.empty(16)
+        p, dt = self.p, self.dt
+        no_wind = np.zeros(6)
         for j in range(d):
-            w_cmd = [min(max(float(c), 0.0), 1.0) * p.w_max for c in self.command_at(t + j * dt)]
-            xs = substep(self._rhs, xs, w_cmd, stuck, self._lag, p.tau_m, dt)
+            w_cmd = np.array([min(max(float(c), 0.0), 1.0) * p.w_max
+                              for c in self.command_at(t + j * dt)])
+            substep(xs, w_cmd, self._pp, self._cc, no_wind, *self._lag, dt, nxt)
+            xs, nxt = nxt, xs
             # resting on the ground, the model stays there until its thrust lifts it
-            if ground_and_crash(xs, t + (j + 1) * dt)[0] is not None:
+            if ground_contact(xs)[0] != NONE:
                 return list(x)
-        return xs[:12]
+        return xs[:12].tolist()
 
     def record(self, t: float, rotor_frac: Sequence[float]) -> None:
         """The command just sent, answering the state of time t."""

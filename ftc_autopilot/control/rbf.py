@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_core.jit import njit
+
 
 @dataclass(frozen=True, slots=True)
 class RbfShape:
@@ -55,11 +57,32 @@ class RbfShape:
         return np.array(self.centres, dtype=float), np.array(self.widths, dtype=float)
 
 
+@njit
+def gaussians(par: np.ndarray, off: int, n: int, e: float, ed: float, out: np.ndarray) -> None:
+    """h for one input into out[:n], the network packed flat from par[off]: per neuron
+    (centre e, centre ed, 1 / (2 sigma^2)) (the channels' compiled hot path)."""
+    for j in range(n):
+        b = off + 3 * j
+        de, ded = e - par[b], ed - par[b + 1]
+        out[j] = math.exp(-(de * de + ded * ded) * par[b + 2])
+
+
+def packed(shape: RbfShape) -> np.ndarray:
+    """The shape as gaussians() reads it, shape (3 m,)."""
+    return np.array([v for (c0, c1), k in zip(shape.centres, _half_inv_sq(shape.widths))
+                     for v in (c0, c1, k)])
+
+
 def activations(shape: RbfShape, e: float, ed: float) -> list[float]:
-    """h(x_in) for one input (scalar hot path, shape (m,))."""
-    exp = math.exp
-    return [exp(-((e - c0) ** 2 + (ed - c1) ** 2) * k)
-            for (c0, c1), k in zip(shape.centres, _half_inv_sq(shape.widths))]
+    """h(x_in) for one input, shape (m,)."""
+    out = np.empty(shape.n)
+    gaussians(_packed_cached(shape), 0, shape.n, float(e), float(ed), out)
+    return out.tolist()
+
+
+@functools.lru_cache(maxsize=256)
+def _packed_cached(shape: RbfShape) -> np.ndarray:
+    return packed(shape)
 
 
 @functools.lru_cache(maxsize=256)

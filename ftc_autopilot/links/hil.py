@@ -13,7 +13,7 @@ deadlines); callers pass `now` in.
 from __future__ import annotations
 
 import socket
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection
 import time
 from dataclasses import dataclass
 
@@ -24,6 +24,7 @@ from ftc_core import simparams
 from ftc_core.faults import SENSOR_UNITS, motor_indices
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.hil import STATE_STREAMS, StateError, x12_from_hil_state, x12_from_odometry
+from ftc_core.model import Vec
 from ftc_core.state import State12
 
 M = mavlink
@@ -287,7 +288,7 @@ class HilLink:
             self.last_state_us = t_us
         return ""
 
-    def home_from_fix(self, msg: mavlink.MAVLink_message, x: Sequence[float] | None
+    def home_from_fix(self, msg: mavlink.MAVLink_message, x: Vec | None
                       ) -> tuple[float, float, float] | None:
         """Home (the local frame's geodetic origin) from the simulator's GPS, as PX4 takes it:
         the fix less the local position at that moment, so that `sim-vehicle --home` alone

@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from ftc_autopilot.control.allocation import allocate
-from ftc_autopilot.control.channel import ChannelGains, Robustness, SlidingModeChannel
+from ftc_autopilot.control.channel import K_G1, ChannelGains, Robustness, SlidingModeChannel
 from ftc_autopilot.control.filters import CommandFilter
 from ftc_autopilot.control.rbf import RbfShape, activations, activations_batch
 from ftc_core.model import mixer
@@ -52,10 +52,10 @@ def test_adaptive_law_sign_learns_the_disturbance():
     # f_hat - f_nom converges onto the unknown +3 the plant adds
     assert ch.f_hat == pytest.approx(3.0, abs=0.1)
     assert final < 1e-3
-    # the flipped law, written out: learn with the opposite sign
+    # the flipped law, written into the channel's packed gains (ChannelGains refuses a
+    # negative rate): W_dot = -gamma1 s h
     ch_bad = SlidingModeChannel("q", "rbf", gains, GRID)
-    ch_bad._adapt = lambda h, s, u, dt, proj: SlidingModeChannel._adapt(  # type: ignore[method-assign]
-        ch_bad, h, -s, u, dt, proj)
+    ch_bad.cfg[K_G1] = -gains.gamma1
     final_bad, _ = fly_channel(ch_bad, d=3.0)
     assert final_bad > 0.05  # eta alone cannot hold d = 3 and the network pushes the wrong way
 
@@ -150,8 +150,8 @@ def test_command_filter_closed_form_is_the_matrix_exponential(zeta):
     a = np.array([[0.0, 1.0, 0.0], [-wn**2, -2.0 * zeta * wn, wn**2], [0.0, 0.0, 0.0]])
     phi = expm(a * dt)
     f = CommandFilter(wn, zeta, dt)
-    assert_allclose(np.array(f._a), phi[:2, :2], rtol=1e-12, atol=1e-15)
-    assert_allclose(np.array(f._b), phi[:2, 2], rtol=1e-12, atol=1e-15)
+    assert_allclose(f.coef[:4].reshape(2, 2), phi[:2, :2], rtol=1e-12, atol=1e-15)
+    assert_allclose(f.coef[4:6], phi[:2, 2], rtol=1e-12, atol=1e-15)
 
 
 def test_allocation_unsaturated_is_exact():

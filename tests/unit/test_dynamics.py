@@ -169,9 +169,17 @@ def test_simulator_step_matches_generic_rk4_of_the_full_model():
     assert_allclose(sim.x, x, rtol=1e-6, atol=1e-7)
 
 
-def test_fast_rhs_equals_reference_equations():
-    from ftc_core.model import make_rhs
+def fast_rhs(p, cond, d, x12, w) -> np.ndarray:  # noqa: ANN001
+    """The compiled rigid-body rhs the simulator steps with, on plain sequences."""
+    from ftc_core.model import pack_conditions, pack_params, rigid_rhs
 
+    out = np.empty(12)
+    rigid_rhs(np.asarray(x12, float), *map(float, w), pack_params(p), pack_conditions(cond),
+              np.asarray(d, float), out)
+    return out
+
+
+def test_fast_rhs_equals_reference_equations():
     p = load_profile("quad_tw5")
     rng = np.random.default_rng(9)
     fs = set_channel(set_motor(FaultState(), 2, "degraded", 0.6), 4, bias=0.05)
@@ -181,8 +189,8 @@ def test_fast_rhs_equals_reference_equations():
         x[12:16] = rng.uniform(300, 900, 4)
         w = list(rng.uniform(300, 900, 4))
         d = tuple(rng.normal(size=6))
-        assert_allclose(make_rhs(p, cond, d)(x[:12], x[12:16]), derivatives(x, w, p, cond, d)[:12],
-                        rtol=1e-12)
+        assert_allclose(fast_rhs(p, cond, d, x[:12], x[12:16]),
+                        derivatives(x, w, p, cond, d)[:12], rtol=1e-12)
 
 
 def test_accelerometer_reads_specific_force_with_the_right_sign():
@@ -257,13 +265,12 @@ def test_gyroscopic_coupling_against_its_analytic_value():
     - W1 - W3). With no torque (W1 = W3, W2 = W4), level, and only theta' (then only phi')
     non-zero, the angular accelerations are that term alone, in the reference derivatives
     and in the simulator's hot-path rhs; a flipped sign in either fails."""
-    from ftc_core.model import NO_DISTURBANCE, TrueConditions, derivatives, make_rhs
+    from ftc_core.model import NO_DISTURBANCE, TrueConditions, derivatives
 
     p = load_profile("quad_tw5")
     cond = TrueConditions(mass_kg=p.mass_kg)
     w = [600.0, 650.0, 600.0, 650.0]
     wr = 100.0
-    rhs = make_rhs(p, cond, NO_DISTURBANCE)
     for phid, thd in ((0.0, 0.7), (0.4, 0.0)):
         x = [0.0] * 12
         x[7], x[9] = phid, thd
@@ -271,7 +278,8 @@ def test_gyroscopic_coupling_against_its_analytic_value():
         drag_th = -p.ktheta * thd * abs(thd) / p.iyy
         want_phi = -p.ir * wr * thd / p.ixx + drag_phi
         want_th = p.ir * wr * phid / p.iyy + drag_th
-        for got in (derivatives(x + w, w, p, cond, NO_DISTURBANCE)[:12], rhs(x, w)):
+        for got in (derivatives(x + w, w, p, cond, NO_DISTURBANCE)[:12],
+                    fast_rhs(p, cond, NO_DISTURBANCE, x, w)):
             assert got[7] == pytest.approx(want_phi, rel=1e-12, abs=1e-15)
             assert got[9] == pytest.approx(want_th, rel=1e-12, abs=1e-15)
         assert abs(want_phi if thd else want_th) > 1e-3  # the term is there to be seen
