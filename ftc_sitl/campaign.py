@@ -163,58 +163,83 @@ def draws(spec: dict[str, Any], n: int | None = None) -> list[Draw]:
 
 
 def fly_draw(mission: dict[str, Any], controller: str) -> dict[str, Any]:
-    """Fly one mission offline with one controller; a JSON-ready result record.
+    """Fly one mission offline with one controller; a JSON-ready result record."""
+    return fly_draws([(mission, controller)])[0]
+
+
+def fly_draws(batch: list[tuple[dict[str, Any], str]]) -> list[dict[str, Any]]:
+    """Fly (mission, controller) pairs offline in one compiled call (ftc_sitl.engine), each
+    scored alone; JSON-ready result records in the same order. ``wall_s`` is the flight's
+    share of the batch's time.
 
     Runs in a worker process (local pool or Dask): imports and arguments are plain.
     """
-    from ftc_sitl.scenario import check_criteria
+    from ftc_autopilot.config import build_config
+    from ftc_sitl.engine import Flight, fly
     from ftc_sitl.metrics import score
-    from ftc_sitl.offline import run_offline
+    from ftc_sitl.scenario import check_criteria
 
-    sc = scenario_from_dict(mission, mission["name"])
     t0 = time.perf_counter()
-    log = run_offline(sc, controller, shapes="tuned")
-    m = score(log, sc.onset_s, planned_duration_s=sc.duration_s)
-    fails = check_criteria(m, sc)
-    return {"name": sc.name, "controller": controller, "success": not fails,
-            "failures": fails, "wall_s": round(time.perf_counter() - t0, 3), **m.to_dict()}
+    scs = [scenario_from_dict(m, m["name"]) for m, _ in batch]
+    cfgs = {(c, sc.vehicle): build_config(c, sc.vehicle, shapes="tuned")
+            for sc, (_, c) in zip(scs, batch)}
+    logs = fly([Flight(sc, cfgs[(c, sc.vehicle)]) for sc, (_, c) in zip(scs, batch)])
+    share = round((time.perf_counter() - t0) / max(1, len(batch)), 4)
+    out = []
+    for sc, (_, c), log in zip(scs, batch, logs):
+        m = score(log, sc.onset_s, planned_duration_s=sc.duration_s)  # type: ignore[arg-type]
+        fails = check_criteria(m, sc)
+        out.append({"name": sc.name, "controller": c, "success": not fails, "failures": fails,
+                    "wall_s": share, **m.to_dict()})
+    return out
 
 
 # ---- executors ----------------------------------------------------------------------------
 
 Job = tuple[int, str, dict[str, Any]]  # (draw index, controller, mission)
+BATCH = 16  # flights per compiled call: the logs of 16 40 s flights are ~80 MB
 
 
-def _run_local(jobs: list[Job], workers: int) -> Iterator[tuple[Job, dict]]:
+def batches(jobs: list[Job], size: int = BATCH) -> list[list[Job]]:
+    return [jobs[i:i + size] for i in range(0, len(jobs), size)]
+
+
+def _fly_jobs(jobs: list[Job]) -> list[dict[str, Any]]:
+    return fly_draws([(j[2], j[1]) for j in jobs])
+
+
+def _run_local(jobs: list[Job], workers: int, size: int = BATCH
+               ) -> Iterator[tuple[Job, dict]]:
     if workers <= 1:
-        for job in jobs:
-            yield job, fly_draw(job[2], job[1])
+        for b in batches(jobs, size):
+            yield from zip(b, _fly_jobs(b))
         return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     # spawn, not fork: the parent may hold threads (tqdm's monitor, a test runner)
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-        futs = {ex.submit(fly_draw, j[2], j[1]): j for j in jobs}
+        futs = {ex.submit(_fly_jobs, b): b for b in batches(jobs, size)}
         try:
             for fut in as_completed(futs):
-                yield futs[fut], fut.result()
+                yield from zip(futs[fut], fut.result())
         except BaseException:
             for f in futs:
                 f.cancel()
             raise
 
 
-def _run_dask(jobs: list[Job], scheduler: str) -> Iterator[tuple[Job, dict]]:
+def _run_dask(jobs: list[Job], scheduler: str, size: int = BATCH
+              ) -> Iterator[tuple[Job, dict]]:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise CampaignError("--executor dask needs dask.distributed: "
                             "pip install -e '.[dask]'") from exc
     with Client(scheduler, timeout=30) as client:
-        futs = {client.submit(fly_draw, j[2], j[1], pure=False): j for j in jobs}
+        futs = {client.submit(_fly_jobs, b, pure=False): b for b in batches(jobs, size)}
         for fut in as_completed(futs):
-            yield futs[fut], fut.result()
+            yield from zip(futs[fut], fut.result())
 
 
 # ---- results on disk ------------------------------------------------------------------------

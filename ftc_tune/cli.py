@@ -3,6 +3,7 @@
     ftc-tune train --profile quad_tw5            # writes ftc_autopilot/tuned/quad_tw5.yaml
     ftc-tune train --profile quad_tw2 --method pso --out /tmp/pso.yaml
     ftc-tune study --out docs/study            # MPSO vs PSO vs GD vs pyswarms, 20 seeds
+    ftc-tune closed-loop --out docs/study      # tuned on flown cost, judged on held-out draws
 """
 
 from __future__ import annotations
@@ -12,52 +13,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import yaml
 
-from ftc_autopilot.config import ConfigError, load_gains, tuned_path
+from ftc_autopilot.config import ConfigError, tuned_path
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
-from ftc_tune.mpso import MpsoOptions, MpsoResult, gradient_descent, minimise
-from ftc_tune.rbf_fit import FitTask, subsample
-from ftc_tune.training import TRAIN_SCENARIOS, acceptance_gate, collect
+from ftc_tune.mpso import MpsoOptions
+from ftc_tune.training import TRAIN_SCENARIOS, acceptance_gate, collect, tune_all
 from ftc_sitl.scenario import load_scenario, missions_dir
 from ftc_core.vehicle import ProfileError, load_profile
-
-def tune_channel(task: FitTask, method: str, rng: np.random.Generator, opts: MpsoOptions,
-                 x0: np.ndarray | None = None) -> MpsoResult:
-    lb, ub = task.bounds()
-    if method == "mpso":
-        return minimise(task.fitness, lb, ub, rng, opts, x0=x0)
-    if method == "pso":
-        return minimise(task.fitness, lb, ub, rng,
-                        MpsoOptions(swarm=opts.swarm, iters=opts.iters,
-                                    diversity_trigger=False, stagnation_trigger=False), x0=x0)
-    if method == "gd":
-        start = x0 if x0 is not None else 0.5 * (lb + ub)
-        return gradient_descent(task.fitness, lb, ub, start, budget=opts.swarm * (opts.iters + 1))
-    raise ValueError(f"unknown tuning method {method!r} (mpso, pso, gd)")
-
-
-def tune_all(samples: dict[str, tuple[np.ndarray, np.ndarray]], method: str, seed: int,
-             opts: MpsoOptions, n_samples: int = 1000) -> tuple[dict[str, RbfShape], dict]:
-    """Tune every channel; returns the shapes and per-channel fitness figures."""
-    rng = np.random.default_rng(seed)
-    _, _, spans = load_gains()
-    shapes, report = {}, {}
-    for c in CHANNELS:
-        x_in, y = subsample(*samples[c], n_samples, rng)
-        grid_shape = RbfShape.uniform_grid(*spans[c])
-        task = FitTask(x_in, y, width_ref=grid_shape.widths[0])
-        grid = task.encode(grid_shape)
-        lb, ub = task.bounds()
-        grid_f = float(task.fitness(np.clip(grid, lb, ub))[0])
-        res = tune_channel(task, method, rng, opts)
-        shapes[c] = task.shape(res.best_x)
-        report[c] = {"rmse": float(res.best_f), "grid_rmse": grid_f,
-                     "target_std": float(np.std(y)), "samples": int(len(y))}
-    return shapes, report
-
 
 def write_shapes(path: Path, shapes: dict[str, RbfShape], meta: dict) -> None:
     doc = {"meta": meta, "channels": {
@@ -139,6 +103,35 @@ def _study(args: argparse.Namespace, argv: list[str] | None) -> int:
     return 0
 
 
+def _closed_loop(args: argparse.Namespace, argv: list[str] | None) -> int:
+    from ftc_sitl.campaign import load_spec
+    from ftc_tune import closed_loop as cl
+
+    load_profile(args.profile)
+    spec = load_spec(args.spec)
+    t0 = time.perf_counter()
+    res = cl.study(spec, args.profile, args.seeds, args.swarm, args.iters, args.train,
+                   args.held, progress=lambda s: print(s, flush=True))
+    best, verdict = cl.shipped_choice(res)
+    if best is not None and args.ship:
+        out = tuned_path(args.profile)
+        write_shapes(out, cl.shapes_of(best.best_x), {
+            "profile": args.profile, "method": "closed_loop_mpso", "seed": best.seed,
+            "particle": [float(v) for v in best.best_x], "command": "ftc-tune " + " ".join(
+                argv if argv is not None else sys.argv[1:]), "verdict": verdict})
+        verdict += f" (written to {out})"
+    elif best is not None:
+        verdict += " (not written: --ship not given)"
+    shown = "ftc-tune " + " ".join(argv if argv is not None else sys.argv[1:])
+    text = cl.report(res, shown, time.perf_counter() - t0, verdict)
+    path = Path(args.out) / "closed_loop.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    print(verdict)
+    print(f"report: {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-tune", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -166,10 +159,25 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument("--channels", default=",".join(CHANNELS))
     st.add_argument("--fly", default=",".join(TRAIN_SCENARIOS),
                     help="fault scenarios to fly with each method's networks ('' for none)")
+    cl = sub.add_parser("closed-loop", help="tune the networks on flown cost (batch flights), "
+                        "judge them on held-out draws against the grid, the fit and PSO/GD")
+    cl.add_argument("--spec", default=str(missions_dir() / "campaigns" / "faults.yaml"))
+    cl.add_argument("--profile", default="quad_tw5")
+    cl.add_argument("--out", default="docs/study")
+    cl.add_argument("--seeds", type=int, default=3)
+    cl.add_argument("--swarm", type=int, default=12)
+    cl.add_argument("--iters", type=int, default=15,
+                    help="budget = swarm x (iters + 1) evaluations per run")
+    cl.add_argument("--train", type=int, default=8, help="training draws")
+    cl.add_argument("--held", type=int, default=32, help="held-out draws")
+    cl.add_argument("--ship", action="store_true",
+                    help="write the tuned networks to the shipped file if they beat the grid")
     args = ap.parse_args(argv)
     try:
         if args.cmd == "study":
             return _study(args, argv)
+        if args.cmd == "closed-loop":
+            return _closed_loop(args, argv)
         return _train(args)
     except (ProfileError, ConfigError) as exc:
         print(f"ftc-tune: {exc}", file=sys.stderr)

@@ -18,6 +18,8 @@ from dataclasses import replace
 import numpy as np
 
 from ftc_autopilot.config import load_gains
+from ftc_tune.mpso import MpsoOptions, MpsoResult, gradient_descent, minimise
+from ftc_tune.rbf_fit import FitTask, subsample
 from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_sitl.flightlog import FlightLog
@@ -80,24 +82,41 @@ def collect(scenarios: Iterable[Scenario], vehicle: str | None = None,
 TRAIN_SCENARIOS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
 
 
+CRASH_COST = 100.0  # a crash's cost: finite, so a gradient across it stays a number
+
+
 def closed_loop_costs(shapes: dict[str, RbfShape], scenarios: list, profile: str
                       ) -> list[float]:
     """Per scenario: post-onset position RMSE (m) + 0.1 x max yaw error (rad); crash = inf.
 
     This is the figure the networks exist to lower.
     """
+    costs = flown_costs([shapes], scenarios, profile)[0]
+    return [float("inf") if c >= CRASH_COST else float(c) for c in costs]
+
+
+def flown_costs(shape_sets: list[dict[str, RbfShape]], scenarios: list, profile: str,
+                gains: dict | None = None) -> np.ndarray:
+    """The flown cost of every shape set on every scenario, (P, S), all in one compiled
+    batch (ftc_sitl.engine): post-onset position RMSE (m) + 0.1 x max yaw error (rad),
+    CRASH_COST for a crash or a fly-away."""
     from dataclasses import replace as dc_replace
 
     from ftc_autopilot.config import build_config
+    from ftc_sitl.engine import Flight, fly
     from ftc_sitl.metrics import score
-    from ftc_sitl.offline import run_offline
 
-    cfg = dc_replace(build_config("mpso_rbf", profile, shapes="grid"), shapes=shapes)
-    out = []
-    for sc in scenarios:
-        m = score(run_offline(dc_replace(sc, vehicle=profile), cfg=cfg), sc.onset_s)
-        out.append(float("inf") if m.crashed else m.rmse_pos_after + 0.1 * m.max_yaw_err_after)
-    return out
+    base = build_config("mpso_rbf", profile, shapes="grid")
+    if gains is not None:
+        base = dc_replace(base, gains=gains)
+    scs = [dc_replace(sc, vehicle=profile) for sc in scenarios]
+    flights = [Flight(sc, dc_replace(base, shapes=sh)) for sh in shape_sets for sc in scs]
+    logs = fly(flights)
+    out = np.empty(len(flights))
+    for i, (fl, log) in enumerate(zip(flights, logs)):
+        m = score(log, fl.scenario.onset_s)  # type: ignore[arg-type]
+        out[i] = CRASH_COST if m.crashed else m.rmse_pos_after + 0.1 * m.max_yaw_err_after
+    return out.reshape(len(shape_sets), len(scs))
 
 
 def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
@@ -124,3 +143,38 @@ def acceptance_gate(tuned: dict[str, RbfShape], scenarios: list, profile: str
             final[c] = tuned[c]
         report[c] = {"grid_cost": base, "tuned_cost": cost, "kept": keep}
     return final, report
+
+
+def tune_channel(task: FitTask, method: str, rng: np.random.Generator, opts: MpsoOptions,
+                 x0: np.ndarray | None = None) -> MpsoResult:
+    lb, ub = task.bounds()
+    if method == "mpso":
+        return minimise(task.fitness, lb, ub, rng, opts, x0=x0)
+    if method == "pso":
+        return minimise(task.fitness, lb, ub, rng,
+                        MpsoOptions(swarm=opts.swarm, iters=opts.iters,
+                                    diversity_trigger=False, stagnation_trigger=False), x0=x0)
+    if method == "gd":
+        start = x0 if x0 is not None else 0.5 * (lb + ub)
+        return gradient_descent(task.fitness, lb, ub, start, budget=opts.swarm * (opts.iters + 1))
+    raise ValueError(f"unknown tuning method {method!r} (mpso, pso, gd)")
+
+
+def tune_all(samples: dict[str, tuple[np.ndarray, np.ndarray]], method: str, seed: int,
+             opts: MpsoOptions, n_samples: int = 1000) -> tuple[dict[str, RbfShape], dict]:
+    """Tune every channel; returns the shapes and per-channel fitness figures."""
+    rng = np.random.default_rng(seed)
+    _, _, spans = load_gains()
+    shapes, report = {}, {}
+    for c in CHANNELS:
+        x_in, y = subsample(*samples[c], n_samples, rng)
+        grid_shape = RbfShape.uniform_grid(*spans[c])
+        task = FitTask(x_in, y, width_ref=grid_shape.widths[0])
+        grid = task.encode(grid_shape)
+        lb, ub = task.bounds()
+        grid_f = float(task.fitness(np.clip(grid, lb, ub))[0])
+        res = tune_channel(task, method, rng, opts)
+        shapes[c] = task.shape(res.best_x)
+        report[c] = {"rmse": float(res.best_f), "grid_rmse": grid_f,
+                     "target_std": float(np.std(y)), "samples": int(len(y))}
+    return shapes, report
