@@ -2,6 +2,7 @@
 
     ftc-sitl campaign missions/campaigns/faults.yaml                 # all local cores
     ftc-sitl campaign SPEC.yaml --executor dask --scheduler tcp://host:8786
+    ftc-sitl campaign SPEC.yaml --executor dask --draws 33334    # a LocalCluster here
 
 A campaign spec (YAML) gives the helix, the vehicle, the number of draws, the ranges to draw
 from (fault type, severity, onset, gust on/off and its noise seed, initial offset) and the
@@ -229,17 +230,28 @@ def _run_local(jobs: list[Job], workers: int, size: int = BATCH
             raise
 
 
-def _run_dask(jobs: list[Job], scheduler: str, size: int = BATCH
-              ) -> Iterator[tuple[Job, dict]]:
+def _run_dask(jobs: list[Job], scheduler: str | None, size: int = BATCH,
+              workers: int | None = None) -> Iterator[tuple[Job, dict]]:
+    """On the Dask cluster at `scheduler`, or (None) on a LocalCluster of `workers`
+    single-threaded worker processes started here and closed after."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise CampaignError("--executor dask needs dask.distributed: "
                             "pip install -e '.[dask]'") from exc
-    with Client(scheduler, timeout=30) as client:
-        futs = {client.submit(_fly_jobs, b, pure=False): b for b in batches(jobs, size)}
-        for fut in as_completed(futs):
-            yield from zip(futs[fut], fut.result())
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        scheduler = cluster.scheduler_address
+    try:
+        with Client(scheduler, timeout=30) as client:
+            futs = {client.submit(_fly_jobs, b, pure=False): b for b in batches(jobs, size)}
+            for fut in as_completed(futs):
+                yield from zip(futs[fut], fut.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
 
 
 # ---- results on disk ------------------------------------------------------------------------
@@ -293,10 +305,8 @@ def run_campaign(spec: dict[str, Any], out: Path, executor: str = "process",
     by_index = {d.index: d for d in all_draws}
     t0 = time.perf_counter()
     if jobs:
-        if executor == "dask":
-            if not scheduler:
-                raise CampaignError("--executor dask needs --scheduler ADDRESS")
-            stream = _run_dask(jobs, scheduler)
+        if executor == "dask":  # no scheduler: a LocalCluster on this machine's cores
+            stream = _run_dask(jobs, scheduler or None, workers=workers)
         elif executor in ("process", "serial"):
             w = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
             stream = _run_local(jobs, w)
@@ -461,7 +471,8 @@ def add_campaign_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--executor", choices=("process", "serial", "dask"), default="process")
     p.add_argument("--workers", type=int, default=None, help="process pool size "
                    "(default: every local core)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://...)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://...); "
+                   "none: --executor dask starts a LocalCluster of --workers processes")
     p.add_argument("--draws", type=int, default=None, help="override the spec's draw count")
     p.add_argument("--no-progress", dest="progress", action="store_false")
 

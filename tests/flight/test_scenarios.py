@@ -8,6 +8,7 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ftc_sitl.scenario import check_criteria
@@ -81,11 +82,23 @@ def test_mpso_rbf_beats_both_baselines_after_onset(name):
         assert b.crashed or getattr(rbf, key) < getattr(b, key), (base, key, getattr(b, key))
 
 
-@pytest.mark.parametrize("name", FAULTS)
-def test_shipped_networks_at_least_as_good_as_the_hand_grid(name):
-    tuned, grid = flight(name, "mpso_rbf", "tuned"), flight(name, "mpso_rbf", "grid")
-    assert not tuned.crashed
-    assert tuned.rmse_pos_after <= grid.rmse_pos_after * (1.0 + 1e-9)
+def test_shipped_networks_do_not_lose_to_the_grid_on_held_out_draws():
+    """The shipped networks (ftc_autopilot/tuned/quad_tw5.yaml) against the hand grid on
+    campaign draws tuning never saw: the first 16 of the held-out set of `ftc-tune
+    closed-loop` (missions/campaigns/faults.yaml's distribution, seed + 2). No more crashes
+    and a mean flown cost no higher, in one compiled batch of 32 flights."""
+    from ftc_autopilot.config import load_shapes, tuned_path
+    from ftc_sitl.campaign import load_spec
+    from ftc_tune.closed_loop import draw_set, shapes_of
+    from ftc_tune.training import CRASH_COST, flown_costs
+
+    spec = load_spec(MISSIONS / "campaigns" / "faults.yaml")
+    held = draw_set(spec, 16, seed=int(spec["seed"]) + 2)
+    shipped = load_shapes(tuned_path("quad_tw5"))
+    costs = flown_costs([shipped, shapes_of(np.zeros(12))], held, "quad_tw5")
+    crashes = (costs >= CRASH_COST).sum(axis=1)
+    assert crashes[0] <= crashes[1], crashes
+    assert costs[0].mean() <= costs[1].mean() * (1.0 + 1e-9), costs.mean(axis=1)
 
 
 @pytest.mark.parametrize("name", ["nominal", *FAULTS])
