@@ -17,9 +17,15 @@ from ftc_sitl.flightlog import FlightLog
 ERR_FLOOR = 1e-5  # error panels: 10 um / 10 urad and below drawn at the floor
 
 
-def figure(rows: int, cols: int, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
-    """A constrained-layout figure and its axes grid (pyplot.subplots without pyplot)."""
-    fig = Figure(figsize=figsize, layout="constrained")
+def figure(rows: int, cols: int, figsize: tuple[float, float], *, fixed: bool = False,
+           **kw: Any) -> tuple[Figure, Any]:
+    """A figure and its axes grid (pyplot.subplots without pyplot): constrained layout, or
+    with ``fixed`` margins set once (the flight plot of every run: the layout engine was
+    half its 0.8 s)."""
+    fig = Figure(figsize=figsize, layout=None if fixed else "constrained")
+    if fixed:
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.04, top=0.95, hspace=0.28,
+                            wspace=0.18)
     return fig, fig.subplots(rows, cols, **kw)
 
 
@@ -28,7 +34,7 @@ def plot_flight(logs: dict[str, FlightLog], path: str | Path, title: str,
     """One figure for one or more controllers' flights of the same scenario: x, y, z, the
     angles, U1..U4, and the tracking error (position |p - p_d| and yaw), on which a
     millimetre disturbance is visible when the position panels cannot show it."""
-    fig, axes = figure(4, 2, (13, 13))
+    fig, axes = figure(4, 2, (13, 13), fixed=True)
     first = next(iter(logs.values()))
     t_ref = first.t_s
     for i, (ax, lab) in enumerate(zip(axes[0], ("x", "y"))):

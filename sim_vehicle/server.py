@@ -88,7 +88,8 @@ class TruthLog:
         a = np.array(self.rows) if self.rows else np.zeros((0, 46))
         # rtt_s: wall time from sending a tick's state to receiving its actuator command
         tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(
+        # uncompressed: zlib took 0.4 s of a 60 s flight's command, for a 5 MB file
+        np.savez(
             tmp, t_s=a[:, 0], x=a[:, 1:17], wrench=a[:, 17:21], controls=a[:, 21:25],
             armed=a[:, 25], rotor_eff=a[:, 26:30], rotor_stuck=a[:, 30:34], ch_eff=a[:, 34:38],
             ch_bias=a[:, 38:42], mass_scale=a[:, 42], gust=a[:, 43], wall_s=a[:, 44],

@@ -134,8 +134,10 @@ class Simulator:
         if self.crash is not None:
             return
         p = self.params
-        w_cmd = np.array([min(max(float(c), 0.0), 1.0) * p.w_max for c in rotor_cmd])
-        if np.isnan(w_cmd).any():  # NaN command: hold the previous one
+        w = [min(max(float(c), 0.0), 1.0) * p.w_max for c in rotor_cmd]
+        if w[0] == w[0] and w[1] == w[1] and w[2] == w[2] and w[3] == w[3]:
+            w_cmd = np.array(w)
+        else:  # NaN command: hold the previous one
             w_cmd = self._w_cmd
         self._w_cmd = w_cmd
         n = max(1, round(dt_s / self.dt_phys_s))

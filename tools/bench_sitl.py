@@ -92,15 +92,17 @@ def _echo_child(port: int, n: int, last: str) -> None:
     s.close()
 
 
-def echo_floor(n: int, full: bool) -> np.ndarray:
-    """Round trip (us) per tick through a bare pymavlink echo in another process."""
+def echo_floor(n: int, full: bool, odometry_only: bool = False) -> np.ndarray:
+    """Round trip (us) per tick through a bare pymavlink echo in another process: a tick's
+    HIL_SENSOR (full: + HIL_STATE_QUATERNION + ODOMETRY; odometry_only: ODOMETRY alone)."""
     from pymavlink.dialects.v20 import common as mavlink
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=200)
     srv = socket.create_server(("127.0.0.1", 0))
     port = srv.getsockname()[1]
     ctx = mp.get_context("spawn")
-    child = ctx.Process(target=_echo_child, args=(port, n, "ODOMETRY" if full else "HIL_SENSOR"))
+    child = ctx.Process(target=_echo_child, args=(port, n, "ODOMETRY" if full or odometry_only
+                                                  else "HIL_SENSOR"))
     child.start()
     srv.settimeout(30)
     conn, _ = srv.accept()
@@ -113,7 +115,10 @@ def echo_floor(n: int, full: bool) -> np.ndarray:
             t_us = 4000 * (k + 1)
             msgs = [mavlink.MAVLink_hil_sensor_message(t_us, 0, 0, -9.8, 0, 0, 0, 0.2, 0, 0.4,
                                                        950.0, 0, 500.0, 15.0, 0x1FFF, 0)]
-            if full:
+            if odometry_only:
+                msgs = [mavlink.MAVLink_odometry_message(
+                    t_us, 1, 12, 0, 0, -1, q, 0, 0, 0, 0, 0, 0, [nan] * 21, [nan] * 21, 0, 6, 100)]
+            elif full:
                 msgs += [mavlink.MAVLink_hil_state_quaternion_message(
                     t_us, q, 0, 0, 0, 473977420, 85455940, 488000, 0, 0, 0, 0, 0, 0, 0, -1000),
                     mavlink.MAVLink_odometry_message(

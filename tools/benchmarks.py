@@ -44,6 +44,7 @@ print(json.dumps(out))
 """
 
 COLD = """
+import time
 t0 = time.perf_counter()
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import load_scenario
@@ -123,12 +124,20 @@ def main(argv: list[str] | None = None) -> int:
             put("`ftc-sitl run missions/nominal.yaml --offline` (40 s), whole command", tree,
                 f"{40.0 / w:.1f}x real time ({w:.2f} s)")
             put("peak RSS, that offline command", tree, f"{rss} MiB")
+            if tree == "after":
+                with tempfile.TemporaryDirectory() as d:
+                    w, _ = median_run([py, "-m", "ftc_sitl.cli", "run", "missions/nominal.yaml",
+                                       "--offline", "--out", d, "--no-plot", "--series", "raw"],
+                                      cwd, args.repeat)
+                put("the same with `--no-plot --series raw`", tree,
+                    f"{40.0 / w:.1f}x real time ({w:.2f} s)")
             with tempfile.TemporaryDirectory() as d:
                 w, _, rss = run([py, "-m", "ftc_sitl.cli", "campaign",
                                  "missions/campaigns/faults.yaml", "--draws", "20", "--out", d,
                                  "--no-progress"], cwd)
             put("campaign, first 20 draws x 3 controllers (60 flights), 2 workers", tree,
                 f"{w:.1f} s ({60 / w:.1f} flights/s)")
+            put("campaign of 60 flights: peak RSS (largest process)", tree, f"{rss} MiB")
             fac, wall, rss, tick = sitl_armed_factor(cwd, "ideal", "missions/nominal.yaml")
             put("SITL lockstep, nominal helix: armed part", tree, f"{fac:.1f}x real time "
                 f"({tick} us per tick)")
@@ -147,10 +156,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"{w:.1f} s ({510 / w:.1f} flights/s)")
             put("campaign: peak RSS (largest process)", "after", f"{rss} MiB")
         from tools.bench_sitl import echo_floor
-        for full, name in ((False, "HIL_SENSOR alone (what the main job's autopilot reads)"),
-                           (True, "HIL_SENSOR + HIL_STATE_QUATERNION + ODOMETRY")):
-            us = float(np.median(echo_floor(5000, full)))
-            put(f"bare pymavlink echo per tick, {name}", "after", f"{us:.0f} us")
+        for kw, name in (({"full": False, "odometry_only": True},
+                          "ODOMETRY alone (what nominal's simulator sends now)"),
+                         ({"full": False}, "HIL_SENSOR alone (the main job's stream, less "
+                                           "its 10 Hz HIL_GPS)"),
+                         ({"full": True}, "HIL_SENSOR + HIL_STATE_QUATERNION + ODOMETRY "
+                                          "(what the simulator sent before)")):
+            us = float(np.median(echo_floor(5000, **kw)))
+            put(f"bare pymavlink echo per tick, {name}", "measured once", f"{us:.0f} us")
     finally:
         if tmp is not None:
             subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "before")],
@@ -173,7 +186,7 @@ def render(rows: dict[str, dict[str, str]], args: argparse.Namespace, command: s
             "Nothing here is asserted by the test suite.", ""]
     if args.before:
         head += [f"`before` is revision {args.before}, checked out beside this one.", ""]
-    cols = ["before", "after"] if args.before else ["after"]
+    cols = (["before", "after"] if args.before else ["after"]) + ["measured once"]
     lines = head + ["| figure | " + " | ".join(cols) + " |",
                     "|---" * (len(cols) + 1) + "|"]
     for name, vals in rows.items():
