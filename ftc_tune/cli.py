@@ -112,7 +112,7 @@ def _closed_loop(args: argparse.Namespace, argv: list[str] | None) -> int:
     t0 = time.perf_counter()
     res = cl.study(spec, args.profile, args.seeds, args.swarm, args.iters, args.train,
                    args.held, progress=lambda s: print(s, flush=True))
-    best, verdict = cl.shipped_choice(res)
+    best, verdict = cl.shipped_choice(res, args.profile)
     if best is not None and args.ship:
         out = tuned_path(args.profile)
         write_shapes(out, cl.shapes_of(best.best_x), {

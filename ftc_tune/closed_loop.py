@@ -23,6 +23,7 @@ from ftc_autopilot.control.cascade import CHANNELS
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_sitl.campaign import draws
 from ftc_sitl.scenario import Scenario, scenario_from_dict
+from sim_vehicle.simulator import InitialState
 from ftc_tune.mpso import PLAIN_PSO, MpsoOptions, MpsoResult, gradient_descent, minimise
 from ftc_tune.training import flown_costs
 
@@ -42,14 +43,53 @@ def shapes_of(b: np.ndarray, spans: dict[str, tuple[float, float]] | None = None
 
 def draw_set(spec: dict[str, Any], n: int, seed: int) -> list[Scenario]:
     """n campaign draws of the spec's distribution from another seed, each flown to
-    POST_ONSET_S after its onset (the last onset of its events)."""
+    POST_ONSET_S after its onset and started hovering on the helix's start, as a SITL flight
+    meets its fault (after take-off and the approach): the campaign's metre-sized initial
+    offset pre-trains the networks before the fault, and networks tuned with it crashed
+    thrust_loss from a smooth start."""
     out = []
     for d in draws({**spec, "seed": seed}, n):
         m = dict(d.mission)
         m["duration_s"] = min(float(m["duration_s"]), float(m["onset_s"]) + POST_ONSET_S)
         m["events"] = [e for e in m["events"] if float(e["t_s"]) < m["duration_s"]]
-        out.append(scenario_from_dict(m, m["name"]))
+        sc = scenario_from_dict(m, m["name"])
+        out.append(replace(sc, initial=on_path(sc)))
     return out
+
+
+def on_path(sc: Scenario) -> InitialState:
+    """Hovering at the reference's start (ftc-sitl run --start-on-path)."""
+    return InitialState(sc.helix.setpoint(0.0).pos_enu_m, sc.helix.yaw_rad, airborne=True)
+
+
+GATE_MISSIONS = ("nominal", "gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
+
+
+def mission_gate(shapes: dict[str, RbfShape], profile: str) -> list[str]:
+    """SPEC 6's missions flown offline from the paper's initial offset and from the path's
+    start: the ones the grid passes and these networks do not (empty: the gate is passed)."""
+    from dataclasses import replace as dc_replace
+
+    from ftc_autopilot.config import build_config
+    from ftc_sitl.engine import Flight, fly
+    from ftc_sitl.metrics import score
+    from ftc_sitl.scenario import check_criteria, load_scenario, missions_dir
+
+    scs = []
+    for name in GATE_MISSIONS:
+        sc = load_scenario(missions_dir() / f"{name}.yaml")
+        scs += [(f"{name}", sc), (f"{name} from the path", dc_replace(sc, initial=on_path(sc)))]
+    grid = build_config("mpso_rbf", profile, shapes="grid")
+    cand = dc_replace(grid, shapes=shapes)
+    logs = fly([Flight(sc, c) for c in (grid, cand) for _, sc in scs])
+    n = len(scs)
+    lost = []
+    for i, (label, sc) in enumerate(scs):
+        ok_grid = not check_criteria(score(logs[i], sc.onset_s), sc)  # type: ignore[arg-type]
+        ok = not check_criteria(score(logs[n + i], sc.onset_s), sc)  # type: ignore[arg-type]
+        if ok_grid and not ok:
+            lost.append(label)
+    return lost
 
 
 @dataclass
@@ -133,14 +173,20 @@ def study(spec: dict[str, Any], profile: str, seeds: int, swarm: int, iters: int
             "grid_train": grid_train}
 
 
-def shipped_choice(res: dict[str, Any]) -> tuple[Tuned | None, str]:
+def shipped_choice(res: dict[str, Any], profile: str = "quad_tw5") -> tuple[Tuned | None, str]:
     """The closed-loop MPSO result to ship: the seed best on *training* (held-out draws
     are not looked at to choose), shipped only if it beats the grid on the held-out draws
-    (lower mean cost, no more crashes)."""
+    (lower mean cost, no more crashes) and passes every SPEC 6 mission the grid passes, from
+    the paper's offset and from the path (mission_gate)."""
     mp = [(i, r) for i, r in enumerate(res["runs"]) if r.method == "mpso"]
     i, best = min(mp, key=lambda ir: ir[1].train_cost)
     held, grid = res["runs_held"][i], res["grid_held"]
     crashes, grid_crashes = int(np.sum(held >= 100.0)), int(np.sum(grid >= 100.0))
+    lost = mission_gate(shapes_of(best.best_x), profile)
+    if lost:
+        return None, (f"not shipped: MPSO seed {best.seed} (best on training) fails missions "
+                      f"the grid passes: {', '.join(lost)} (held-out mean {held.mean():.4f} "
+                      f"vs grid {grid.mean():.4f}, crashes {crashes} vs {grid_crashes})")
     if held.mean() < grid.mean() and crashes <= grid_crashes:
         return best, (f"shipped: MPSO seed {best.seed} (best on training) held-out mean "
                       f"{held.mean():.4f} < grid {grid.mean():.4f}, crashes {crashes} <= "
@@ -171,7 +217,9 @@ def report(res: dict[str, Any], command: str, wall_s: float, verdict: str) -> st
         f"`{command}` ({wall_s:.0f} s wall). Generated; do not edit.",
         "",
         f"Training: {len(res['train'])} campaign draws (missions/campaigns/faults.yaml's "
-        f"distribution, seed + 1), each flown to {POST_ONSET_S:g} s after its fault. Held out: "
+        f"distribution, seed + 1), each started hovering on the helix's start (as SITL meets "
+        f"its fault, not from the campaign's initial offset) and flown to {POST_ONSET_S:g} s "
+        "after its fault. Held out: "
         f"{n_held} draws from seed + 2 (other fault types, magnitudes, onsets, gust "
         "seeds and offsets). Cost per flight: post-onset position RMSE (m) + 0.1 x max yaw "
         "error (rad), a crash or fly-away 100. A particle is the six channels' grid spans "

@@ -85,8 +85,9 @@ def test_mpso_rbf_beats_both_baselines_after_onset(name):
 def test_shipped_networks_do_not_lose_to_the_grid_on_held_out_draws():
     """The shipped networks (ftc_autopilot/tuned/quad_tw5.yaml) against the hand grid on
     campaign draws tuning never saw: the first 16 of the held-out set of `ftc-tune
-    closed-loop` (missions/campaigns/faults.yaml's distribution, seed + 2). No more crashes
-    and a mean flown cost no higher, in one compiled batch of 32 flights."""
+    closed-loop` (missions/campaigns/faults.yaml's distribution, seed + 2, started on the
+    path). No more crashes and a mean flown cost no higher, in one compiled batch of 32
+    flights."""
     from ftc_autopilot.config import load_shapes, tuned_path
     from ftc_sitl.campaign import load_spec
     from ftc_tune.closed_loop import draw_set, shapes_of
@@ -99,6 +100,16 @@ def test_shipped_networks_do_not_lose_to_the_grid_on_held_out_draws():
     crashes = (costs >= CRASH_COST).sum(axis=1)
     assert crashes[0] <= crashes[1], crashes
     assert costs[0].mean() <= costs[1].mean() * (1.0 + 1e-9), costs.mean(axis=1)
+
+
+def test_shipped_networks_pass_every_mission_the_grid_passes_from_either_start():
+    """SPEC 6's missions from the paper's initial offset and hovering on the path's start
+    (as SITL meets its faults): none the grid passes is failed by the shipped networks
+    (networks tuned from the campaign's offset crashed thrust_loss from the path)."""
+    from ftc_autopilot.config import load_shapes, tuned_path
+    from ftc_tune.closed_loop import mission_gate
+
+    assert mission_gate(load_shapes(tuned_path("quad_tw5")), "quad_tw5") == []
 
 
 @pytest.mark.parametrize("name", ["nominal", *FAULTS])
