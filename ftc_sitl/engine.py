@@ -209,8 +209,12 @@ def fly_batch(n: int, dt: float, n_sub: int, k_half: float, k_full: float, sp: n
         out_away[i] = away
 
 
+CHUNK = 64  # flights per compiled call at most: 64 logged 40 s flights hold about 300 MB
+
+
 def fly(flights: Sequence[Flight], keep_logs: bool = True) -> list[FlightLog] | list[Result]:
-    """Fly every flight; grouped into one compiled call per (ticks, physics rate, vehicle)."""
+    """Fly every flight; one compiled call per (ticks, control and physics rate) group, in
+    chunks of CHUNK flights (a flight's numbers do not depend on its batch)."""
     out: list = [None] * len(flights)
     groups: dict[tuple, list[int]] = {}
     for i, fl in enumerate(flights):
@@ -218,8 +222,11 @@ def fly(flights: Sequence[Flight], keep_logs: bool = True) -> list[FlightLog] | 
         n = int(round((fl.duration_s or fl.scenario.duration_s) / dt))
         groups.setdefault((n, dt, fl.physics_hz), []).append(i)
     for (n, dt, hz), idx in groups.items():
-        for i, res in zip(idx, _fly_group([flights[i] for i in idx], n, dt, hz, keep_logs)):
-            out[i] = res
+        for c in range(0, len(idx), CHUNK):
+            part = idx[c:c + CHUNK]
+            for i, res in zip(part, _fly_group([flights[i] for i in part], n, dt, hz,
+                                               keep_logs)):
+                out[i] = res
     return out
 
 

@@ -18,6 +18,7 @@ from numpy.testing import assert_array_equal
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CascadeController
 from ftc_core.vehicle import load_profile
+from ftc_sitl import engine
 from ftc_sitl.engine import Flight, Result, fly
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import load_scenario
@@ -64,9 +65,10 @@ def test_compiled_flights_are_the_interpreted_source_bit_for_bit(tmp_path):
     assert crashed == 1  # SMC loses the vehicle on the thrust loss: a crash is compared too
 
 
-def test_a_batch_flies_each_flight_as_alone():
+def test_a_batch_flies_each_flight_as_alone(monkeypatch):
     """Six flights in one compiled call (three controllers, two seeds of the gust, one that
-    crashes mid-batch) are the flights flown one by one; without logs, the outcome only."""
+    crashes mid-batch) are the flights flown one by one, and in chunks of four; without
+    logs, the outcome only."""
     sc = load_scenario(MISSIONS / "gust.yaml")
     tl = load_scenario(MISSIONS / "thrust_loss.yaml")
     flights = [Flight(replace(sc, seed=s), build_config(c, sc.vehicle), 22.0)
@@ -75,6 +77,9 @@ def test_a_batch_flies_each_flight_as_alone():
     flights.append(Flight(sc, build_config("asmc", sc.vehicle), 22.0))
     batch = fly(flights)
     outcome = fly(flights, keep_logs=False)
+    monkeypatch.setattr(engine, "CHUNK", 4)
+    for b, c in zip(batch, fly(flights)):
+        assert_array_equal(b.x, c.x)
     assert batch[1].crash is not None and all(b.crash is None for b in batch[2:])
     for fl, b, o in zip(flights, batch, outcome):
         alone = fly([fl])[0]
