@@ -120,12 +120,12 @@ def test_campaign_report_intervals_and_replayable_worst_cases(tmp_path):
 
 
 def test_campaign_on_a_dask_local_cluster_matches_the_local_pool(tmp_path):
-    distributed = pytest.importorskip("distributed")  # in the test extra: never skipped in CI
+    """`--executor dask` with no scheduler starts its own LocalCluster (two worker
+    processes) and ships batches to it through the scheduler's address, as to any cluster."""
+    pytest.importorskip("distributed")  # in the test extra: never skipped in CI
     spec = small_spec(2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        s = campaign.run_campaign(spec, tmp_path / "dask", executor="dask",
-                                  scheduler=cluster.scheduler_address, progress=False)
+    s = campaign.run_campaign(spec, tmp_path / "dask", executor="dask", workers=2,
+                              progress=False)
     assert s["flights_this_run"] == 4
     local = campaign.run_campaign(spec, tmp_path / "local", executor="serial", progress=False)
     a = campaign.read_results(tmp_path / "dask" / "results.jsonl")
