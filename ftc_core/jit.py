@@ -21,3 +21,12 @@ F = TypeVar("F", bound=Callable[..., Any])
 def njit(fn: F) -> F:
     """Compile fn in nopython mode, cached on disk, releasing the GIL."""
     return cast(F, numba.njit(cache=True, nogil=True)(fn))
+
+
+def loaded(fn: Callable[..., Any]) -> bool:
+    """Whether fn's compiled code is in this process (always, with the JIT disabled).
+
+    A process calls its kernels once at start-up when not: the first call costs about 0.2 s
+    (numba's runtime), a stall that mid-flight in real time reads as a 200 ms round trip
+    (the playout jumped to its 50-tick limit over a lossy link)."""
+    return bool(getattr(fn, "signatures", True))

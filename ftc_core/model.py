@@ -178,6 +178,22 @@ def rigid_rhs(x: np.ndarray, w1: float, w2: float, w3: float, w4: float, pp: np.
 
 
 @njit
+def wrench_into(w: np.ndarray, pp: np.ndarray, cc: np.ndarray, out: np.ndarray) -> None:
+    """applied_wrench on packed arrays, into out (4,): what the simulator and the batch
+    engine log as the wrench the airframe feels."""
+    q1, q2 = cc[C_E] * (w[0] * w[0]), cc[C_E + 1] * (w[1] * w[1])
+    q3, q4 = cc[C_E + 2] * (w[2] * w[2]), cc[C_E + 3] * (w[3] * w[3])
+    u1 = pp[P_B] * (q1 + q2 + q3 + q4)
+    u2 = pp[P_LB] * (q4 - q2)
+    u3 = pp[P_LB] * (q3 - q1)
+    u4 = pp[P_DM] * (q2 + q4 - q1 - q3)
+    out[0] = cc[C_R] * u1 + cc[C_F]
+    out[1] = cc[C_R + 1] * u2 + cc[C_F + 1]
+    out[2] = cc[C_R + 2] * u3 + cc[C_F + 2]
+    out[3] = cc[C_R + 3] * u4 + cc[C_F + 3]
+
+
+@njit
 def substep(x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray, d: np.ndarray,
             k_half: float, k_full: float, h: float, out: np.ndarray) -> None:
     """One physics step of the 16-state x into out: rotor speeds through the motor lag

@@ -163,11 +163,6 @@ def draws(spec: dict[str, Any], n: int | None = None) -> list[Draw]:
     return out
 
 
-def fly_draw(mission: dict[str, Any], controller: str) -> dict[str, Any]:
-    """Fly one mission offline with one controller; a JSON-ready result record."""
-    return fly_draws([(mission, controller)])[0]
-
-
 def fly_draws(batch: list[tuple[dict[str, Any], str]]) -> list[dict[str, Any]]:
     """Fly (mission, controller) pairs offline in one compiled call (ftc_sitl.engine), each
     scored alone; JSON-ready result records in the same order. ``wall_s`` is the flight's

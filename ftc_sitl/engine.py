@@ -29,8 +29,8 @@ from ftc_autopilot.control.cascade import A_ROTOR, A_SAT, A_WRENCH, CascadeConfi
 from ftc_autopilot.control.channel import S_E, S_ED, S_FNOM, S_GNOM, S_U, S_W
 from ftc_core.faults import FaultState
 from ftc_core.jit import njit
-from ftc_core.model import (C_E, C_F, C_R, N_COND, NONE, P_B, P_DM, P_LB, P_WMAX,
-                            crash_text, lag_factors, pack_conditions, pack_params)
+from ftc_core.model import (N_COND, NONE, P_WMAX, crash_text, lag_factors, pack_conditions,
+                            pack_params, wrench_into)
 from ftc_core.vehicle import load_profile
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.scenario import Scenario
@@ -89,21 +89,6 @@ def _schedule(sc: Scenario, n: int, dt: float) -> tuple[list[int], list[np.ndarr
         conds.append(pack_conditions(fs.conditions(p)))
         gusts.append(fs.gust)
     return ticks, conds, gusts
-
-
-@njit
-def _wrench(w: np.ndarray, pp: np.ndarray, cc: np.ndarray, out: np.ndarray) -> None:
-    """The wrench the airframe feels from rotor speeds w (ftc_core.model.applied_wrench)."""
-    q1, q2 = cc[C_E] * (w[0] * w[0]), cc[C_E + 1] * (w[1] * w[1])
-    q3, q4 = cc[C_E + 2] * (w[2] * w[2]), cc[C_E + 3] * (w[3] * w[3])
-    u1 = pp[P_B] * (q1 + q2 + q3 + q4)
-    u2 = pp[P_LB] * (q4 - q2)
-    u3 = pp[P_LB] * (q3 - q1)
-    u4 = pp[P_DM] * (q2 + q4 - q1 - q3)
-    out[0] = cc[C_R] * u1 + cc[C_F]
-    out[1] = cc[C_R + 1] * u2 + cc[C_F + 1]
-    out[2] = cc[C_R + 2] * u3 + cc[C_F + 2]
-    out[3] = cc[C_R + 3] * u4 + cc[C_F + 3]
 
 
 @njit
@@ -185,7 +170,7 @@ def fly_batch(n: int, dt: float, n_sub: int, k_half: float, k_full: float, sp: n
                 ev += 1
             x12 = x[:12].copy()
             cascade_update(x12, ref[k], p_i, cfg[i], st[i], cas[i])
-            _wrench(x[12:16], p_i, cc, wt)
+            wrench_into(x[12:16], p_i, cc, wt)
             if keep:
                 _log_tick(i, k, x12, ref[k], st[i], cas[i], wt, log_x, log_ref, log_wcmd,
                           log_rotor, log_sat, log_chan, log_wtrue)

@@ -124,18 +124,11 @@ def tune(method: str, train: list[Scenario], profile: str, seed: int, swarm: int
         r = gradient_descent(fit, lb, ub, np.zeros(DIM), budget, lr_frac=0.05, fd_frac=0.02)
     else:
         base = MpsoOptions() if method == "mpso" else PLAIN_PSO
-        # a small swarm collapses sooner: the diversity threshold scaled with it
         opts = replace(base, swarm=swarm, iters=iters)
         r = minimise(fit, lb, ub, rng, opts, x0=np.zeros(DIM), max_evals=budget)
     used = int(r.evaluations[-1]) if len(r.evaluations) else 0
     fired = (int(r.fired[:, 0].sum()), int(r.fired[:, 1].sum()))
     return Tuned(method, seed, r.best_x, float(r.best_f), used, r.history, fired)
-
-
-def held_out_costs(shape_sets: list[dict[str, RbfShape]], held: list[Scenario], profile: str
-                   ) -> np.ndarray:
-    """(P, H) flown costs of each shape set on the held-out draws, one batch."""
-    return flown_costs(shape_sets, held, profile)
 
 
 METHODS = ("mpso", "pso", "gd")
@@ -166,7 +159,7 @@ def study(spec: dict[str, Any], profile: str, seeds: int, swarm: int, iters: int
     fits = [fit_mpso_shapes(train, profile, s) for s in range(seeds)]
     grid = shapes_of(np.zeros(DIM))
     sets = [grid, *fits, *(shapes_of(r.best_x) for r in runs)]
-    costs = held_out_costs(sets, held, profile)
+    costs = flown_costs(sets, held, profile)
     grid_train = float(fitness_for(train, profile)(np.zeros((1, DIM)))[0])
     return {"train": train, "held": held, "runs": runs, "fits": fits, "grid_held": costs[0],
             "fit_held": costs[1:1 + seeds], "runs_held": costs[1 + seeds:],

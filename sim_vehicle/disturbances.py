@@ -7,30 +7,16 @@ import math
 import numpy as np
 
 from ftc_core.jit import njit
-from ftc_core.model import Disturbance
 
-# Channels the gust acts on: x, y, z translation and yaw (SPEC 6).
-_GUST_CHANNELS = (0, 1, 2, 5)
 BLOCK = 4096  # noise rows drawn per Generator call
-
-
-def gust_profile(t_s: float) -> Disturbance:
-    """The deterministic gust of SPEC 6 at absolute simulated time t_s."""
-    return (
-        0.5 * math.sin(0.5 * t_s),
-        0.5 * math.cos(0.5 * t_s),
-        0.5 * math.sin(0.3 * t_s) + 0.3,
-        0.0,
-        0.0,
-        0.5 * math.sin(t_s),
-    )
 
 
 @njit
 def gust_sample(t_s: float, noise: np.ndarray, xi: np.ndarray, a: float, b: float,
                 with_noise: bool, out: np.ndarray) -> None:
-    """The gust at t_s into out (6,), advancing the Gauss-Markov noise (6,) by one step
-    with the standard normal draws xi (4,) on the gust channels (x, y, z, yaw)."""
+    """The gust at t_s into out (6,): SPEC 6's deterministic profile plus the noise on the
+    channels it acts on (x, y, z translation and yaw), the Gauss-Markov noise (6,) advanced
+    one step with the standard normal draws xi (4,)."""
     if with_noise:
         noise[0] = a * noise[0] + b * xi[0]
         noise[1] = a * noise[1] + b * xi[1]
@@ -74,15 +60,3 @@ class Gust:
         if self.k >= len(self.block):
             self.block = self._rng.standard_normal((BLOCK, 4))
             self.k = 0
-
-    def sample(self, t_s: float) -> Disturbance:
-        """Disturbance at t_s; advances the noise by one step."""
-        with_noise = self.noise_sigma > 0.0
-        if with_noise:
-            self.refill()
-        gust_sample(t_s, self.noise, self.block[self.k] if with_noise else self.noise[:4],
-                    self.a, self.b, with_noise, self.out)
-        if with_noise:
-            self.k += 1
-        o = self.out
-        return (float(o[0]), float(o[1]), float(o[2]), 0.0, 0.0, float(o[5]))

@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ftc_core.jit import njit
+from ftc_core.jit import loaded, njit
 from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE, NONE,
-                            UNDECIDED, Disturbance, applied_wrench, crash_text, ground_contact,
+                            UNDECIDED, Disturbance, crash_text, ground_contact,
                             lag_factors, pack_conditions, pack_params, specific_force_body,
-                            specific_force_of_motion, substep)
+                            specific_force_of_motion, substep, wrench_into)
 from sim_vehicle.disturbances import Gust, gust_sample
 from ftc_core.faults import FaultState
 from ftc_core.vehicle import VehicleParams
@@ -30,9 +30,6 @@ class InitialState:
     pos_enu_m: tuple[float, float, float] = (0.15, 0.15, 0.1)
     yaw_rad: float = 0.0
     airborne: bool = True
-
-
-_warm = False  # advance() loaded in this process
 
 
 @njit
@@ -83,6 +80,7 @@ class Simulator:
         self.crash: str | None = None
         self.disturbance: Disturbance = NO_DISTURBANCE
         self._d = np.zeros(6)
+        self._wrench = np.zeros(4)
         w0 = params.hover_speed_rad_s if init.airborne else 0.0
         x = np.zeros(N_STATE)  # the 16-state (float64); each step makes a new array
         x[0], x[2], x[4] = init.pos_enu_m
@@ -94,12 +92,12 @@ class Simulator:
         self.dv_enu: tuple[float, float, float] | None = None
         self.dv_dt_s = 0.0
         self.on_ground = not init.airborne and init.pos_enu_m[2] <= 0.0
-        global _warm
-        if not _warm:  # load the compiled step at start-up, not at the first tick served
+        if not loaded(advance):  # at start-up, not at the first tick served (ftc_core.jit)
             g = self.gust
             advance(self.x, self._w_cmd, self._pp, self._cc, 0.0, 0.0, 1e-3, 1, 0.0, True,
                     g.noise.copy(), np.zeros((1, 4)), 0, g.a, g.b, True, np.zeros(6))
-            _warm = True
+        if not loaded(wrench_into):
+            self.wrench  # noqa: B018  (the truth log reads it every tick)
 
     def specific_force(self) -> tuple[float, float, float]:
         """The accelerometer's reading now (m/s^2, body FLU): over the last step, what it
@@ -124,7 +122,9 @@ class Simulator:
     @property
     def wrench(self) -> tuple[float, float, float, float]:
         """Wrench the airframe feels now (after rotor and channel faults)."""
-        return applied_wrench(self.x[12:16], self.params, self._cond)
+        wrench_into(self.x[12:16], self._pp, self._cc, self._wrench)
+        w = self._wrench
+        return (float(w[0]), float(w[1]), float(w[2]), float(w[3]))
 
     def step(self, rotor_cmd: Sequence[float], dt_s: float) -> None:
         """Advance dt_s with rotor commands (fractions of W_max, clipped to [0, 1]) held.

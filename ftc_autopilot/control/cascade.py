@@ -25,7 +25,7 @@ from ftc_autopilot.control.filters import coefficients, filter_step
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
 from ftc_core.defaults import CONTROLLERS
-from ftc_core.jit import njit
+from ftc_core.jit import loaded, njit
 from ftc_core.model import (P_B, P_G, P_IR, P_IXX, P_IYY, P_IZZ, P_KPHI, P_KPSI, P_KTH, P_KX,
                             P_KY, P_KZ, P_MASS, P_WMAX, Vec, pack_params)
 from ftc_core.vehicle import VehicleParams
@@ -54,14 +54,6 @@ def wrap_pi(a: float) -> float:
 
 
 wrap_pi_c = njit(wrap_pi)
-
-_warm = False  # cascade_update loaded in this process
-
-
-def _loaded() -> None:
-    global _warm
-    _warm = True
-
 
 # the cascade's own state and outputs, one float array (cas)
 (A_ROTOR, A_WRENCH, A_ATT, A_EFF, A_SAT, A_ACH, A_FILT, A_COEF, A_TILT, A_DT, A_RBF,
@@ -176,10 +168,9 @@ class CascadeController:
         self.cas[A_RBF] = 1.0 if kind == "rbf" else 0.0
         self._sp = np.zeros(12)
         self.reset()
-        if not _warm:  # load the compiled tick now, not at the first armed one
+        if not loaded(cascade_update):  # now, not at the first armed tick (ftc_core.jit)
             cascade_update(np.zeros(12), self._sp, self.pp, self.cfg_rows.copy(),
                            self.st.copy(), self.cas.copy())
-            _loaded()
 
     def reset(self, phi0: float = 0.0, theta0: float = 0.0) -> None:
         for c in self.ch.values():

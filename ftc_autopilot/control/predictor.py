@@ -24,11 +24,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ftc_core.jit import loaded
 from ftc_core.model import (NONE, TrueConditions, Vec, ground_contact, lag_factors, pack_conditions,
                             pack_params, substep)
 from ftc_core.vehicle import VehicleParams
 
-_warm = False  # the compiled model loaded in this process (see DelayPredictor.__init__)
 MAX_TICKS = 50  # 200 ms at 250 Hz: beyond that the link is lost, not slow
 MIN_SAMPLES = 5  # round trips measured before the horizon is trusted
 
@@ -52,15 +52,11 @@ class DelayPredictor:
         self.rtts: collections.deque[float] = collections.deque(maxlen=15)
         self.slow = 0  # round trips of 1 s or more since the link came up
         self.ticks = 0  # the horizon d in use
-        global _warm
-        if not _warm:
-            # load the compiled model now, at start-up: its first call costs ~0.2 s (numba's
-            # runtime), a stall that mid-flight in real time reads as a 200 ms round trip
-            # (the playout jumped to its 50-tick limit over a lossy link)
+        if not loaded(substep):  # at start-up, not at the first prediction (ftc_core.jit)
             substep(np.zeros(16), np.zeros(4), self._pp, self._cc, np.zeros(6), *self._lag,
                     dt_s, np.empty(16))
+        if not loaded(ground_contact):
             ground_contact(np.ones(16))
-            _warm = True
 
     # -- horizon ----------------------------------------------------------------------------
     def add_rtt(self, rtt_s: float) -> None:
