@@ -26,7 +26,8 @@ def njit(fn: F) -> F:
 def loaded(fn: Callable[..., Any]) -> bool:
     """Whether fn's compiled code is in this process (always, with the JIT disabled).
 
-    A process calls its kernels once at start-up when not: the first call costs about 0.2 s
-    (numba's runtime), a stall that mid-flight in real time reads as a 200 ms round trip
-    (the playout jumped to its 50-tick limit over a lossy link)."""
+    A process calls its kernels once at start-up when not: the first call costs about a
+    quarter of a second (numba's runtime starting: tools/bench_kernels.py), a stall that
+    mid-flight in real time reads as a 200 ms round trip (the playout jumped to its 50-tick
+    limit over a lossy link)."""
     return bool(getattr(fn, "signatures", True))
