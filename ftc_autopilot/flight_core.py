@@ -9,18 +9,22 @@ collects in `outbox`; the caller sends it. No socket, no clock.
 
 from __future__ import annotations
 
+import collections
 import math
+import statistics
 from dataclasses import dataclass, replace
 
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.allocation import Allocation
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeConfig, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
+from ftc_autopilot.land_detector import LandDetector, LandState
 from ftc_autopilot.navigator import Navigator
 from ftc_autopilot.params import ParamTable
 from ftc_autopilot.reference import Setpoint, Trajectory
 from ftc_autopilot.services.mission import MissionStore
 from ftc_autopilot.services.out import Notice, Out, Reply
+from ftc_core.defaults import CONTROL_HZ
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode
 from ftc_core.model import Vec
@@ -28,6 +32,8 @@ from ftc_core.vehicle import VehicleParams
 
 M = mavlink
 IDLE_FRAC = 0.1  # rotor command while armed on the ground (props spinning, no lift)
+TICK_RANGE_S = (0.001, 0.0105)  # the simulator ticks the controller can run at: 95-1000 Hz
+LAND_RAMP_S = 0.5  # ground contact: the rotors' thrust ramps to idle over this long
 FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
 Result = tuple[int, str]  # (MAV_RESULT, what the ground station is told; "" nothing)
 OK: Result = (M.MAV_RESULT_ACCEPTED, "")
@@ -59,6 +65,7 @@ class FlightCore:
                  ) -> None:
         self.p, self.params, self.cfg, self.shapes = p, params, cfg, shapes
         self.home_geo = home_geo
+        self._dts: collections.deque[float] = collections.deque(maxlen=64)  # state intervals
         self.pred = DelayPredictor(p, (cfg or self._config()).dt_s)
         self.nav = Navigator()
         self.mission = MissionStore()
@@ -71,14 +78,27 @@ class FlightCore:
         self.alloc: Allocation | None = None
         self.rotor: tuple[float, ...] = (0.0,) * 4
         self._idle_since: float | None = None
+        self.land = LandDetector()
+        self.landed_s: float | None = None  # when the land detector said landed, armed
         self.outbox: list[Out] = []
 
     # -- configuration ------------------------------------------------------------------------
     def _config(self) -> CascadeConfig:
         name = CONTROLLERS[int(self.params.values["FTC_CTRL"])]
-        cfg = build_config(name, self.p.name, shapes=self.shapes)
+        tick = self.tick_s
+        cfg = build_config(name, self.p.name, shapes=self.shapes,
+                           dt_s=1.0 / CONTROL_HZ if tick is None else tick)
         ov = self.params.gain_overrides()
         return replace(cfg, gains={c: replace(cfg.gains[c], **ov[c]) for c in CHANNELS})
+
+    @property
+    def tick_s(self) -> float | None:
+        """The simulator's tick, measured from the states' times (the median interval, to
+        the microsecond): the controller is discretised on it, as PX4's run on each sample's
+        interval. None until 10 intervals came."""
+        if len(self._dts) < 10:
+            return None
+        return round(statistics.median(self._dts) * 1e6) * 1e-6
 
     def build_controller(self) -> CascadeController:
         """A fresh controller (adaptive states zeroed) from cfg or the parameters."""
@@ -115,6 +135,8 @@ class FlightCore:
         predict: control the state the command will meet d = pred.ticks ticks later (a slow
         real-time link), not the one measured."""
         self.pred.advance(t_s)
+        if 0.0 < t_s - self.t_s < 0.1:
+            self._dts.append(t_s - self.t_s)
         self.t_s, self.x = t_s, x
         t_c = t_s
         if predict and self.nav.flying and self.armed and self.pred.ticks:
@@ -126,22 +148,72 @@ class FlightCore:
             if self.armed:
                 self.ctl.reset()
             self.alloc = None
-        elif self.nav.landed_since is not None:
-            # down and still during a landing: spool down to idle, as PX4's land detector
-            # does on ground contact, instead of letting the cascade chase a reference
-            # below the ground with a vanishing collective (its tilt demand then grows
-            # without bound: a flip on the ground, seen flying on the estimate)
+            self.land.reset()  # a take-off starts in the air
+        elif self.land.state >= LandState.MAYBE_LANDED:
+            # on the ground, by the land detector: spool down to idle, as PX4 does, instead
+            # of letting the cascade chase a reference below the ground with a vanishing
+            # collective (its tilt demand then grows without bound: a flip on the ground)
             rotors = (IDLE_FRAC,) * 4
             self.ctl.reset()
             self.alloc = None
         else:
             self.alloc = self.ctl.update(x, sp)
             rotors = tuple(self.alloc.rotor_frac)
+            if self.land.state == LandState.GROUND_CONTACT:
+                rotors = self._contact_rotors(t_s)
+        if sp is not None:
+            self._detect_landing(t_s, x, sp, rotors)
         self.rotor = rotors
         self.pred.record(t_s, rotors)
         self._nav_events()
+        self._landed_disarm(t_s)
         self._preflight_disarm(t_s)
         return rotors
+
+    def _contact_rotors(self, t_s: float) -> tuple[float, ...]:
+        """In ground contact: every rotor alike (the ground holds the attitude: torques
+        against it only wind the attitude channels up, and the allocation raises the
+        collective to make room for them, a hop), at the collective the cascade asks for, no
+        more than hover, ramping down to idle over LAND_RAMP_S (PX4 zeroes the tilt and
+        lets the land speed take the thrust down)."""
+        p = self.p
+        k = max(0.0, 1.0 - (t_s - self.land.changed_s) / LAND_RAMP_S)
+        u1 = k * min(self.ctl.wrench_cmd[0], p.mass_kg * p.g)
+        frac = math.sqrt(max(u1, 0.0) / (4.0 * p.b)) / p.w_max
+        return (max(IDLE_FRAC, min(1.0, frac)),) * 4
+
+    def _detect_landing(self, t_s: float, x: Vec, sp: Setpoint, rotors: tuple[float, ...]
+                        ) -> None:
+        """The land detector on this tick, with the collective the cascade asked for (the
+        allocation raises it to keep the attitude's torques, which on the ground fight a
+        contact that holds the vehicle level) or, when less, the one the rotors were given."""
+        p = self.p
+        thrust = p.b * sum((r * p.w_max) ** 2 for r in rotors)
+        if self.alloc is not None:
+            thrust = min(thrust, self.ctl.wrench_cmd[0])
+        thrust /= p.mass_kg * p.g
+        phi, theta = x[6], x[8]
+        rates = math.sqrt(x[7] ** 2 + x[9] ** 2 + x[11] ** 2)  # (Euler rates: near level)
+        asked_down = sp.vel_enu_m_s[2] < -0.05 or sp.pos_enu_m[2] < x[4] - 0.1
+        state = self.land.update(t_s, asked_down=asked_down, vz_m_s=x[5],
+                                 vxy_m_s=math.hypot(x[1], x[3]), rate_rad_s=rates,
+                                 thrust_of_hover=thrust * math.cos(phi) * math.cos(theta))
+        if state == LandState.LANDED and self.nav.flying:
+            self.nav.touchdown()
+            self.landed_s = t_s
+            self.outbox.append(Reply(M.MAVLink_extended_sys_state_message(
+                M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_ON_GROUND)))  # at once
+
+    def _landed_disarm(self, t_s: float) -> None:
+        """PX4's COM_DISARM_LAND: landed this long (simulated seconds): disarm; <= 0 never."""
+        limit = self.params.values["FTC_DISARM_LAND"]
+        if self.landed_s is None or not self.armed or self.nav.flying:
+            self.landed_s = None
+            return
+        if limit > 0.0 and t_s - self.landed_s >= limit - 1e-9:
+            self.armed = False
+            self.landed_s = None
+            self.text("Landed: disarmed")
 
     def follow(self, traj: Trajectory, t_s: float = 0.0) -> None:
         """Armed and flying a given reference from t_s on (the offline runner's helix): the
@@ -167,16 +239,15 @@ class FlightCore:
                 self.outbox.append(Reply(self.mission_current_msg()))
             elif ev.kind == "text":
                 self.text(ev.text, ev.severity)
-            elif ev.kind == "landed":
-                self.armed = False
-                self.text("Landed: disarmed")
+            elif ev.kind == "landed" and self.params.values["FTC_DISARM_LAND"] <= 0.0:
+                self.text("Landed")
         self.nav.events.clear()
 
     def _preflight_disarm(self, t_s: float) -> None:
         """PX4's COM_DISARM_PRFLT: armed on the ground without taking off for FTC_DISARM_PRE
         (simulated) seconds: disarm. 0 switches it off."""
         limit = self.params.values["FTC_DISARM_PRE"]
-        if not self.armed or self.nav.flying:
+        if not self.armed or self.nav.flying or self.landed_s is not None:
             self._idle_since = None
             return
         if self._idle_since is None:
@@ -213,6 +284,9 @@ class FlightCore:
         """Arm, unless not_ready names what is missing (the pre-arm checks' verdict)."""
         if self.armed:
             return OK
+        tick = self.tick_s
+        if not not_ready and tick is not None and not TICK_RANGE_S[0] <= tick <= TICK_RANGE_S[1]:
+            not_ready = f"simulator tick {tick * 1e3:.2f} ms outside 1-10.5 ms"
         if not_ready:  # "retry: ..." will pass by waiting: MAVLink's TEMPORARILY_REJECTED
             res = M.MAV_RESULT_TEMPORARILY_REJECTED if not_ready.startswith("retry") \
                 else M.MAV_RESULT_DENIED

@@ -14,11 +14,10 @@ from dataclasses import dataclass, field
 
 from ftc_core.mavlink.mission_items import MissionItem, item_position_enu, item_yaw_enu
 from ftc_core.mavlink.modes import Mode
-from ftc_autopilot.reference import Hold, Quintic, Setpoint, SplinePath, Trajectory
+from ftc_autopilot.reference import Descent, Hold, Quintic, Setpoint, SplinePath, Trajectory
 from ftc_core.mavlink.codec import mavlink
 
 M = mavlink
-LAND_BELOW_M = 0.3  # land by aiming this far below the ground: contact, then detect it
 ALT_ACC_M = 0.8  # PX4's NAV_MC_ALT_RAD: vertical acceptance of a waypoint
 
 
@@ -67,7 +66,6 @@ class Navigator:
         self.takeoff_alt = float("nan")  # the altitude of the take-off in progress
         self.last_sp: Setpoint | None = None
         self.events: list[Event] = []
-        self.landed_since: float | None = None
         self.current_seq = 0
         self.late: list[Mark] = []  # waypoints the reference passed and the vehicle has not
         self.cfg = {"tko_alt": 2.5, "tko_spd": 0.8, "lnd_spd": 0.4, "xy_spd": 1.0,
@@ -101,8 +99,8 @@ class Navigator:
             above = (target_xy[0], target_xy[1], p[2])
             pieces.append(Piece(Quintic.rest_to_rest(p, above, yaw, self.cfg["xy_spd"])))
             p = above
-        ground = (p[0], p[1], -LAND_BELOW_M)
-        pieces.append(Piece(Quintic.rest_to_rest(p, ground, yaw, self.cfg["lnd_spd"]), kind="land"))
+        # down at the land speed until the land detector says landed, wherever the ground is
+        pieces.append(Piece(Descent(p, self.cfg["lnd_spd"], yaw), kind="land"))  # type: ignore[arg-type]
         return pieces
 
     # -- mode changes ----------------------------------------------------------------------
@@ -301,8 +299,6 @@ class Navigator:
         piece = self.pieces[0]
         sp = piece.traj.setpoint(t - self.piece_t0)
         self.last_sp = sp
-        if piece.kind == "land":
-            self._detect_landing(t, pos, vel, piece)
         return sp
 
     def _report_due(self, piece: Piece, local: float, pos: Sequence[float]) -> None:
@@ -316,22 +312,16 @@ class Navigator:
                 return
             self.events.append(Event("reached", piece.marks.pop(0).seq))
 
-    def _detect_landing(self, t: float, pos: Sequence[float], vel: Sequence[float],
-                        piece: Piece) -> None:
-        on_ground = pos[2] < 0.08 and abs(vel[2]) < 0.15
-        if on_ground and t - self.piece_t0 > 0.5 * piece.traj.duration_s:
-            self.landed_since = t if self.landed_since is None else self.landed_since
-            if t - self.landed_since >= 0.5:
-                for mk in [*self.late, *piece.marks]:  # on the ground: the mission is over
-                    self.events.append(Event("reached", mk.seq))
-                self.late = []
-                self.events.append(Event("landed"))
-                self.flying = False
-                self.pieces, self.plan = [], []
-                self.mode = Mode.READY
-                self.landed_since = None
-        else:
-            self.landed_since = None
+    def touchdown(self) -> None:
+        """The land detector says landed: the flight is over (what was left of the mission
+        is reported reached, as PX4's mission ends on the ground)."""
+        for mk in [*self.late, *(mk for pc in self.pieces for mk in pc.marks)]:
+            self.events.append(Event("reached", mk.seq))
+        self.late = []
+        self.events.append(Event("landed"))
+        self.flying = False
+        self.pieces, self.plan = [], []
+        self.mode = Mode.READY
 
 
 def _leg(it: MissionItem, p: tuple[float, float, float] | None,

@@ -34,7 +34,8 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_CTRL", 2, 0, 2, True, False, "controller: 0 SMC, 1 ASMC, 2 MPSO-RBF"),
         ParamDef("FTC_TKO_ALT", 2.5, 0.3, 100.0, doc="takeoff altitude above home, m"),
         ParamDef("FTC_TKO_SPD", 0.8, 0.1, 5.0, doc="average climb speed on takeoff, m/s"),
-        ParamDef("FTC_LND_SPD", 0.4, 0.1, 1.0, doc="average descent speed when landing, m/s"),
+        ParamDef("FTC_LND_SPD", 0.4, 0.1, 1.0, doc="descent speed when landing, m/s (PX4's MPC_LAND_SPEED): down at it until "
+                 "the land detector says landed"),
         ParamDef("FTC_XY_SPD", 1.0, 0.1, 10.0, doc="transit speed between legs, m/s"),
         ParamDef("FTC_RTL_ALT", 3.0, 0.5, 100.0, doc="return altitude above home, m"),
         ParamDef("FTC_ACC_RAD", 2.0, 0.05, 200.0,
@@ -47,15 +48,31 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_DISARM_PRE", 10.0, 0.0, 600.0,
                  doc="armed on the ground without a takeoff this long: disarm, s (PX4's "
                      "COM_DISARM_PRFLT; 0 off)"),
+        ParamDef("FTC_DISARM_LAND", 1.0, -1.0, 20.0,
+                 doc="landed (the land detector) this long: disarm, s (PX4's COM_DISARM_LAND, "
+                     "2 s there; <= 0: stay armed at idle)"),
         ParamDef("FTC_GCS_HOLD", 10.0, 0.0, 600.0, doc="hold this long before landing, s"),
         ParamDef("FTC_HIL_TO", 0.5, 0.05, 5.0, doc="simulator state timeout, s"),
         ParamDef("FTC_DLY_COMP", 1, 0, 1, True,
                  doc="loop-delay compensation: 0 off, 1 predict over the measured HIL delay"),
-        ParamDef("FTC_EKF_GPS_DLY", 120.0, 0.0, 300.0,
-                 doc="GPS measurement delay, ms (PX4's EKF2_GPS_DELAY; the built-in simulator's "
-                     "px4_gazebo GPS is 120 ms late)"),
-        ParamDef("FTC_EKF_EV_DLY", 0.0, 0.0, 300.0,
-                 doc="vision (ODOMETRY) delay, ms (PX4's EKF2_EV_DELAY; mocap preset: 10)"),
+        # the estimator's noise and delays: PX4's EKF2 parameters, names, meanings, defaults
+        ParamDef("EKF2_GPS_DELAY", 110.0, 0.0, 300.0,
+                 doc="GPS measurement delay, ms (the built-in px4_gazebo GPS is 120 ms late, "
+                     "which ftc-sitl sets)"),
+        ParamDef("EKF2_GPS_P_NOISE", 0.5, 0.001, 10.0,
+                 doc="GPS position noise, m: the floor of HIL_GPS eph; vertical 1.5 times it, "
+                     "the floor of epv"),
+        ParamDef("EKF2_GPS_V_NOISE", 0.3, 0.001, 5.0, doc="GPS velocity noise, m/s (vertical 1.5 "
+                                                        "times)"),
+        ParamDef("EKF2_EV_DELAY", 0.0, 0.0, 300.0, doc="vision (ODOMETRY) delay, ms (mocap preset: 10)"),
+        ParamDef("EKF2_EV_NOISE_MD", 0, 0, 1, True,
+                 doc="vision noise: 0 ODOMETRY's covariance with EKF2_EV*_NOISE as its lower bound "
+                     "(alone where it is NaN); 1 the parameters alone"),
+        ParamDef("EKF2_EVP_NOISE", 0.1, 0.0005, 10.0, doc="vision position noise, m"),
+        ParamDef("EKF2_EVA_NOISE", 0.1, 0.0005, 1.0, doc="vision attitude noise, rad"),
+        ParamDef("EKF2_EVV_NOISE", 0.1, 0.001, 10.0, doc="vision velocity noise, m/s"),
+        ParamDef("EKF2_BARO_NOISE", 3.5, 0.01, 15.0, doc="baro height noise, m"),
+        ParamDef("EKF2_HEAD_NOISE", 0.3, 0.001, 1.0, doc="magnetometer heading noise, rad"),
         ParamDef("FTC_EKF_NOAID", 1.0, 0.2, 30.0,
                  doc="no position fused (GPS and vision lost or rejected) this long while "
                      "flying: land on dead-reckoning, s (PX4's COM_POS_FS_DELAY)"),

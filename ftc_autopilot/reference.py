@@ -126,6 +126,27 @@ def _smoothstep_speed(t: float, ramp: float) -> tuple[float, float, float]:
     return d, v, a
 
 
+@dataclass(frozen=True, slots=True)
+class Descent:
+    """Straight down from rest at pos_enu_m, the speed ramping smoothly up to speed_m_s over
+    ramp_s and then kept, with no end of its own: a landing, which the ground ends (PX4's
+    land setpoint descends at MPC_LAND_SPEED until the land detector says landed)."""
+
+    pos_enu_m: tuple[float, float, float]
+    speed_m_s: float
+    yaw_rad: float
+    ramp_s: float = 1.0
+    duration_s: float = math.inf
+
+    def setpoint(self, t_s: float) -> Setpoint:
+        t = max(t_s, 0.0)
+        d, v, a = _smoothstep_speed(t, self.ramp_s)
+        d += max(0.0, t - self.ramp_s)
+        V = self.speed_m_s
+        x, y, z = self.pos_enu_m
+        return Setpoint((x, y, z - V * d), (0.0, 0.0, -V * v), (0.0, 0.0, -V * a), self.yaw_rad)
+
+
 class SplinePath:
     """C2 path through waypoints by chord length, flown at a commanded speed.
 

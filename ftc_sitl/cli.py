@@ -40,7 +40,7 @@ def fly(sc: Scenario, controller: str, offline: bool, workdir: Path,
     from ftc_sitl.sitl import run_sitl
 
     return run_sitl(sc, controller, workdir, realtime=args.realtime, verbose=args.verbose,
-                    shapes=args.shapes, speed=args.speed)
+                    shapes=args.shapes, speed=args.speed, tell_sensors=not args.ekf_defaults)
 
 
 def _outputs(args: argparse.Namespace, sc: Scenario, tag: str) -> Path:
@@ -177,6 +177,10 @@ def main(argv: list[str] | None = None) -> int:
                             "(unset: as fast as it goes)")
         p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
                        help="SITL: what the simulator sends (default: the mission's, ideal)")
+        p.add_argument("--ekf-defaults", action="store_true",
+                       help="SITL: leave the estimator on its EKF2 defaults instead of telling "
+                            "it the preset's sensors (GPS delay and noise, vision latency): "
+                            "as on a simulator nobody described to it")
         p.add_argument("--start-on-path", action="store_true",
                        help="offline: start hovering at the helix start instead of the paper's "
                             "offset (no initial transient to pre-train the networks)")

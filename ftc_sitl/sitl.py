@@ -35,7 +35,7 @@ from ftc_core.model import mixer
 from ftc_core.faults import Event
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.vehicle import load_profile
-from sim_vehicle.sensors import MocapNoise
+from sim_vehicle.sensors import ekf2_params
 
 M = mavlink
 HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
@@ -301,13 +301,16 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
 def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = False,
              verbose: bool = False, hil_via: Callable[[int], int] | None = None,
              shapes: str = "tuned", speed: float | None = None,
-             state_source: str | None = None, params: dict[str, float] | None = None
-             ) -> FlightLog:
+             state_source: str | None = None, params: dict[str, float] | None = None,
+             tell_sensors: bool = True) -> FlightLog:
     """Fly a scenario through SITL; returns the score-ready log (log.meta['onset_s'] set).
 
     The autopilot flies on truth (ODOMETRY) with the `ideal` sensors, the paper's
     assumption 1 and its reproduction, and on its estimator with any other preset; the
-    vision latency of `mocap` is set as a lab sets EKF2_EV_DELAY to its measured one.
+    estimator is told the preset's sensors (`sensors.ekf2_params`: the GPS's delay and
+    noise, the vision latency of `mocap`, ...) as a lab sets EKF2's parameters for its own;
+    its defaults are EKF2's, for a simulator nobody described to it (tell_sensors False:
+    flown on them).
     params: set over MAVLink before the flight (FTC_* the autopilot's, SIM_* the
     simulator's), after that latency."""
     source = state_source or ("odometry" if sc.sensors == "ideal" else "ekf")
@@ -323,11 +326,11 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
-        if source == "ekf" and sc.sensors == "mocap":
-            gcs.param_set("FTC_EKF_EV_DLY", MocapNoise().latency_s * 1e3)
-        for name, value in (params or {}).items():
+        told = tell_sensors and source in ("ekf", "hil_state")
+        preset = ekf2_params(sc.sensors) if told else {}
+        for name, value in {**preset, **(params or {})}.items():
             got = gcs.param_set(name, value)
-            if got != value:
+            if not math.isclose(got, value, rel_tol=1e-6):  # (float32 on the link)
                 raise GcsError(f"{name} = {value:g} refused (it stays {got:g})")
         fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:

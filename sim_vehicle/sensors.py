@@ -65,6 +65,26 @@ class MocapNoise:
     latency_s: float = 0.010
 
 
+def ekf2_params(preset: str) -> dict[str, float]:
+    """This preset's sensors in PX4 EKF2's terms: the EKF2_* values a lab would set for them
+    (`ftc-sitl` sets them on the autopilot, whose defaults are EKF2's own). The filter's
+    sigmas are the sensors' noise with what the MAVLink fields' resolution adds: HIL_GPS's
+    1e-7 deg (1.1 cm north, 0.75 cm east at 47 deg) and cm/s on the GPS's 3 mm / 6 mm and
+    1.3 / 2.5 cm/s; the vision pose's 1 mm, 0.1 deg and 1 cm/s doubled for the latency's
+    interpolation."""
+    if preset not in PRESETS:
+        raise ValueError(f"sensors {preset!r}: one of {', '.join(PRESETS)}")
+    mc = MocapNoise()
+    out = {"EKF2_GPS_DELAY": GPS_DELAY_S * 1e3, "EKF2_GPS_P_NOISE": 0.004,
+           "EKF2_GPS_V_NOISE": 0.0135, "EKF2_BARO_NOISE": MagBaroNoise().baro_sigma_m,
+           "EKF2_HEAD_NOISE": 0.02,  # 4 mgauss of noise on a 0.215 gauss horizontal field
+           "EKF2_EVP_NOISE": 0.002, "EKF2_EVA_NOISE": math.radians(0.2),
+           "EKF2_EVV_NOISE": 0.015, "EKF2_EV_DELAY": 0.0}
+    if preset == "mocap":
+        out["EKF2_EV_DELAY"] = mc.latency_s * 1e3
+    return out
+
+
 class GaussMarkov:
     """A first-order Gauss-Markov bias, stepped exactly (as gazebo_imu_plugin's addNoise)."""
 

@@ -4,7 +4,7 @@
                                      [--controllers smc,asmc,mpso_rbf] [--out docs/estimation.md]
 
 Each flight is `ftc-sitl run <scenario> --sensors <preset>`: the autopilot on its estimator
-(the default state source; `mocap`'s 10 ms vision latency set as FTC_EKF_EV_DLY), the
+(the default state source; `mocap`'s 10 ms vision latency set as EKF2_EV_DELAY), the
 simulator's noisy sensors, lockstep. Tracking is scored from the simulator's truth as every
 other table here. The estimate's error is the ground station's LOCAL_POSITION_NED and
 ATTITUDE (what the controller flew on, 50 Hz) against the truth at the same simulated time,

@@ -33,7 +33,7 @@ def run(seed: int, seconds: float = 20.0, preset: str = "px4_gazebo") -> np.ndar
     from ftc_core import frames as fr
     from ftc_core.defaults import HOME_GEO
     from ftc_core.vehicle import load_profile
-    from sim_vehicle.sensors import Sensors
+    from sim_vehicle.sensors import Sensors, ekf2_params
     from sim_vehicle.simulator import InitialState, Simulator
 
     p = load_profile("quad_tw5")
@@ -41,7 +41,7 @@ def run(seed: int, seconds: float = 20.0, preset: str = "px4_gazebo") -> np.ndar
     sim = Simulator(p, np.random.default_rng(seed), InitialState((0.0, 0.0, 0.0), 0.0, False))
     sensors = Sensors(preset, np.random.default_rng([seed, 8]), 250.0)
     est = HilEstimator()
-    params = dict(core.params.values)
+    params = {**core.params.values, **ekf2_params(preset)}  # as ftc-sitl tells it
     truth: dict[int, np.ndarray] = {}
     rows = []
     handlers = {"HIL_SENSOR": lambda m: est.on_sensor(m, params), "HIL_GPS": est.on_gps,

@@ -5,7 +5,7 @@ truth) and after (on the estimator, told the latency).
 
 The `mocap` preset through SITL, its ODOMETRY delayed by d ms (SIM_EV_DLY). `odometry`: the
 controller flies on the delayed pose as if it were the present (the paper's assumption 1
-broken by a lab's latency); `ekf`: the autopilot's estimator with FTC_EKF_EV_DLY = d, which
+broken by a lab's latency); `ekf`: the autopilot's estimator with EKF2_EV_DELAY = d, which
 fuses the pose at its time and predicts to the present on the IMU. A delay is tolerated when
 the flight does not crash and RMSE[5 s-end] <= 2 cm (nominal) or the error after the onset
 is back within 5 cm (motor_degraded). For each row the delays are tried in increasing order
@@ -31,7 +31,7 @@ def tolerated(scenario: str, controller: str, source: str, delay_ms: float) -> t
     sc = replace(load_scenario(scenario), sensors="mocap")
     params = {"SIM_EV_DLY": delay_ms}
     if source == "ekf":
-        params["FTC_EKF_EV_DLY"] = delay_ms
+        params["EKF2_EV_DELAY"] = delay_ms
     with tempfile.TemporaryDirectory() as d:
         try:
             log = run_sitl(sc, controller, Path(d), state_source=source, params=params)
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.scenarios} --controllers {args.controllers} --out {args.out}` "
             f"({time.monotonic() - t0:.0f} s wall). Do not edit by hand.\n\n"
             "`odometry`: the delayed pose flown as truth (before); `ekf`: the estimator told "
-            "the delay (FTC_EKF_EV_DLY), fusing it at its time and predicting to the present "
+            "the delay (EKF2_EV_DELAY), fusing it at its time and predicting to the present "
             "(after). Tolerated: no crash and RMSE[5 s-end] <= 2 cm (nominal), back within "
             "5 cm after the onset (motor_degraded).\n\n" + text + "\n")
     print(text)

@@ -59,19 +59,48 @@ GROUPS = {"GPS": ("gps_pos",), "mag": ("mag",), "baro": ("baro",), "vision": ("e
 
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
-    gps_delay_s: float = 0.12  # the built-in simulator's GPS (PX4's EKF2_GPS_DELAY: 0.11)
-    ev_delay_s: float = 0.0  # vision latency (EKF2_EV_DELAY)
-    # the built-in px4_gazebo GPS with HIL_GPS's quantisation (1e-7 deg: 1.1 cm north, 0.75
-    # cm east at 47 deg; 1 cm/s): 3-4 mm / 6 mm and 1.3 / 2.5 cm/s
-    gps_pos_sigma: tuple[float, float] = (0.004, 0.006)  # m, horizontal / vertical
-    gps_vel_sigma: tuple[float, float] = (0.0135, 0.0255)  # m/s
-    ev_pos_sigma: float = 0.002  # m
-    ev_att_sigma: float = math.radians(0.2)
-    ev_vel_sigma: float = 0.015  # m/s
-    baro_sigma: float = 0.09  # m (1 Pa)
-    mag_sigma: float = 0.02  # rad of heading (4 mgauss of noise on a 0.215 gauss horizontal field)
-    gate: float = 5.0  # sigmas (EKF2's default innovation gates)
+    """The noise (1 sigma) and delays the filter assumes. The defaults are PX4 EKF2's, wide
+    enough for a simulator or a vehicle nobody tuned the filter for (a GPS on time or 110
+    ms late, a vision pose whose noise it does not state); the FTC_EKF_* parameters set
+    them (hil_input.config_from_params), as a lab tunes EKF2 for its sensors, and `ftc-sitl`
+    sets the built-in presets' own values."""
+
+    gps_delay_s: float = 0.11  # EKF2_GPS_DELAY
+    ev_delay_s: float = 0.0  # EKF2_EV_DELAY
+    # GPS position and velocity: the receiver's own accuracy (HIL_GPS eph/epv) where it
+    # says one, never below these; vertical 1.5 times horizontal, as EKF2 takes them
+    gps_pos_noise: float = 0.5  # m, EKF2_GPS_P_NOISE
+    gps_vel_noise: float = 0.3  # m/s, EKF2_GPS_V_NOISE
+    # vision: the ODOMETRY covariance where it carries one, never below these
+    # (EKF2_EV_NOISE_MD 0); or these alone (1)
+    ev_noise_md: int = 0
+    ev_pos_noise: float = 0.1  # m, EKF2_EVP_NOISE
+    ev_att_noise: float = 0.1  # rad, EKF2_EVA_NOISE
+    ev_vel_noise: float = 0.1  # m/s, EKF2_EVV_NOISE
+    baro_noise: float = 3.5  # m, EKF2_BARO_NOISE
+    head_noise: float = 0.3  # rad of heading from the magnetometer, EKF2_HEAD_NOISE
+    gate: float = 5.0  # sigmas (EKF2's GPS, vision position and baro gates)
     earth_field_enu: tuple[float, float, float] = (0.00771, 0.21523, -0.42741)  # gauss
+
+    def gps_sigmas(self, hacc_m: float, vacc_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity sigmas (ENU) of a fix with these stated accuracies (NaN:
+        not stated): EKF2's max(stated, parameter), vertical 1.5 times horizontal."""
+        h = max(self.gps_pos_noise, hacc_m) if hacc_m == hacc_m else self.gps_pos_noise
+        v = 1.5 * self.gps_pos_noise
+        v = max(v, vacc_m) if vacc_m == vacc_m else v
+        sv = self.gps_vel_noise
+        return np.array([h, h, v]), np.array([sv, sv, 1.5 * sv])
+
+    def ev_sigmas(self, pos_var: float, att_var: float, vel_var: float
+                  ) -> tuple[float, float, float]:
+        """Vision position, attitude and velocity sigmas for the stated variances (NaN:
+        not stated), as EKF2_EV_NOISE_MD says."""
+        out = []
+        for var, floor in ((pos_var, self.ev_pos_noise), (att_var, self.ev_att_noise),
+                           (vel_var, self.ev_vel_noise)):
+            use = self.ev_noise_md == 0 and var == var and var >= 0.0
+            out.append(max(floor, math.sqrt(var)) if use else floor)
+        return out[0], out[1], out[2]
 
 
 @dataclass(slots=True)
@@ -204,8 +233,10 @@ class Estimator:
         self.meas.append(_Measurement(t_valid, kind, data, self._order))
 
     def on_gps(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float,
-               vel_enu: tuple[float, float, float]) -> tuple[float, float, float] | None:
-        """A 3D fix (stamped t_s on arrival). Returns the local origin when this fix set it."""
+               vel_enu: tuple[float, float, float], hacc_m: float = math.nan,
+               vacc_m: float = math.nan) -> tuple[float, float, float] | None:
+        """A 3D fix (stamped t_s on arrival) with the receiver's stated accuracies (NaN:
+        unknown). Returns the local origin when this fix set it."""
         self.arrived["GPS"] = t_s
         set_origin = None
         if self.origin is None:
@@ -216,7 +247,8 @@ class Estimator:
                                              (lat_deg, lon_deg, alt_m))
             set_origin = self.origin
         pos = fr.geodetic_to_enu(lat_deg, lon_deg, alt_m, self.origin)
-        self._queue(t_s - self.cfg.gps_delay_s, "gps", (np.array(pos), np.array(vel_enu)))
+        self._queue(t_s - self.cfg.gps_delay_s, "gps",
+                    (np.array(pos), np.array(vel_enu), *self.cfg.gps_sigmas(hacc_m, vacc_m)))
         return set_origin
 
     def on_baro(self, t_s: float, alt_m: float) -> None:
@@ -235,12 +267,16 @@ class Estimator:
         self._queue(t_s, "mag", (mag_flu,))
 
     def on_vision(self, t_s: float, pos_enu: np.ndarray, q_enu: np.ndarray,
-                  vel_enu: np.ndarray | None) -> None:
+                  vel_enu: np.ndarray | None,
+                  variances: tuple[float, float, float] = (math.nan,) * 3) -> None:
+        """A vision pose (and velocity) with its stated position, attitude and velocity
+        variances (NaN: not stated)."""
         self.arrived["vision"] = t_s
         if not self.aligned:
             self._align.ev_q, self._align.ev_p = q_enu, pos_enu
             return
-        self._queue(t_s - self.cfg.ev_delay_s, "ev", (pos_enu, q_enu, vel_enu))
+        self._queue(t_s - self.cfg.ev_delay_s, "ev",
+                    (pos_enu, q_enu, vel_enu, self.cfg.ev_sigmas(*variances)))
 
     def on_imu(self, t_s: float, gyro_flu: np.ndarray, acc_flu: np.ndarray) -> None:
         """One IMU sample: the output predictor steps, the filter catches up to the horizon."""
@@ -324,25 +360,23 @@ class Estimator:
     def _fuse(self, m: _Measurement, t_h: float) -> None:
         c, e, src = self.cfg, self.ekf, self.src
         if m.kind == "gps":
-            pos, vel = m.data
-            sp, sv = c.gps_pos_sigma, c.gps_vel_sigma
-            sig = np.array([sp[0], sp[0], sp[1]])
-            fp, fv = e.update_many([e.position_part(pos, sig),
-                                    e.velocity_part(vel, np.array([sv[0], sv[0], sv[1]]))], c.gate)
+            pos, vel, sig, sig_v = m.data
+            fp, fv = e.update_many([e.position_part(pos, sig), e.velocity_part(vel, sig_v)],
+                                   c.gate)
             src["gps_pos"].take(fp, t_h)
             src["gps_vel"].take(fv, t_h)
             self._unlock("gps_pos", pos, sig, vel, t_h)
         elif m.kind == "baro":
-            src["baro"].take(e.fuse_height(m.data[0], c.baro_sigma, c.gate), t_h)
+            src["baro"].take(e.fuse_height(m.data[0], c.baro_noise, c.gate), t_h)
         elif m.kind == "mag":
-            src["mag"].take(e.fuse_heading(m.data[0], np.array(c.earth_field_enu), c.mag_sigma,
+            src["mag"].take(e.fuse_heading(m.data[0], np.array(c.earth_field_enu), c.head_noise,
                                            c.gate), t_h)
         elif m.kind == "ev":
-            pos, q, vel = m.data
-            sig = np.full(3, c.ev_pos_sigma)
-            parts = [e.position_part(pos, sig), e.attitude_part(q, c.ev_att_sigma)]
+            pos, q, vel, (s_pos, s_att, s_vel) = m.data
+            sig = np.full(3, s_pos)
+            parts = [e.position_part(pos, sig), e.attitude_part(q, s_att)]
             if vel is not None:
-                parts.append(e.velocity_part(vel, np.full(3, c.ev_vel_sigma)))
+                parts.append(e.velocity_part(vel, np.full(3, s_vel)))
             fused = e.update_many(parts, c.gate)
             for name, f in zip(("ev_pos", "ev_att", "ev_vel"), fused):
                 src[name].take(f, t_h)

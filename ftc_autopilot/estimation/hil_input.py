@@ -37,6 +37,36 @@ def _finite(*v: float) -> bool:
     return all(math.isfinite(a) for a in v)
 
 
+UNKNOWN_ACC = 65535  # HIL_GPS eph/epv: not stated
+# HIL_STATE_QUATERNION states no covariance: the noise its quantisation carries (1e-7 deg,
+# cm/s), with margin, as vision variances (position, attitude, velocity)
+HIL_STATE_VAR = (0.002 ** 2, math.radians(0.2) ** 2, 0.015 ** 2)
+PARAM_FIELDS = {"EKF2_GPS_DELAY": ("gps_delay_s", 1e-3), "EKF2_EV_DELAY": ("ev_delay_s", 1e-3),
+                "EKF2_GPS_P_NOISE": ("gps_pos_noise", 1.0),
+                "EKF2_GPS_V_NOISE": ("gps_vel_noise", 1.0),
+                "EKF2_EV_NOISE_MD": ("ev_noise_md", None),
+                "EKF2_EVP_NOISE": ("ev_pos_noise", 1.0), "EKF2_EVA_NOISE": ("ev_att_noise", 1.0),
+                "EKF2_EVV_NOISE": ("ev_vel_noise", 1.0),
+                "EKF2_BARO_NOISE": ("baro_noise", 1.0),
+                "EKF2_HEAD_NOISE": ("head_noise", 1.0)}
+
+
+def config_from_params(params: dict[str, float], base: EstimatorConfig = EstimatorConfig()
+                       ) -> EstimatorConfig:
+    """The estimator configuration the FTC_EKF_* parameters say (PX4's EKF2_* meanings)."""
+    kw: dict[str, float | int] = {}
+    for name, (field, scale) in PARAM_FIELDS.items():
+        if name in params:
+            kw[field] = int(params[name]) if scale is None else params[name] * scale
+    return replace(base, **kw)  # type: ignore[arg-type]
+
+
+def _var(cov: list[float], idx: tuple[int, ...]) -> float:
+    """The largest of the variances at idx of a MAVLink covariance (NaN: not stated)."""
+    vals = [float(cov[i]) for i in idx]
+    return max(vals) if all(math.isfinite(v) for v in vals) else math.nan
+
+
 class HilEstimator:
     """The estimator fed from HIL messages; `t_s` is the latest IMU time."""
 
@@ -44,6 +74,7 @@ class HilEstimator:
         self.est = Estimator(cfg)
         self.t_s: float | None = None
         self.bad = 0  # messages with non-finite fields, dropped
+        self._params_key: tuple[float, ...] = ()
 
     def reset(self) -> None:
         """A new simulator: align anew."""
@@ -52,10 +83,10 @@ class HilEstimator:
 
     def configure(self, params: dict[str, float]) -> None:
         """The FTC_EKF_* parameters in force."""
-        cfg = self.est.cfg
-        gps, ev = params["FTC_EKF_GPS_DLY"] * 1e-3, params["FTC_EKF_EV_DLY"] * 1e-3
-        if (gps, ev) != (cfg.gps_delay_s, cfg.ev_delay_s):
-            self.est.cfg = replace(cfg, gps_delay_s=gps, ev_delay_s=ev)
+        key = tuple(params.get(name, math.nan) for name in PARAM_FIELDS)
+        if key != self._params_key:
+            self._params_key = key
+            self.est.cfg = config_from_params(params, self.est.cfg)
 
     # -- in -------------------------------------------------------------------------------------
     def on_sensor(self, m: mavlink.MAVLink_message, params: dict[str, float]) -> bool:
@@ -85,7 +116,8 @@ class HilEstimator:
             return None
         t = m.time_usec * 1e-6
         vel = (m.ve * 0.01, m.vn * 0.01, -m.vd * 0.01)
-        return self.est.on_gps(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, vel)
+        hacc, vacc = (math.nan if a == UNKNOWN_ACC else a * 0.01 for a in (m.eph, m.epv))
+        return self.est.on_gps(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, vel, hacc, vacc)
 
     def on_odometry(self, m: mavlink.MAVLink_message) -> None:
         """Vision ODOMETRY (LOCAL_NED pose; twist in BODY_FRD or LOCAL_NED)."""
@@ -102,7 +134,9 @@ class HilEstimator:
             if m.child_frame_id == M.MAV_FRAME_BODY_FRD:
                 v = fr.body_to_world_ned(q, v)
             vel = np.array(fr.ned_to_enu(v))
-        self.est.on_vision(t, pos, q_enu, vel)
+        var = (_var(m.pose_covariance, (0, 6, 11)), _var(m.pose_covariance, (15, 18, 20)),
+               _var(m.velocity_covariance, (0, 6, 11)))
+        self.est.on_vision(t, pos, q_enu, vel, var)
 
     def on_hil_state(self, m: mavlink.MAVLink_message, home: tuple[float, float, float]) -> None:
         """HIL_STATE_QUATERNION as a pose: its truth quantised (degE7, mm, cm/s), fused
@@ -113,7 +147,8 @@ class HilEstimator:
             self.bad += 1
             return
         q = quat_of_euler(x.phi_rad, x.theta_rad, x.psi_rad)
-        self.est.on_vision(m.time_usec * 1e-6, np.array(x.pos_enu_m), q, np.array(x.vel_enu_m_s))
+        self.est.on_vision(m.time_usec * 1e-6, np.array(x.pos_enu_m), q, np.array(x.vel_enu_m_s),
+                           HIL_STATE_VAR)
 
     # -- out ------------------------------------------------------------------------------------
     def unhealthy_mask(self) -> int:

@@ -177,6 +177,9 @@ class TelemetryService:
             for key, val in self.estimator.innovations().items():
                 out.append(M.MAVLink_named_value_float_message(self.time_boot_ms,
                                                                key.encode(), val))
+        core = self.core  # the land detector's state (LandState: 3 landed, on the ground)
+        out.append(M.MAVLink_named_value_float_message(
+            self.time_boot_ms, b"land_det", float(core.land.state if core.nav.flying else 3)))
         for cname, ch in self.core.ctl.ch.items():
             tag = TAGS[cname]
             eff = ch.g_hat / ch.g_nom if ch.g_nom else 1.0

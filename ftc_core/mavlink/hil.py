@@ -17,6 +17,9 @@ MAG_BITS = 0b111 << 6
 BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)  # abs pressure, pressure alt, temperature
 EARTH_FIELD_NED_GAUSS = (0.21523, 0.00771, 0.42741)  # Zurich, the PX4 default home
 NAN21 = [float("nan")] * 21
+# HIL_GPS eph/epv, cm (PX4's simulator reads them as the fix's accuracy, m * 100): the
+# built-in GPS's 3 mm / 6 mm of noise: below the field's 1 cm resolution
+GPS_EPH_CM, GPS_EPV_CM = 0, 0
 
 
 def isa_pressure_hpa(alt_amsl_m: float) -> float:
@@ -77,7 +80,7 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
         ground = math.hypot(vel_ned[0], vel_ned[1])
         cog = (math.degrees(math.atan2(vel_ned[1], vel_ned[0])) % 360.0) if ground > 0.05 else 0.0
         out.append(mavlink.MAVLink_hil_gps_message(
-            t_us, 3, _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000), 50, 80,
+            t_us, 3, _i32(lat * 1e7), _i32(lon * 1e7), _i32(alt * 1000), GPS_EPH_CM, GPS_EPV_CM,
             0 if ground != ground else min(65534, round(ground * 100)),
             *(_i16(v * 100) for v in vel_ned),
             min(35999, round(cog * 100)), 14, 0, 0))

@@ -9,11 +9,14 @@ import numpy as np
 
 from ftc_autopilot.estimation.ekf import euler_of, quat_of_euler, rot
 from ftc_autopilot.estimation.estimator import Estimator, EstimatorConfig, OutputBuffer
+from ftc_autopilot.estimation.hil_input import config_from_params
 from ftc_core import frames as fr
+from sim_vehicle.sensors import ekf2_params
 
 DT = 0.004
 G = 9.80665
 EARTH = np.array(EstimatorConfig().earth_field_enu)
+CFG = config_from_params(ekf2_params("px4_gazebo"))  # told the built-in GPS: 120 ms late
 HOME = (47.397742, 8.545594, 488.0)
 
 
@@ -43,7 +46,7 @@ def test_static_alignment_finds_the_tilt_the_heading_and_the_gyro_bias():
     """At rest, tilted (roll 5 deg, pitch -3 deg, heading 40 deg), with a gyro bias: the
     alignment takes roll and pitch from the accelerometer and the heading from the mag; the
     estimate is ready to arm, within 0.05 deg of the truth, and the bias within 1e-4 rad/s."""
-    est = Estimator()
+    est = Estimator(CFG)
     euler = (math.radians(5.0), math.radians(-3.0), math.radians(40.0))
     bias = np.array([0.006, -0.004, 0.009])
     assert est.not_ready(0.0).startswith("retry")
@@ -63,7 +66,7 @@ def test_constant_velocity_seen_by_a_gps_120_ms_late_is_estimated_at_the_present
     reports where the vehicle was 120 ms ago. The estimate is where the vehicle is now
     (within 5 mm: without the delayed horizon it would be 12 cm behind), and its velocity
     within 1 cm/s (the fixes carry 1 cm/s of noise)."""
-    est = Estimator()
+    est = Estimator(CFG)
     t0 = fly_static(est, (0.0, 0.0, 0.0), 2.0)
     vel = np.array([1.0, -0.5, 0.2])
 
@@ -99,7 +102,7 @@ def test_a_wrong_heading_is_put_right_by_the_magnetometer():
     """The filter starts 20 deg off in heading with a large heading uncertainty; a mag
     reading the true heading (55 deg) brings it within 0.2 deg in 3 s; the tilt is
     untouched."""
-    est = Estimator()
+    est = Estimator(CFG)
     truth = (0.0, 0.0, math.radians(55.0))
     t = fly_static(est, truth, 0.6)
     e = est.ekf
