@@ -18,6 +18,7 @@ from ftc_autopilot.reference import Descent, Hold, Quintic, Setpoint, SplinePath
 from ftc_core.mavlink.codec import mavlink
 
 M = mavlink
+LAND_SLOW_M = 1.5  # a landing descends at the land speed from this high above home
 ALT_ACC_M = 0.8  # PX4's NAV_MC_ALT_RAD: vertical acceptance of a waypoint
 
 
@@ -99,8 +100,17 @@ class Navigator:
             above = (target_xy[0], target_xy[1], p[2])
             pieces.append(Piece(Quintic.rest_to_rest(p, above, yaw, self.cfg["xy_spd"])))
             p = above
-        # down at the land speed until the land detector says landed, wherever the ground is
-        pieces.append(Piece(Descent(p, self.cfg["lnd_spd"], yaw), kind="land"))  # type: ignore[arg-type]
+        # down at the land speed until the land detector says landed, wherever the ground is;
+        # from higher than LAND_SLOW_M above home, twice as fast on average down to there
+        v = self.cfg["lnd_spd"]
+        slow = (p[0], p[1], self.home[2] + LAND_SLOW_M)
+        if p[2] > slow[2] + 0.1:
+            dur = max(1.0, (p[2] - slow[2]) / (2.0 * v))
+            pieces.append(Piece(Quintic(p, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), slow, dur, yaw,  # type: ignore[arg-type]
+                                        v1=(0.0, 0.0, -v))))
+            pieces.append(Piece(Descent(slow, v, yaw, ramp_s=0.0), kind="land"))
+        else:
+            pieces.append(Piece(Descent(p, v, yaw), kind="land"))  # type: ignore[arg-type]
         return pieces
 
     # -- mode changes ----------------------------------------------------------------------

@@ -128,8 +128,8 @@ def _smoothstep_speed(t: float, ramp: float) -> tuple[float, float, float]:
 
 @dataclass(frozen=True, slots=True)
 class Descent:
-    """Straight down from rest at pos_enu_m, the speed ramping smoothly up to speed_m_s over
-    ramp_s and then kept, with no end of its own: a landing, which the ground ends (PX4's
+    """Straight down from pos_enu_m, the speed ramping smoothly up from rest to speed_m_s
+    over ramp_s (0: at that speed from the start) and then kept, with no end of its own: a landing, which the ground ends (PX4's
     land setpoint descends at MPC_LAND_SPEED until the land detector says landed)."""
 
     pos_enu_m: tuple[float, float, float]
@@ -140,7 +140,7 @@ class Descent:
 
     def setpoint(self, t_s: float) -> Setpoint:
         t = max(t_s, 0.0)
-        d, v, a = _smoothstep_speed(t, self.ramp_s)
+        d, v, a = _smoothstep_speed(t, self.ramp_s) if self.ramp_s > 0.0 else (0.0, 1.0, 0.0)
         d += max(0.0, t - self.ramp_s)
         V = self.speed_m_s
         x, y, z = self.pos_enu_m

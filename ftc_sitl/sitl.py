@@ -179,6 +179,19 @@ class Processes:
             self._own_affinity = None
 
 
+def set_params(gcs: Gcs, params: dict[str, float]) -> None:
+    """Parameters set over MAVLink, each confirmed (float32 on the link), or GcsError."""
+    for name, value in params.items():
+        got = gcs.param_set(name, value)
+        if not math.isclose(got, value, rel_tol=1e-6):
+            raise GcsError(f"{name} = {value:g} refused (it stays {got:g})")
+
+
+def tell_estimator(gcs: Gcs, preset: str) -> None:
+    """The autopilot's estimator told the preset's sensors (EKF2_* as a lab sets them)."""
+    set_params(gcs, ekf2_params(preset))
+
+
 def apply_event(gcs: Gcs, ev: Event, vehicle: str) -> None:
     """One mission event as a ground station commands it: faults.Event.commands, the same
     translation ftc-gcs uses, so SITL meets the plant the offline flight meets."""
@@ -326,12 +339,9 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
-        told = tell_sensors and source in ("ekf", "hil_state")
-        preset = ekf2_params(sc.sensors) if told else {}
-        for name, value in {**preset, **(params or {})}.items():
-            got = gcs.param_set(name, value)
-            if not math.isclose(got, value, rel_tol=1e-6):  # (float32 on the link)
-                raise GcsError(f"{name} = {value:g} refused (it stays {got:g})")
+        if tell_sensors and source in ("ekf", "hil_state"):
+            tell_estimator(gcs, sc.sensors)
+        set_params(gcs, params or {})
         fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:
         procs.stop()

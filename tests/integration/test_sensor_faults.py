@@ -13,7 +13,7 @@ import numpy as np
 from pymavlink import mavutil
 
 from ftc_sitl.gcs import Gcs
-from ftc_sitl.sitl import Processes
+from ftc_sitl.sitl import Processes, tell_estimator
 
 M = mavutil.mavlink
 GPS, MAG, BARO, GYRO, ACCEL = 4, 2, 3, 0, 1
@@ -29,6 +29,7 @@ def start(tmp_path) -> tuple[Processes, Gcs]:  # noqa: ANN001
     procs = Processes(tmp_path, "quad_tw5", "mpso_rbf", extra_sim_args=["--sensors", "px4_gazebo"])
     procs.start(gcs.local_port)
     gcs.wait_heartbeat(30)
+    tell_estimator(gcs, "px4_gazebo")
     gcs.arm(retry_s=20.0)
     gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
     gcs.wait_sim_time(gcs.t_sim + 6.0)
