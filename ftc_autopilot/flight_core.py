@@ -404,9 +404,14 @@ class FlightCore:
         return OK
 
     def landed_state(self) -> int:
+        """EXTENDED_SYS_STATE's: on the ground once the land detector said landed (or before
+        a take-off); landing while a land descent is flown, in any mode (a mission's NAV_LAND,
+        RTL, LAND)."""
         if not self.nav.flying:
             return M.MAV_LANDED_STATE_ON_GROUND
-        return {Mode.TAKEOFF: M.MAV_LANDED_STATE_TAKEOFF,
-                Mode.LAND: M.MAV_LANDED_STATE_LANDING}.get(self.nav.mode,
-                                                            M.MAV_LANDED_STATE_IN_AIR)
+        if self.nav.mode == Mode.TAKEOFF:
+            return M.MAV_LANDED_STATE_TAKEOFF
+        if self.nav.mode == Mode.LAND or self.nav.landing:
+            return M.MAV_LANDED_STATE_LANDING
+        return M.MAV_LANDED_STATE_IN_AIR
 

@@ -322,6 +322,11 @@ class Navigator:
                 return
             self.events.append(Event("reached", piece.marks.pop(0).seq))
 
+    @property
+    def landing(self) -> bool:
+        """A land descent is being flown (the land detector ends it)."""
+        return bool(self.pieces) and self.pieces[0].kind == "land"
+
     def touchdown(self) -> None:
         """The land detector says landed: the flight is over (what was left of the mission
         is reported reached, as PX4's mission ends on the ground)."""

@@ -125,7 +125,10 @@ def main(argv: list[str] | None = None) -> int:
             "`px4_gazebo` only HIL_SENSOR (PX4 Gazebo IMU noise and biases, mag, baro) and "
             "HIL_GPS at 10 Hz, 120 ms late (SPEC 8). Tracking is scored from the simulator's "
             "truth; the estimate's error is what the ground station was told "
-            "(LOCAL_POSITION_NED, ATTITUDE) against the truth, armed part of the flight.\n\n"
+            "(LOCAL_POSITION_NED, ATTITUDE) against the truth, armed part of the flight "
+            "(landed and disarmed by the land detector 1.5-2.5 s after touchdown). The "
+            "estimator is told each preset's sensors (`sim_vehicle.sensors.ekf2_params`), "
+            "as `ftc-sitl` does; its own defaults are EKF2's.\n\n"
             + text + "\n")
     print(text)
     return 0

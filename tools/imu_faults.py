@@ -23,7 +23,7 @@ def fly(unit: int, ftype: int) -> str:
     from pymavlink import mavutil
 
     from ftc_sitl.gcs import Gcs
-    from ftc_sitl.sitl import Processes
+    from ftc_sitl.sitl import Processes, tell_estimator
 
     M = mavutil.mavlink
     d = Path(tempfile.mkdtemp())
@@ -32,6 +32,7 @@ def fly(unit: int, ftype: int) -> str:
     procs.start(gcs.local_port)
     try:
         gcs.wait_heartbeat(30)
+        tell_estimator(gcs, "px4_gazebo")
         gcs.arm(retry_s=20.0)
         gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
         gcs.wait_sim_time(gcs.t_sim + 6.0)

@@ -54,6 +54,28 @@ def test_helix_with_motor_fault_is_flown_landed_and_disarmed(degraded_flight):
     assert armed[-1] == 0.0 and abs(x[-1, 4]) < 0.05  # on the ground, disarmed
 
 
+def test_soft_contact_landing_goes_through_the_land_detectors_states(degraded_flight):
+    """sim-vehicle's ground contact (soft: no levelling, no impulse): the land detector's
+    states as streamed (NAMED_VALUE_FLOAT land_det) go in air, ground contact, maybe landed,
+    landed after the helix, each at least its hysteresis after the one before, and
+    EXTENDED_SYS_STATE says landing, then on the ground."""
+    sc, log, work = degraded_flight
+    mlog = mavutil.mavlink_connection(str(work / "flight.tlog"))
+    det: list[tuple[float, int]] = []
+    landed: list[int] = []
+    while (m := mlog.recv_match(type=["NAMED_VALUE_FLOAT", "EXTENDED_SYS_STATE"])) is not None:
+        if m.get_type() == "EXTENDED_SYS_STATE":
+            if not landed or landed[-1] != m.landed_state:
+                landed.append(m.landed_state)
+        elif m.name == "land_det" and (not det or det[-1][1] != int(m.value)):
+            det.append((m.time_boot_ms * 1e-3, int(m.value)))
+    mlog.close()
+    assert [s for _, s in det][-4:] == [0, 1, 2, 3], det
+    times = [t for t, _ in det][-3:]
+    assert all(b - a >= 0.3 for a, b in zip(times, times[1:])), det
+    assert landed[-2:] == [M.MAV_LANDED_STATE_LANDING, M.MAV_LANDED_STATE_ON_GROUND], landed
+
+
 def test_sitl_tracks_within_twice_the_offline_figure(degraded_flight):
     sc, log, _ = degraded_flight
     sitl = score(log, float(log.meta["onset_s"]))

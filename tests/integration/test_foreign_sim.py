@@ -15,7 +15,7 @@ from tests.foreign_flight import ForeignFlight, fly
 
 pytestmark = pytest.mark.slow
 HELIX_S = 12.0  # the nominal helix, shortened: the landing is what most of this is about
-ON_GROUND = 1  # MAV_LANDED_STATE_ON_GROUND
+ON_GROUND, LANDING = 1, 4  # MAV_LANDED_STATE_*
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,9 @@ def check_landing(f: ForeignFlight) -> None:
     states = [s for _, s in f.land_det]  # landed (3) before arming, in air from arming on
     assert states[-4:] == [0, 1, 2, 3], f.land_det  # in air, contact, maybe, landed
     assert [t for t, _ in f.land_det][-3] > f.t0 + f.duration_s  # contact after the helix
-    assert [s for t, s in f.landed_states if t > off + 1.5][-1:] == [ON_GROUND]
+    said = [s for i, (_, s) in enumerate(f.landed_states)
+            if i == 0 or s != f.landed_states[i - 1][1]]
+    assert said[-2:] == [LANDING, ON_GROUND], said
     assert f.moved_after(td) < 0.005  # still, until the next arming
     assert not f.truth["armed"][f.truth["t"] > off + 0.1].any()
 
