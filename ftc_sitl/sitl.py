@@ -325,7 +325,7 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
     its defaults are EKF2's, for a simulator nobody described to it (tell_sensors False:
     flown on them).
     params: set over MAVLink before the flight (FTC_* the autopilot's, SIM_* the
-    simulator's), after that latency."""
+    simulator's), after the preset's."""
     source = state_source or ("odometry" if sc.sensors == "ideal" else "ekf")
     workdir.mkdir(parents=True, exist_ok=True)
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))

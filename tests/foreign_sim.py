@@ -193,8 +193,8 @@ class Sensors:
         if self.kind == "truth":
             cov = [float("nan")] * 21
             pose_cov = [0.0] * 21
-            for i, k in enumerate((0, 6, 11, 15, 18, 20)):
-                pose_cov[k] = 1e-6 if i < 3 else 1e-6  # 1 mm, 1 mrad
+            for k in (0, 6, 11, 15, 18, 20):
+                pose_cov[k] = 1e-6  # 1 mm, 1 mrad
             out.append(mavlink.MAVLink_hil_state_quaternion_message(
                 t_us, list(b.q), *b.w, round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
                 *(round(c * 100) for c in b.v), 0, 0,

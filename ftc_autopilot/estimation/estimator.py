@@ -61,7 +61,7 @@ GROUPS = {"GPS": ("gps_pos",), "mag": ("mag",), "baro": ("baro",), "vision": ("e
 class EstimatorConfig:
     """The noise (1 sigma) and delays the filter assumes. The defaults are PX4 EKF2's, wide
     enough for a simulator or a vehicle nobody tuned the filter for (a GPS on time or 110
-    ms late, a vision pose whose noise it does not state); the FTC_EKF_* parameters set
+    ms late, a vision pose whose noise it does not state); the EKF2_* parameters set
     them (hil_input.config_from_params), as a lab tunes EKF2 for its sensors, and `ftc-sitl`
     sets the built-in presets' own values."""
 

@@ -3,7 +3,7 @@
 HIL_SENSOR (IMU every tick, mag and baro when their `fields_updated` bits say so), HIL_GPS
 and vision ODOMETRY in MAVLink's frames (NED world, FRD body) are turned into the estimator's
 (ENU, FLU); ESTIMATOR_STATUS is built from its covariance and innovation test ratios as PX4
-fills it. The FTC_EKF_* parameters configure it.
+fills it. The EKF2_* parameters configure it.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ PARAM_FIELDS = {"EKF2_GPS_DELAY": ("gps_delay_s", 1e-3), "EKF2_EV_DELAY": ("ev_d
 
 def config_from_params(params: dict[str, float], base: EstimatorConfig = EstimatorConfig()
                        ) -> EstimatorConfig:
-    """The estimator configuration the FTC_EKF_* parameters say (PX4's EKF2_* meanings)."""
+    """The estimator configuration the EKF2_* parameters say (PX4's names and meanings)."""
     kw: dict[str, float | int] = {}
     for name, (field, scale) in PARAM_FIELDS.items():
         if name in params:
@@ -82,7 +82,7 @@ class HilEstimator:
         self.t_s = None
 
     def configure(self, params: dict[str, float]) -> None:
-        """The FTC_EKF_* parameters in force."""
+        """The EKF2_* parameters in force."""
         key = tuple(params.get(name, math.nan) for name in PARAM_FIELDS)
         if key != self._params_key:
             self._params_key = key
