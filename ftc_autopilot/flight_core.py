@@ -102,7 +102,9 @@ class FlightCore:
 
     def build_controller(self) -> CascadeController:
         """A fresh controller (adaptive states zeroed) from cfg or the parameters."""
-        self.ctl = CascadeController(self.p, self.cfg or self._config())
+        lead = float(self.params.values["FTC_YAW_LEAD"])
+        self.ctl = CascadeController(self.p, self.cfg or self._config(),
+                                     None if lead < 0.0 else lead)
         return self.ctl
 
     def nav_cfg(self) -> dict[str, float]:

@@ -123,17 +123,30 @@ def derivatives(
 
 # packed vehicle parameters (pack_params): index names
 (P_B, P_LB, P_DM, P_IXX, P_IYY, P_IZZ, P_IR, P_KX, P_KY, P_KZ, P_KPHI, P_KTH, P_KPSI, P_G,
- P_TAU, P_WMAX, P_ARM, P_MASS) = range(18)
+ P_TAU, P_WMAX, P_ARM, P_MASS,
+ # the rigid body's (ftc_core.rigid): linear rotational damping, aero terms, and the factors
+ # that turn the gust's accelerations into a wind (horizontal, vertical) when aero is on
+ P_DP, P_DQ, P_DR, P_KD, P_KZI, P_CDX, P_CDY, P_CDZ, P_AERO, P_WINDH, P_WINDV) = range(29)
 # packed true conditions (pack_conditions): mass, rotor_eff[4], ch_eff[4], ch_bias[4], stuck[4]
 C_M, C_E, C_R, C_F, C_STUCK = 0, 1, 5, 9, 13
 N_COND = 17
 
 
 def pack_params(p: VehicleParams) -> np.ndarray:
-    """VehicleParams as the float array the compiled functions take, shape (18,) (the
-    profile's mass is the controller's nominal one; the plant's is in the conditions)."""
+    """VehicleParams as the float array the compiled functions take, shape (29,) (the
+    profile's mass is the controller's nominal one; the plant's is in the conditions).
+
+    With aero, a gust's translational acceleration a becomes the wind w = a m / k, k the
+    linear drag the vehicle feels per m/s of airspeed at hover (its own drag plus four
+    rotors' H-force or induced drag): a steady gust then pushes a hovering vehicle as hard
+    as the scripted acceleration does without aero, and a moving one as physics says."""
+    w_h = p.hover_speed_rad_s
+    wind_h = p.mass_kg / (p.kx + 4.0 * p.rotor_drag * w_h) if p.aero else 0.0
+    wind_v = p.mass_kg / (p.kz + 4.0 * p.induced_drag * w_h) if p.aero else 0.0
     return np.array([p.b, p.arm_m * p.b, p.d_m, p.ixx, p.iyy, p.izz, p.ir, p.kx, p.ky, p.kz,
-                     p.kphi, p.ktheta, p.kpsi, p.g, p.tau_m, p.w_max, p.arm_m, p.mass_kg])
+                     p.kphi, p.ktheta, p.kpsi, p.g, p.tau_m, p.w_max, p.arm_m, p.mass_kg,
+                     *p.rot_damping, p.rotor_drag, p.induced_drag, *p.parasitic_drag,
+                     1.0 if p.aero else 0.0, wind_h, wind_v])
 
 
 def pack_conditions(cond: TrueConditions) -> np.ndarray:
@@ -305,8 +318,10 @@ def world_to_body_clipped(x: Vec, f: Sequence[float], body_z: float = 0.0
 
 CRASH_TILT_RAD = math.radians(80.0)
 CRASH_DESCENT_M_S = 1.0
-# ground_contact's answers: what happened (NONE, or a crash), and the ground contact
-NONE, DIVERGED, TILTED, IMPACT = 0, 1, 2, 3
+# ground_contact's answers: what happened (NONE, or a crash), and the ground contact; TILTED
+# is Eq. 29's end (its attitude beyond 80 deg), IMPACT_TILTED the rigid body's touching the
+# ground at an attitude it cannot land in (4 is the batch engine's fly-away)
+NONE, DIVERGED, TILTED, IMPACT, IMPACT_TILTED = 0, 1, 2, 3, 5
 RESTING, CLEAR, UNDECIDED = 1, 0, -1
 
 
@@ -345,7 +360,8 @@ def ground_contact(x: np.ndarray) -> tuple[int, int]:
 
 
 def crash_text(code: int, x: Vec, t_s: float) -> str | None:
-    """ground_contact's crash code in words (None: no crash)."""
+    """ground_contact's crash code in words (None: no crash), from the 16-state (the
+    rigid body's Euler view)."""
     if code == DIVERGED:
         return f"numerical divergence at t={t_s:.3f} s"
     if code == TILTED:
@@ -353,4 +369,17 @@ def crash_text(code: int, x: Vec, t_s: float) -> str | None:
                 f"{math.degrees(x[8]):.0f}) at t={t_s:.3f} s")
     if code == IMPACT:
         return f"ground impact at {-x[5]:.2f} m/s at t={t_s:.3f} s"
+    if code == IMPACT_TILTED:
+        return (f"ground impact tilted {math.degrees(tilt_rad(x)):.0f} deg (at {-x[5]:.2f} m/s) "
+                f"at t={t_s:.3f} s")
     return None
+
+
+def tilt_rad(x: Vec) -> float:
+    """The angle between the body's z axis and the vertical, of a 12- or 16-state."""
+    return math.acos(max(-1.0, min(1.0, math.cos(x[6]) * math.cos(x[8]))))
+
+
+def loss_of_control_text(x: Vec, t_s: float) -> str:
+    """A tilt beyond 80 deg in the air, in words: lost control, not (yet) a crash."""
+    return f"loss of control: tilted {math.degrees(tilt_rad(x)):.0f} deg at t={t_s:.3f} s"

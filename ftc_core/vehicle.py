@@ -40,6 +40,20 @@ class VehicleParams:
     w_max: float  # rotor speed limit, rad/s
     tau_m: float  # first-order motor lag, s (0: none)
     g: float
+    # the rigid-body plant's rotational damping, linear, N m s per axis (SPEC 2b; Eq. 29 uses
+    # the quadratic kphi..kpsi instead)
+    rot_damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # the optional aero: section (rotorpy's terms, SPEC 2b): rotor drag (H-force) in the
+    # rotor plane and induced drag along it, N per (m/s) per (rad/s), and the parasitic
+    # drag of the airframe, N per (m/s)^2 per body axis; all zero: no aero, the gust acts
+    # as an acceleration
+    rotor_drag: float = 0.0
+    induced_drag: float = 0.0
+    parasitic_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def aero(self) -> bool:
+        return bool(self.rotor_drag or self.induced_drag or any(self.parasitic_drag))
 
     @property
     def hover_speed_rad_s(self) -> float:
@@ -96,11 +110,35 @@ def load_profile(name_or_path: str | Path) -> VehicleParams:
             w_max=float(raw["rotor_max_rad_s"]),
             tau_m=float(raw["motor_tau_s"]),
             g=float(raw["gravity_m_s2"]),
+            rot_damping=_triple(raw.get("rot_damping", [0.0, 0.0, 0.0])),
+            **_aero(raw.get("aero")),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise ProfileError(f"profile {name_or_path}: malformed ({exc})") from exc
+    if min(params.rot_damping) < 0.0 or min(params.rotor_drag, params.induced_drag,
+                                            *params.parasitic_drag) < 0.0:
+        raise ProfileError(f"profile {name_or_path}: negative damping or drag")
     positive = ("mass_kg", "arm_m", "ixx", "iyy", "izz", "b", "d_m", "w_max", "g")
     bad = [f for f in positive if not getattr(params, f) > 0.0]
     if bad or params.tau_m < 0.0:
         raise ProfileError(f"profile {name_or_path}: non-positive {', '.join(bad) or 'tau_m'}")
     return params
+
+
+def _triple(v: object) -> tuple[float, float, float]:
+    a, b, c = (float(x) for x in v)  # type: ignore[attr-defined]
+    return (a, b, c)
+
+
+AERO_KEYS = ("rotor_drag", "induced_drag", "parasitic_drag")
+
+
+def _aero(raw: object) -> dict:
+    """The profile's optional aero: section as VehicleParams fields (absent: no aero)."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict) or set(raw) - set(AERO_KEYS):
+        raise ValueError(f"aero: takes {', '.join(AERO_KEYS)}")
+    return {"rotor_drag": float(raw.get("rotor_drag", 0.0)),
+            "induced_drag": float(raw.get("induced_drag", 0.0)),
+            "parasitic_drag": _triple(raw.get("parasitic_drag", [0.0, 0.0, 0.0]))}

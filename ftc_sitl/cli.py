@@ -22,6 +22,7 @@ from typing import Any
 
 from ftc_autopilot.config import ConfigError, build_config
 from ftc_autopilot.control.cascade import CONTROLLERS
+from ftc_core.rigid import PLANTS
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import GcsError
 from ftc_sitl.metrics import Metrics, format_table, score
@@ -74,6 +75,8 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
                      helix=replace(sc.helix, duration_s=args.duration))
     if args.sensors is not None:
         sc = replace(sc, sensors=args.sensors)
+    if args.plant is not None:
+        sc = replace(sc, plant=args.plant)
     if sc.sensors != "ideal" and args.offline:
         raise ScenarioError(f"sensors {sc.sensors}: the offline runner flies on truth; "
                             "drop --offline to fly the sensors through SITL")
@@ -140,8 +143,9 @@ def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
         if f.controller == f.scenario.controller and f.failures:
             failed.append(f"{f.scenario.name} {f.label}: {'; '.join(f.failures)}")
 
+    plants = ("paper", "rigid") if args.plant == "both" else (args.plant,)
     path = reproduce(Path(args.out), names, sitl=args.sitl, duration_s=args.duration,
-                     command=command, progress=progress)
+                     command=command, progress=progress, plants=plants)
     print(f"report: {path}")
     for line in failed:
         print(f"FAIL {line}")
@@ -177,6 +181,9 @@ def main(argv: list[str] | None = None) -> int:
                             "(unset: as fast as it goes)")
         p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
                        help="SITL: what the simulator sends (default: the mission's, ideal)")
+        p.add_argument("--plant", choices=tuple(PLANTS), default=None,
+                       help="the simulator's plant: rigid (the full rigid body) or paper (the "
+                            "paper's Eq. 29); default: the mission's, rigid")
         p.add_argument("--ekf-defaults", action="store_true",
                        help="SITL: leave the estimator on its EKF2 defaults instead of telling "
                             "it the preset's sensors (GPS delay and noise, vision latency): "
@@ -193,6 +200,9 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--scenarios", default=None, help="comma list (default: all eight)")
     rp.add_argument("--no-sitl", dest="sitl", action="store_false", help="offline flights only")
     rp.add_argument("--duration", type=float, default=None, help="override every duration_s")
+    rp.add_argument("--plant", choices=("paper", "rigid", "both"), default="both",
+                    help="the paper's Eq. 29 (its claims are scored on it), the rigid body, or "
+                         "both side by side")
     from ftc_sitl.campaign import add_campaign_parser
 
     add_campaign_parser(sub)

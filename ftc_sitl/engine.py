@@ -29,8 +29,11 @@ from ftc_autopilot.control.cascade import A_ROTOR, A_SAT, A_WRENCH, CascadeConfi
 from ftc_autopilot.control.channel import S_E, S_ED, S_FNOM, S_GNOM, S_U, S_W
 from ftc_core.faults import FaultState
 from ftc_core.jit import njit
-from ftc_core.model import (N_COND, NONE, P_WMAX, crash_text, lag_factors, pack_conditions,
-                            pack_params, wrench_into)
+from ftc_core import rigid
+from ftc_core.model import (CRASH_TILT_RAD, N_COND, N_STATE, NONE, P_WMAX, crash_text,
+                            lag_factors, pack_conditions, pack_params,
+                            wrench_into)
+from ftc_core.rigid import RIGID, plant_code
 from ftc_core.vehicle import load_profile
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.scenario import Scenario
@@ -49,6 +52,11 @@ class Flight:
     cfg: CascadeConfig
     duration_s: float | None = None  # None: the scenario's
     physics_hz: float = 1000.0
+    plant: str | None = None  # None: the scenario's (rigid unless its mission says paper)
+
+    @property
+    def plant_name(self) -> str:
+        return self.plant or self.scenario.plant
 
 
 @dataclass
@@ -58,6 +66,7 @@ class Result:
     crash: str | None
     crash_t_s: float | None
     ticks: int
+    lost_control: str | None = None  # a tilt beyond 80 deg in the air, in words
 
 
 @functools.lru_cache(maxsize=32)
@@ -128,7 +137,8 @@ def _log_tick(i: int, k: int, x12: np.ndarray, ref: np.ndarray, st: np.ndarray,
 
 
 @njit
-def fly_batch(n: int, dt: float, n_sub: int, k_half: float, k_full: float, sp: np.ndarray,
+def fly_batch(plant: int, n: int, dt: float, n_sub: int, k_half: float, k_full: float,
+              sp: np.ndarray,
               sp_of: np.ndarray, x0: np.ndarray, pp: np.ndarray, cond0: np.ndarray,
               ev_tick: np.ndarray, ev_cond: np.ndarray, ev_gust: np.ndarray,
               n_ev: np.ndarray, gust_draws: np.ndarray, gust_a: float, gust_b: float,
@@ -136,22 +146,32 @@ def fly_batch(n: int, dt: float, n_sub: int, k_half: float, k_full: float, sp: n
               log_x: np.ndarray, log_ref: np.ndarray, log_wcmd: np.ndarray,
               log_rotor: np.ndarray, log_sat: np.ndarray, log_chan: np.ndarray,
               log_wtrue: np.ndarray, out_code: np.ndarray, out_ticks: np.ndarray,
-              out_t: np.ndarray, out_x: np.ndarray, out_away: np.ndarray) -> None:
+              out_t: np.ndarray, out_x: np.ndarray, out_away: np.ndarray,
+              out_loc: np.ndarray) -> None:
     """F flights of n ticks: flight i flies the reference sp[sp_of[i]] (n, 12) from the
-    16-state x0[i] with the plant pp[i] (pack_params) under conditions cond0[i], then
+    native state x0[i] of the plant (RIGID or PAPER: sim_vehicle.simulator.advance) with the
+    vehicle pp[i] (pack_params) under conditions cond0[i], then
     ev_cond[i, j] from tick ev_tick[i, j] (j < n_ev[i]; the gust on where ev_gust), its
     gust drawing from gust_draws[i] (rows, 4), controlled by cfg[i], st[i], cas[i] (the
     cascade's arrays, stepped in place). With keep, the per-tick logs (F, n, ...) are
-    written; always the outcome: crash code (0 none), ticks flown, time, state, distance."""
+    written; always the outcome: crash code (0 none), ticks flown, time, the state's Euler
+    view, distance, and when the tilt first passed 80 deg in the air (-1: never)."""
     f_count = x0.shape[0]
     h = dt / n_sub
+    cos_lost = math.cos(CRASH_TILT_RAD)
     for i in range(f_count):
         x = x0[i].copy()
+        v = np.empty(16)
+        if plant == RIGID:
+            rigid.view_into(x, v)
+        else:
+            v[:] = x
+        out_loc[i] = -1.0
         cc = cond0[i].copy()
         gust = False
         noise = np.zeros(6)
         d = np.zeros(6)
-        w_cmd = x[12:16].copy()
+        w_cmd = v[12:16].copy()
         w_prev = w_cmd.copy()
         t_sim = 0.0
         ev = 0
@@ -168,18 +188,24 @@ def fly_batch(n: int, dt: float, n_sub: int, k_half: float, k_full: float, sp: n
                 cc[:] = ev_cond[i, ev]
                 gust = ev_gust[i, ev]
                 ev += 1
-            x12 = x[:12].copy()
+            x12 = v[:12].copy()
             cascade_update(x12, ref[k], p_i, cfg[i], st[i], cas[i])
-            wrench_into(x[12:16], p_i, cc, wt)
+            wrench_into(v[12:16], p_i, cc, wt)
             if keep:
                 _log_tick(i, k, x12, ref[k], st[i], cas[i], wt, log_x, log_ref, log_wcmd,
                           log_rotor, log_sat, log_chan, log_wtrue)
             _rotor_command(cas[i], w_max, w_cmd, w_prev)
             if not gust:
                 d[:] = 0.0
-            x, t_sim, _, code, _, gk = advance(x, w_cmd, p_i, cc, k_half, k_full, h, n_sub,
-                                               t_sim, gust, noise, gust_draws[i], gk, gust_a,
-                                               gust_b, True, d)
+            x, t_sim, _, code, _, gk = advance(plant, x, w_cmd, p_i, cc, k_half, k_full, h,
+                                               n_sub, t_sim, gust, noise, gust_draws[i], gk,
+                                               gust_a, gust_b, True, d)
+            if plant == RIGID:
+                rigid.view_into(x, v)
+            else:
+                v[:] = x
+            if out_loc[i] < 0.0 and math.cos(v[6]) * math.cos(v[8]) < cos_lost:
+                out_loc[i] = t_sim
             if code == NONE:
                 dx, dy, dz = x12[0] - ref[k, 0], x12[2] - ref[k, 1], x12[4] - ref[k, 2]
                 away = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -190,7 +216,7 @@ def fly_batch(n: int, dt: float, n_sub: int, k_half: float, k_full: float, sp: n
         out_code[i] = code
         out_ticks[i] = k + 1 if code != NONE else n
         out_t[i] = t_sim
-        out_x[i] = x
+        out_x[i] = v
         out_away[i] = away
 
 
@@ -205,19 +231,21 @@ def fly(flights: Sequence[Flight], keep_logs: bool = True) -> list[FlightLog] | 
     for i, fl in enumerate(flights):
         dt = fl.cfg.dt_s
         n = int(round((fl.duration_s or fl.scenario.duration_s) / dt))
-        groups.setdefault((n, dt, fl.physics_hz), []).append(i)
-    for (n, dt, hz), idx in groups.items():
+        groups.setdefault((n, dt, fl.physics_hz, fl.plant_name), []).append(i)
+    for (n, dt, hz, plant), idx in groups.items():
         for c in range(0, len(idx), CHUNK):
             part = idx[c:c + CHUNK]
             for i, res in zip(part, _fly_group([flights[i] for i in part], n, dt, hz,
-                                               keep_logs)):
+                                               keep_logs, plant_code(plant))):
                 out[i] = res
     return out
 
 
-def _controllers(flights: list[Flight], profiles: list) -> tuple[np.ndarray, ...]:
-    """Each flight's cascade, packed side by side: cfg (F, 6, w), st (F, 6, w'), cas (F, .)."""
-    ctls = [CascadeController(p, fl.cfg) for p, fl in zip(profiles, flights)]
+def _controllers(flights: list[Flight], profiles: list, plant: int) -> tuple[np.ndarray, ...]:
+    """Each flight's cascade, packed side by side: cfg (F, 6, w), st (F, 6, w'), cas (F, .);
+    on Eq. 29 without the spin-up lead it does not have (cascade.spin_up_lead_s)."""
+    lead = None if plant == RIGID else 0.0
+    ctls = [CascadeController(p, fl.cfg, lead) for p, fl in zip(profiles, flights)]
     w_cfg = max(c.cfg_rows.shape[1] for c in ctls)
     mw = max((c.st.shape[1] - S_W) // 2 for c in ctls)
     cfg = np.zeros((len(ctls), 6, w_cfg))
@@ -230,11 +258,13 @@ def _controllers(flights: list[Flight], profiles: list) -> tuple[np.ndarray, ...
     return cfg, st, np.stack([ctl.cas for ctl in ctls])
 
 
-def _plants(flights: list[Flight], profiles: list, n: int, dt: float, n_sub: int
+def _plants(flights: list[Flight], profiles: list, n: int, dt: float, n_sub: int, plant: int
             ) -> tuple[np.ndarray, ...]:
-    """Each flight's start state, conditions, fault schedule and gust draws, packed."""
+    """Each flight's start state (the plant's native one), conditions, fault schedule and
+    gust draws, packed."""
     f = len(flights)
-    x0, cond0 = np.zeros((f, 16)), np.zeros((f, N_COND))
+    x0 = np.zeros((f, N_STATE))
+    cond0 = np.zeros((f, N_COND))
     scheds = [_schedule(fl.scenario, n, dt) for fl in flights]
     e_max = max([len(sch[0]) for sch in scheds] + [1])
     ev_tick = np.full((f, e_max), n + 1, dtype=np.int64)
@@ -256,6 +286,8 @@ def _plants(flights: list[Flight], profiles: list, n: int, dt: float, n_sub: int
         # a few draws: the flight's Generator feeds nothing else)
         ends = ticks[1:] + [n]
         rows.append(n_sub * sum(max(0, e - k) for k, e, g in zip(ticks, ends, gusts) if g))
+    if plant == RIGID:
+        x0 = np.stack([_native(v) for v in x0])
     draws = np.zeros((f, max([math.ceil(r / BLOCK) * BLOCK for r in rows] + [1]), 4))
     for i, (fl, r) in enumerate(zip(flights, rows)):
         rng = np.random.default_rng(fl.scenario.seed)
@@ -264,13 +296,20 @@ def _plants(flights: list[Flight], profiles: list, n: int, dt: float, n_sub: int
     return x0, cond0, ev_tick, ev_cond, ev_gust, n_ev, draws
 
 
-def _fly_group(flights: list[Flight], n: int, dt: float, hz: float, keep: bool) -> list:
+def _native(view: np.ndarray) -> np.ndarray:
+    out = np.empty(rigid.N_RIGID)
+    rigid.from_view(view, out)
+    return out
+
+
+def _fly_group(flights: list[Flight], n: int, dt: float, hz: float, keep: bool, plant: int
+               ) -> list:
     f = len(flights)
     n_sub = max(1, round(dt / (1.0 / hz)))
     profiles = [load_profile(fl.scenario.vehicle) for fl in flights]
     taus = {p.tau_m for p in profiles}
     if len(taus) != 1:  # the motor lag's factors are per call: one lag per group
-        return [r for fl in flights for r in _fly_group([fl], n, dt, hz, keep)]
+        return [r for fl in flights for r in _fly_group([fl], n, dt, hz, keep, plant)]
     k_half, k_full = lag_factors(dt / n_sub, taus.pop())
     trajs: list = []
     sp_of = np.empty(f, dtype=np.int64)
@@ -279,38 +318,41 @@ def _fly_group(flights: list[Flight], n: int, dt: float, hz: float, keep: bool) 
             trajs.append(fl.scenario.helix)
         sp_of[i] = trajs.index(fl.scenario.helix)
     sp = np.stack([reference(t, n, dt) for t in trajs])
-    cfg, st, cas = _controllers(flights, profiles)
+    cfg, st, cas = _controllers(flights, profiles, plant)
     pp = np.stack([pack_params(p) for p in profiles])
-    x0, cond0, ev_tick, ev_cond, ev_gust, n_ev, draws = _plants(flights, profiles, n, dt, n_sub)
+    x0, cond0, ev_tick, ev_cond, ev_gust, n_ev, draws = _plants(flights, profiles, n, dt, n_sub,
+                                                                plant)
     gust_ab = Gust(np.random.default_rng(0), 1.0 / hz)  # the simulator's Gust, as it is made
     shape = (f, n) if keep else (f, 0)
     logs = (np.zeros((*shape, 12)), np.zeros((*shape, 4)), np.zeros((*shape, 4)),
             np.zeros((*shape, 4)), np.zeros(shape, dtype=np.bool_), np.zeros((*shape, 6, 5)),
             np.zeros((*shape, 4)))
     code, ticks_out = np.zeros(f, dtype=np.int64), np.zeros(f, dtype=np.int64)
-    t_out, x_out, away = np.zeros(f), np.zeros((f, 16)), np.zeros(f)
-    fly_batch(n, dt, n_sub, k_half, k_full, sp, sp_of, x0, pp, cond0, ev_tick, ev_cond,
+    t_out, x_out, away, loc = np.zeros(f), np.zeros((f, 16)), np.zeros(f), np.zeros(f)
+    fly_batch(plant, n, dt, n_sub, k_half, k_full, sp, sp_of, x0, pp, cond0, ev_tick, ev_cond,
               ev_gust, n_ev, draws, gust_ab.a, gust_ab.b, cfg, st, cas, keep, *logs, code,
-              ticks_out, t_out, x_out, away)
-    return _results(flights, dt, keep, logs, code, ticks_out, t_out, x_out, away)
+              ticks_out, t_out, x_out, away, loc)
+    return _results(flights, dt, keep, logs, code, ticks_out, t_out, x_out, away, loc)
 
 
 def _results(flights: list[Flight], dt: float, keep: bool, logs: tuple, code: np.ndarray,
-             ticks_out: np.ndarray, t_out: np.ndarray, x_out: np.ndarray, away: np.ndarray
-             ) -> list:
+             ticks_out: np.ndarray, t_out: np.ndarray, x_out: np.ndarray, away: np.ndarray,
+             loc: np.ndarray) -> list:
     results: list = []
     for i, fl in enumerate(flights):
         crash = (f"fly-away: {away[i]:.0f} m from the reference at t={t_out[i]:.3f} s"
                  if code[i] == FLYAWAY else crash_text(int(code[i]), x_out[i], float(t_out[i])))
         m = int(ticks_out[i])
         if not keep:
-            results.append(Result(crash, None if crash is None else float(t_out[i]), m))
+            lost = (None if loc[i] < 0.0 else
+                    f"loss of control: tilted beyond 80 deg at t={loc[i]:.3f} s")
+            results.append(Result(crash, None if crash is None else float(t_out[i]), m, lost))
             continue
         log = FlightLog(np.arange(m) * dt, logs[0][i, :m], logs[1][i, :m, :3],
                         logs[1][i, :m, 3], logs[2][i, :m], logs[6][i, :m], logs[3][i, :m],
                         logs[4][i, :m], logs[5][i, :m])
         log.meta = {"scenario": fl.scenario.name, "controller": fl.cfg.controller,
-                    "vehicle": fl.scenario.vehicle}
+                    "vehicle": fl.scenario.vehicle, "plant": fl.plant_name}
         if crash is not None:
             log.crash, log.crash_t_s = crash, float(t_out[i])
         results.append(log)

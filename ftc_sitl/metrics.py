@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ftc_core.model import CRASH_TILT_RAD
 from ftc_sitl.flightlog import FlightLog
 
 POS_TOL_M = 0.05
@@ -31,6 +32,8 @@ class Metrics:
     crashed: bool
     crash_t_s: float
     crash_cause: str
+    lost_control: bool  # tilted beyond 80 deg in the air (SPEC 2; a crash may follow)
+    lost_control_t_s: float
     rmse_pos: float
     rmse_settled: float
     rmse_pos_after: float
@@ -84,11 +87,13 @@ def score(log: FlightLog, onset_s: float | None, settle_s: float = 5.0,
     dur = len(t) * dt
     tv = np.abs(np.diff(log.wrench_cmd[:, 1:4], axis=0)).sum() if len(t) > 1 else 0.0
     crashed = log.crash is not None
+    lost_t = lost_control_at(log)
     return Metrics(
         controller=log.meta.get("controller", "?"), scenario=log.meta.get("scenario", "?"),
         duration_s=dur if planned_duration_s is None else planned_duration_s,
         crashed=crashed, crash_t_s=log.crash_t_s if crashed and log.crash_t_s else math.nan,
         crash_cause=log.crash or "",
+        lost_control=not math.isnan(lost_t), lost_control_t_s=lost_t,
         rmse_pos=_rms(err), rmse_settled=_rms(err[settled]), rmse_pos_after=_rms(err[after]),
         max_pos_err_after=_max(err[after]), max_alt_err_after=_max(alt[after]),
         max_yaw_err_after=_max(yaw[after]), yaw_err_settled_max=_max(yaw[settled]),
@@ -116,12 +121,24 @@ _COLUMNS = (
 )
 
 
+def lost_control_at(log: FlightLog) -> float:
+    """When the logged attitude first tilted beyond 80 deg (NaN: never): a loss of control,
+    scored as a failure whether or not the ground is met after it (SPEC 2)."""
+    x = log.x
+    if not len(x):
+        return math.nan
+    beyond = np.flatnonzero(np.cos(x[:, 6]) * np.cos(x[:, 8]) < math.cos(CRASH_TILT_RAD))
+    return float(log.t_s[beyond[0]]) if len(beyond) else math.nan
+
+
 def format_table(rows: list[Metrics]) -> str:
-    """Plain-text score table; a crashed flight shows CRASH with its time and cause."""
+    """Plain-text score table; a crashed flight shows CRASH with its time and cause, one
+    that lost control (tilted beyond 80 deg) and did not crash LOST with its time."""
     head = ["controller", "scenario", "result"] + [c[1] for c in _COLUMNS]
     lines = []
     for m in rows:
-        res = f"CRASH t={m.crash_t_s:.2f}s" if m.crashed else "ok"
+        res = (f"CRASH t={m.crash_t_s:.2f}s" if m.crashed else
+               f"LOST t={m.lost_control_t_s:.2f}s" if m.lost_control else "ok")
         cells = [m.controller, m.scenario, res]
         for key, _, fmt in _COLUMNS:
             v = getattr(m, key)

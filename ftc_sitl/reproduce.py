@@ -49,8 +49,9 @@ class Flight:
 
     @property
     def label(self) -> str:
-        return LABEL.get(self.controller, self.controller) + ("" if self.mode == "offline"
-                                                             else " SITL")
+        return (LABEL.get(self.controller, self.controller)
+                + ("" if self.mode == "offline" else " SITL")
+                + (", rigid body" if self.scenario.plant == "rigid" else ""))
 
 
 def fly_one(sc: Scenario, controller: str, mode: str, shapes: str = "tuned") -> Flight:
@@ -74,18 +75,23 @@ def fly_one(sc: Scenario, controller: str, mode: str, shapes: str = "tuned") -> 
 
 def fly_all(names: Iterable[str], modes: Iterable[str] = ("offline", "SITL"),
             controllers: Iterable[str] = CONTROLLERS, duration_s: float | None = None,
-            progress: Callable[[Flight], None] | None = None) -> list[Flight]:
+            progress: Callable[[Flight], None] | None = None,
+            plants: Iterable[str] = ("paper",)) -> list[Flight]:
+    """Every (scenario, plant, mode, controller); the paper's own plant (Eq. 29) unless
+    plants says otherwise."""
     out = []
     for name in names:
-        sc = load_scenario(MISSIONS / f"{name}.yaml")
+        base = load_scenario(MISSIONS / f"{name}.yaml")
         if duration_s is not None:
-            sc = replace(sc, duration_s=duration_s)
-        for mode in modes:
-            for c in controllers:
-                f = fly_one(sc, c, mode)
-                out.append(f)
-                if progress:
-                    progress(f)
+            base = replace(base, duration_s=duration_s)
+        for plant in plants:
+            sc = replace(base, plant=plant)
+            for mode in modes:
+                for c in controllers:
+                    f = fly_one(sc, c, mode)
+                    out.append(f)
+                    if progress:
+                        progress(f)
     return out
 
 
@@ -260,8 +266,9 @@ def _commit() -> str:
 
 def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: float) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
-    figs = figures(flights, out_dir / "figures")
-    cl = claims(flights)
+    paper = [f for f in flights if f.scenario.plant == "paper"]
+    figs = figures(paper, out_dir / "figures")
+    cl = claims(paper)
     n_crash = sum(f.metrics.crashed for f in flights)
     lines = [
         "# Results: the paper's experiments, reproduced",
@@ -281,6 +288,13 @@ def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: flo
         "yaw) to the end; `never` if it does not. A crash row has no metrics: the crash "
         "column gives the helix time, the mission column the simulator's own message (its "
         "`t=` is the simulator's clock, which in SITL also counts the take-off).",
+        "",
+        "The paper's claims and the figures are on its own plant, Eq. 29 (`plant: paper`). "
+        "Rows marked *rigid body* fly the same scenario on the simulator's default plant, the "
+        "full rigid body (SPEC 2b: quaternion attitude, omega x I omega, the rotors' "
+        "momentum and spin-up torque, linear rotational damping), with the controller "
+        "cancelling the rotors' spin-up lead in yaw (`FTC_YAW_LEAD`), which Eq. 29 does "
+        "not have.",
         "",
         "## The paper's claims",
         "",
@@ -304,8 +318,9 @@ def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: flo
 
 def reproduce(out_dir: Path, names: Iterable[str] = SCENARIOS, sitl: bool = True,
               duration_s: float | None = None, command: str = "ftc-sitl reproduce",
-              progress: Callable[[Flight], None] | None = None) -> Path:
+              progress: Callable[[Flight], None] | None = None,
+              plants: Iterable[str] = ("paper", "rigid")) -> Path:
     t0 = time.perf_counter()
     modes = ("offline", "SITL") if sitl else ("offline",)
-    flights = fly_all(names, modes, duration_s=duration_s, progress=progress)
+    flights = fly_all(names, modes, duration_s=duration_s, progress=progress, plants=plants)
     return write_report(flights, out_dir, command, time.perf_counter() - t0)

@@ -13,6 +13,7 @@ import yaml
 
 from ftc_autopilot.reference import Helix
 from ftc_core.faults import Event, FaultError, parse_event
+from ftc_core.rigid import PLANTS
 from ftc_core.vehicle import ProfileError, load_profile
 from sim_vehicle.sensors import PRESETS as SENSOR_PRESETS
 from sim_vehicle.simulator import InitialState
@@ -41,6 +42,7 @@ class Scenario:
     description: str = ""
     source: str = ""
     sensors: str = "ideal"  # what the simulator sends (sim_vehicle.sensors.PRESETS, SITL only)
+    plant: str = "rigid"  # the simulator's plant (SPEC 2b): rigid, or paper (Eq. 29)
 
 
 def missions_dir() -> Path:
@@ -79,7 +81,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 TOP_KEYS = ("name", "description", "vehicle", "controller", "trajectory", "duration_s",
-            "initial", "events", "seed", "onset_s", "pass", "expect_crash", "sensors")
+            "initial", "events", "seed", "onset_s", "pass", "expect_crash", "sensors", "plant")
 
 REQUIRED_KEYS = ("trajectory", "duration_s")
 TRAJECTORY_KEYS = ("type", "radius_m", "omega_rad_s", "z0_m", "climb_m_s", "yaw_rad", "centre_m")
@@ -102,6 +104,14 @@ def _pass_keys() -> tuple[str, ...]:
     from ftc_sitl.metrics import Metrics
 
     return tuple(f.name for f in fields(Metrics))
+
+
+def _choice(raw: dict, key: str, choices: tuple[str, ...], path: Path) -> str:
+    """raw[key], one of choices (the first is the default)."""
+    v = str(raw.get(key, choices[0]))
+    if v not in choices:
+        raise ScenarioError(f"{path}: {key} {v!r}: one of {', '.join(choices)}")
+    return v
 
 
 def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
@@ -148,9 +158,8 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
     except ProfileError as exc:
         raise ScenarioError(f"{path}: vehicle: {exc}") from None
     onset = raw.get("onset_s", events[0].t_s if events else None)
-    sensors = str(raw.get("sensors", "ideal"))
-    if sensors not in SENSOR_PRESETS:
-        raise ScenarioError(f"{path}: sensors {sensors!r}: one of {', '.join(SENSOR_PRESETS)}")
+    sensors = _choice(raw, "sensors", SENSOR_PRESETS, path)
+    plant = _choice(raw, "plant", tuple(PLANTS), path)
     return Scenario(
         name=str(raw.get("name", path.stem)), vehicle=vehicle,
         controller=str(raw.get("controller", "mpso_rbf")), helix=helix, duration_s=duration,
@@ -158,6 +167,7 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
         onset_s=None if onset is None else float(onset), criteria=dict(raw.get("pass", {})),
         expect_crash=bool(raw.get("expect_crash", False)),
         description=str(raw.get("description", "")), source=str(path), sensors=sensors,
+        plant=plant,
     )
 
 
@@ -165,12 +175,15 @@ def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
     """Failures against the mission's pass criteria (an empty list is a pass).
 
     A mission that expects a crash (physically unrecoverable) passes only if the flight is
-    reported as a crash; any other mission fails on a crash.
+    reported as a crash or a loss of control; any other mission fails on either.
     """
     if sc.expect_crash:
-        return [] if m.crashed else ["expected a crash (physically unrecoverable) but none reported"]
+        return ([] if m.crashed or m.lost_control
+                else ["expected a crash (physically unrecoverable) but none reported"])
     if m.crashed:
         return [f"CRASH at {m.crash_t_s:.2f} s: {m.crash_cause}"]
+    if m.lost_control:
+        return [f"LOST CONTROL at {m.lost_control_t_s:.2f} s (tilted beyond 80 deg)"]
     fails = []
     for key, limit in sc.criteria.items():
         v = getattr(m, key, None)

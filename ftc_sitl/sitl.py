@@ -335,13 +335,15 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
                       verbose=verbose, hil_via=hil_via, speed=speed,
                       extra_ap_args=["--state-source", source]
                       + ([] if shapes == "tuned" else ["--shapes", shapes]),
-                      extra_sim_args=["--sensors", sc.sensors])
+                      extra_sim_args=["--sensors", sc.sensors, "--plant", sc.plant])
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
         if tell_sensors and source in ("ekf", "hil_state"):
             tell_estimator(gcs, sc.sensors)
-        set_params(gcs, params or {})
+        # Eq. 29 has no rotor spin-up torque for the controller to cancel
+        set_params(gcs, {**({"FTC_YAW_LEAD": 0.0} if sc.plant == "paper" else {}),
+                         **(params or {})})
         fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:
         procs.stop()

@@ -32,6 +32,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="lockstep: run at full speed even while disarmed")
     ap.add_argument("--rate", type=float, default=250.0, help="control/HIL rate, Hz")
     ap.add_argument("--physics-hz", type=float, default=1000.0)
+    ap.add_argument("--plant", choices=("rigid", "paper"), default="rigid",
+                    help="the full rigid body, or the paper's Eq. 29 (its hover approximation)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the gust and sensor noise")
     ap.add_argument("--sensors", default="ideal", choices=PRESETS,
                     help="what the autopilot receives (SPEC 8): ideal truth, mocap (noisy "
@@ -63,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         host=args.host, port=args.port, lockstep=not args.realtime, speed=args.speed,
         pace=not args.fast,
         idle_pacing=not args.no_idle_pacing, ctrl_hz=args.rate, physics_hz=args.physics_hz,
+        plant=args.plant,
         seed=args.seed, home=home,  # type: ignore[arg-type]
         truth_log=Path(args.truth_log) if args.truth_log else None,
         init=InitialState((sx, sy, sz), syaw, airborne=sz > 0.0), max_sim_s=args.max_sim_s,

@@ -52,6 +52,7 @@ class ServerOptions:
     idle_pacing: bool = True
     ctrl_hz: float = 250.0
     physics_hz: float = 1000.0
+    plant: str = "rigid"  # SPEC 2b: the rigid body, or the paper's Eq. 29
     seed: int = 0
     home: tuple[float, float, float] = HOME_GEO
     truth_log: Path | None = None
@@ -104,7 +105,7 @@ class SimServer:
     def __init__(self, params: VehicleParams, opts: ServerOptions) -> None:
         self.p, self.o = params, opts
         self.sim = Simulator(params, np.random.default_rng(opts.seed), opts.init,
-                             physics_hz=opts.physics_hz)
+                             physics_hz=opts.physics_hz, plant=opts.plant)
         self.dt = 1.0 / opts.ctrl_hz
         # the sensors' own stream of the run's seed (the gust draws from the other)
         self.sensors = Sensors(opts.sensors, np.random.default_rng([opts.seed, 8]), opts.ctrl_hz)
@@ -465,7 +466,7 @@ class SimServer:
         t = self.sim.t_s
         self.resets += 1
         self.sim = Simulator(self.p, np.random.default_rng([self.o.seed, self.resets]),
-                             self.o.init, physics_hz=self.o.physics_hz)
+                             self.o.init, physics_hz=self.o.physics_hz, plant=self.o.plant)
         self.sim.t_s = t
         self.controls = [0.0] * 4
         self._crash_told = False

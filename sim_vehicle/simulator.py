@@ -1,7 +1,9 @@
 """The simulated vehicle: state, true conditions, disturbances, RK4 substeps, crash checks.
 
 The simulator is a small object with ``step(rotor_cmd, dt)``; it never reads the clock,
-so the same object serves the offline runner and the lockstep HIL server.
+so the same object serves the offline runner and the lockstep HIL server. Its plant is the
+rigid body (ftc_core.rigid, the default) or the paper's Eq. 29 (``plant="paper"``,
+ftc_core.model); either way ``x`` is the 16-entry Euler view everything reads.
 """
 
 from __future__ import annotations
@@ -12,15 +14,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ftc_core.jit import loaded, njit
+from ftc_core import rigid
 from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE, NONE,
                             UNDECIDED, Disturbance, crash_text, ground_contact,
-                            lag_factors, pack_conditions, pack_params, specific_force_body,
-                            specific_force_of_motion, substep, wrench_into)
+                            lag_factors, loss_of_control_text, pack_conditions, pack_params,
+                            specific_force_body, specific_force_of_motion, substep, tilt_rad,
+                            wrench_into)
+from ftc_core.rigid import PAPER, RIGID, plant_code
 from sim_vehicle.disturbances import Gust, gust_sample
 from ftc_core.faults import FaultState
 from ftc_core.vehicle import VehicleParams
 
-__all__ = ["CRASH_DESCENT_M_S", "CRASH_TILT_RAD", "InitialState", "Simulator"]
+__all__ = ["CRASH_DESCENT_M_S", "CRASH_TILT_RAD", "InitialState", "Simulator", "PAPER", "RIGID"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,16 +38,17 @@ class InitialState:
 
 
 @njit
-def advance(x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray, k_half: float,
-            k_full: float, h: float, n: int, t_s: float, gust: bool, noise: np.ndarray,
-            block: np.ndarray, k: int, gust_a: float, gust_b: float, with_noise: bool,
-            d: np.ndarray) -> tuple[np.ndarray, float, int, int, int, int]:
-    """Up to n physics steps of h from the 16-state x (not changed: a new array comes back),
-    the gust sampled before each (its noise drawn from block[k:]), stopping at a crash or
-    when the block is used up. Returns (x, t_s, steps done, crash code, last decided ground
+def advance(plant: int, x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray,
+            k_half: float, k_full: float, h: float, n: int, t_s: float, gust: bool,
+            noise: np.ndarray, block: np.ndarray, k: int, gust_a: float, gust_b: float,
+            with_noise: bool, d: np.ndarray) -> tuple[np.ndarray, float, int, int, int, int]:
+    """Up to n physics steps of h from the plant's native state x (RIGID: the 17-state of
+    ftc_core.rigid, PAPER: Eq. 29's 16-state; not changed: a new array comes back), the
+    gust sampled before each (its noise drawn from block[k:]), stopping at a crash or when
+    the block is used up. Returns (x, t_s, steps done, crash code, last decided ground
     contact, next row of the block)."""
     xa = x.copy()
-    xb = np.empty(16)
+    xb = np.empty(x.shape[0])
     contact = UNDECIDED
     for j in range(n):
         if gust:
@@ -52,10 +58,16 @@ def advance(x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray, k_
                         with_noise, d)
             if with_noise:
                 k += 1
-        substep(xa, w_cmd, pp, cc, d, k_half, k_full, h, xb)
+        if plant == RIGID:
+            rigid.substep(xa, w_cmd, pp, cc, d, k_half, k_full, h, xb)
+        else:
+            substep(xa, w_cmd, pp, cc, d, k_half, k_full, h, xb)
         xa, xb = xb, xa
         t_s += h
-        crash, c = ground_contact(xa)
+        if plant == RIGID:
+            crash, c = rigid.ground_contact(xa)
+        else:
+            crash, c = ground_contact(xa)
         if c != UNDECIDED:
             contact = c
         if crash != NONE:
@@ -64,11 +76,17 @@ def advance(x: np.ndarray, w_cmd: np.ndarray, pp: np.ndarray, cc: np.ndarray, k_
 
 
 class Simulator:
-    """Quadrotor truth at ``physics_hz`` with the rotor command held over each step call."""
+    """Quadrotor truth at ``physics_hz`` with the rotor command held over each step call.
+
+    ``x`` is the 16-entry Euler view of the plant's state (ftc_core.rigid.view_into);
+    ``xn`` the plant's own. A tilt beyond 80 deg in the air is recorded once in
+    ``lost_control`` (words, with its time): on the rigid body it is not a crash, the body
+    is simulated on until the ground; Eq. 29 ends there (its crash TILTED)."""
 
     def __init__(self, params: VehicleParams, rng: np.random.Generator,
                  init: InitialState = InitialState(), physics_hz: float = 1000.0,
-                 gust_noise_sigma: float = 0.1) -> None:
+                 gust_noise_sigma: float = 0.1, plant: str = "rigid") -> None:
+        self.plant = plant_code(plant)
         self.params = params
         self._pp = pack_params(params)
         self.dt_phys_s = 1.0 / physics_hz
@@ -87,6 +105,10 @@ class Simulator:
         x[10] = init.yaw_rad
         x[12:16] = w0
         self.x = x
+        self.xn = x.copy() if self.plant == PAPER else np.empty(rigid.N_RIGID)
+        if self.plant == RIGID:
+            rigid.from_view(x, self.xn)
+        self.lost_control: str | None = None
         self._w_cmd = np.full(4, w0)
         # the last step's velocity change (the accelerometer integrates it); none yet
         self.dv_enu: tuple[float, float, float] | None = None
@@ -94,10 +116,23 @@ class Simulator:
         self.on_ground = not init.airborne and init.pos_enu_m[2] <= 0.0
         if not loaded(advance):  # at start-up, not at the first tick served (ftc_core.jit)
             g = self.gust
-            advance(self.x, self._w_cmd, self._pp, self._cc, 0.0, 0.0, 1e-3, 1, 0.0, True,
-                    g.noise.copy(), np.zeros((1, 4)), 0, g.a, g.b, True, np.zeros(6))
+            advance(self.plant, self.xn, self._w_cmd, self._pp, self._cc, 0.0, 0.0, 1e-3, 1,
+                    0.0, True, g.noise.copy(), np.zeros((1, 4)), 0, g.a, g.b, True,
+                    np.zeros(6))
+        if not loaded(rigid.view_into):
+            rigid.view_into(np.eye(1, rigid.N_RIGID, 6)[0], np.empty(N_STATE))
         if not loaded(wrench_into):
             self.wrench  # noqa: B018  (the truth log reads it every tick)
+
+    def set_state(self, view: Sequence[float]) -> None:
+        """Put the vehicle in the state of a 16-entry Euler view (x's layout): a write into
+        ``x`` alone would not reach the rigid body's own state."""
+        x = np.array(view, dtype=float)
+        self.x = x
+        if self.plant == RIGID:
+            rigid.from_view(x, self.xn)
+        else:
+            self.xn = x.copy()
 
     def specific_force(self) -> tuple[float, float, float]:
         """The accelerometer's reading now (m/s^2, body FLU): over the last step, what it
@@ -151,9 +186,15 @@ class Simulator:
         while n > 0:
             if gust and with_noise:
                 g.refill()
-            x, self.t_s, done, crash, contact, g.k = advance(
-                self.x, w_cmd, self._pp, self._cc, k_half, k_full, h, n, self.t_s, gust,
-                g.noise, g.block, g.k, g.a, g.b, with_noise, self._d)
+            xn, self.t_s, done, crash, contact, g.k = advance(
+                self.plant, self.xn, w_cmd, self._pp, self._cc, k_half, k_full, h, n,
+                self.t_s, gust, g.noise, g.block, g.k, g.a, g.b, with_noise, self._d)
+            self.xn = xn
+            if self.plant == RIGID:
+                x = np.empty(N_STATE)
+                rigid.view_into(xn, x)
+            else:
+                x = xn
             self.x = x
             n -= done
             if contact != UNDECIDED:
@@ -164,6 +205,8 @@ class Simulator:
         d = self._d
         self.disturbance = ((float(d[0]), float(d[1]), float(d[2]), 0.0, 0.0, float(d[5]))
                             if gust else NO_DISTURBANCE)
+        if self.lost_control is None and tilt_rad(self.x) > CRASH_TILT_RAD:
+            self.lost_control = loss_of_control_text(self.x, self.t_s)
         if self.crash is None:
             x = self.x
             self.dv_enu = (float(x[1] - x0[1]), float(x[3] - x0[3]), float(x[5] - x0[5]))

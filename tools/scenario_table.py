@@ -1,10 +1,11 @@
 """Print the offline score table of every SPEC 6 scenario for SMC, ASMC and MPSO-RBF.
 
-    python tools/scenario_table.py [--sitl] > table.md
+    python tools/scenario_table.py [--sitl] [--plant rigid|paper] > table.md
 
 Markdown, one row per (scenario, controller), plus MPSO-RBF with the hand-placed grid for
-the fault scenarios; --sitl adds an MPSO-RBF flight of each scenario through SITL. This is
-the command behind the README's tables.
+the fault scenarios; --sitl adds an MPSO-RBF flight of each scenario through SITL. The
+plant is the rigid body unless --plant paper (the paper's Eq. 29). This is the command
+behind the README's tables.
 """
 
 from __future__ import annotations
@@ -32,16 +33,19 @@ def _fmt(v: object, nd: int) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     from ftc_sitl.reproduce import fly_one
+    from dataclasses import replace
+
     from ftc_sitl.scenario import load_scenario
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sitl", action="store_true")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--plant", choices=("rigid", "paper"), default="rigid")
     args = ap.parse_args(argv)
     print("| scenario | controller | result | " + " | ".join(c[1] for c in COLS) + " | pass |")
     print("|" + "---|" * (len(COLS) + 4))
     for name in args.scenarios.split(","):
-        sc = load_scenario(MISSIONS / f"{name}.yaml")
+        sc = replace(load_scenario(MISSIONS / f"{name}.yaml"), plant=args.plant)
         runs = [(c, "offline", "tuned", c) for c in ("smc", "asmc", "mpso_rbf")]
         if sc.events and not sc.expect_crash:
             runs.append(("mpso_rbf", "offline", "grid", "mpso_rbf (grid)"))
@@ -50,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
         for controller, mode, shapes, label in runs:
             f = fly_one(sc, controller, mode, shapes)
             m = f.metrics
-            res = f"CRASH {m.crash_t_s:.2f} s" if m.crashed else "ok"
+            res = (f"CRASH {m.crash_t_s:.2f} s" if m.crashed else
+                   f"LOST {m.lost_control_t_s:.2f} s" if m.lost_control else "ok")
             cells = [_fmt(getattr(m, k), nd) for k, _, nd in COLS]
             ok = "yes" if not f.failures else "no"
             print(f"| {name} | {label} {mode} | {res} | " + " | ".join(cells) + f" | {ok} |",

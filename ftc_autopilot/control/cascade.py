@@ -57,7 +57,27 @@ wrap_pi_c = njit(wrap_pi)
 
 # the cascade's own state and outputs, one float array (cas)
 (A_ROTOR, A_WRENCH, A_ATT, A_EFF, A_SAT, A_ACH, A_FILT, A_COEF, A_TILT, A_DT, A_RBF,
- A_N) = (0, 4, 8, 10, 11, 15, 19, 23, 31, 32, 33, 34)
+ A_YAW, A_YAWU, A_YAWK, A_YAWC, A_YAWG, A_N) = (0, 4, 8, 10, 11, 15, 19, 23, 31, 32, 33, 34, 35,
+                                                36, 37, 38, 39)
+
+
+def spin_up_lead_s(p: VehicleParams) -> float:
+    """The time constant of the yaw torque's lead from the rotors' spin-up (s).
+
+    A rotor's acceleration turns the body against it (the reaction of Ir dW/dt), in the same
+    sense as the drag of the rotors sped up for a yaw torque: linearised at hover the yaw
+    torque answers a change dWr of the speed difference as (2 d_M W_h + Ir s) dWr, a zero
+    at 2 d_M W_h / Ir (5 rad/s on quad_tw5) ahead of the motor lag's pole, so its fast gain
+    is Ir / (2 d_M W_h tau_m), ten times the slow one. Eq. 29 has no such term; the yaw
+    channel's sliding mode, tuned on it, rings against the fast gain under a standing yaw
+    torque (yaw_bias on the rigid body). Passing U4 through (1 + tau_m s) / (1 + lead s)
+    cancels the zero and the motor lag both: linearised, the yaw torque is then U4, as the
+    design model says. On Eq. 29 (no such lead) it would only slow the yaw: a plant without
+    the term is flown with lead 0 (CascadeController's spin_up_lead).
+    """
+    return p.ir / (2.0 * p.d_m * p.hover_speed_rad_s) if p.ir > 0.0 else 0.0
+
+
 Z, X, Y, PHI, THETA, PSI = range(6)
 
 
@@ -111,6 +131,10 @@ def cascade_update(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, cfg: np.ndarra
     u4 = channel_step(cfg[PSI], st[PSI], psi_q, dpsi, sp[9], sp[10], sp[11], f_psi,
                       1.0 / izz, dt)
 
+    # the spin-up lead cancelled (spin_up_lead_s): the yaw torque asked of the rotors
+    u4_in = u4
+    u4 = cas[A_YAWK] * cas[A_YAW] + cas[A_YAWG] * (u4_in - cas[A_YAWC] * cas[A_YAWU])
+    cas[A_YAW], cas[A_YAWU] = u4, u4_in
     cas[A_WRENCH], cas[A_WRENCH + 1], cas[A_WRENCH + 2], cas[A_WRENCH + 3] = u1, u2, u3, u4
     sat = cas[A_SAT:A_SAT + 4]
     allocate_into(u1, u2, u3, u4, pp, cas[A_ROTOR:A_ROTOR + 4], sat,
@@ -140,7 +164,10 @@ class CascadeController:
     arrays inside its own compiled loop.
     """
 
-    def __init__(self, params: VehicleParams, cfg: CascadeConfig) -> None:
+    def __init__(self, params: VehicleParams, cfg: CascadeConfig,
+                 spin_up_lead: float | None = None) -> None:
+        """spin_up_lead: the yaw lead to cancel (s; spin_up_lead_s); None: the profile's, for
+        a rigid body with rotor inertia; 0: none, for Eq. 29."""
         if cfg.controller not in CONTROLLERS:
             raise ValueError(f"controller {cfg.controller!r} not in {CONTROLLERS}")
         kind = {"smc": "smc", "asmc": "asmc", "mpso_rbf": "rbf"}[cfg.controller]
@@ -166,6 +193,10 @@ class CascadeController:
                                                    cfg.dt_s)
         self.cas[A_TILT], self.cas[A_DT] = cfg.max_tilt_rad, cfg.dt_s
         self.cas[A_RBF] = 1.0 if kind == "rbf" else 0.0
+        lead = spin_up_lead_s(p) if spin_up_lead is None else spin_up_lead
+        a = math.exp(-cfg.dt_s / lead) if lead > 0.0 else 0.0
+        c = math.exp(-cfg.dt_s / p.tau_m) if lead > 0.0 and p.tau_m > 0.0 else 0.0
+        self.cas[A_YAWK], self.cas[A_YAWC], self.cas[A_YAWG] = a, c, (1.0 - a) / (1.0 - c)
         self._sp = np.zeros(12)
         self.reset()
         if not loaded(cascade_update):  # now, not at the first armed tick (ftc_core.jit)
@@ -181,6 +212,7 @@ class CascadeController:
         cas[A_ATT:A_ATT + 2] = 0.0
         cas[A_EFF] = 1.0
         cas[A_SAT:A_SAT + 8] = 0.0
+        cas[A_YAW] = cas[A_YAWU] = 0.0
         self.last: Allocation | None = None
 
     @property

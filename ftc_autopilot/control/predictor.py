@@ -7,6 +7,12 @@ through exactly those d commands, with the rotor speeds tracked through the moto
 hands the controller the state at T + d dt. With the model right (no fault) the loop sees no
 delay at all; after a fault the model error over d ticks is what the adaptive laws absorb.
 
+The model integrated is the rigid body (ftc_core.rigid) with the profile's nominal
+parameters: what the autopilot believes the vehicle is, physically. The controllers keep the
+paper's Eq. 29 as their design model (its terms are their nominal f and g), but a prediction
+is a forecast of the state, not a design choice, and the rigid body is the better forecast
+at any attitude (near hover the two agree to the small-angle terms over a few ticks).
+
 A jittery link would make d change from command to command, and no single horizon is right
 then (a tick of error is enough to upset the attitude loop). So the delay is made fixed: the
 autopilot measures the link's round trip (TIMESYNC), asks the simulator for a playout delay
@@ -25,8 +31,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ftc_core.jit import loaded
-from ftc_core.model import (NONE, TrueConditions, Vec, ground_contact, lag_factors, pack_conditions,
-                            pack_params, substep)
+from ftc_core.model import NONE, TrueConditions, Vec, lag_factors, pack_conditions, pack_params
+from ftc_core.rigid import N_RIGID, from_view, ground_contact, substep, view_into
 from ftc_core.vehicle import VehicleParams
 
 MAX_TICKS = 50  # 200 ms at 250 Hz: beyond that the link is lost, not slow
@@ -53,10 +59,13 @@ class DelayPredictor:
         self.slow = 0  # round trips of 1 s or more since the link came up
         self.ticks = 0  # the horizon d in use
         if not loaded(substep):  # at start-up, not at the first prediction (ftc_core.jit)
-            substep(np.zeros(16), np.zeros(4), self._pp, self._cc, np.zeros(6), *self._lag,
-                    dt_s, np.empty(16))
-        if not loaded(ground_contact):
-            ground_contact(np.ones(16))
+            substep(np.eye(1, N_RIGID, 6)[0], np.zeros(4), self._pp, self._cc, np.zeros(6),
+                    *self._lag, dt_s, np.empty(N_RIGID))
+        for fn, args in ((ground_contact, (np.ones(N_RIGID),)),
+                         (from_view, (np.zeros(16), np.empty(N_RIGID))),
+                         (view_into, (np.eye(1, N_RIGID, 6)[0], np.empty(16)))):
+            if not loaded(fn):
+                fn(*args)
 
     # -- horizon ----------------------------------------------------------------------------
     def add_rtt(self, rtt_s: float) -> None:
@@ -106,8 +115,9 @@ class DelayPredictor:
         d = self.ticks
         if d == 0:
             return list(x)
-        xs = np.array([*x[:12], *self.w], dtype=float)
-        nxt = np.empty(16)
+        xs = np.empty(N_RIGID)
+        from_view(np.array([*x[:12], *self.w], dtype=float), xs)
+        nxt = np.empty(N_RIGID)
         p, dt = self.p, self.dt
         no_wind = np.zeros(6)
         for j in range(d):
@@ -118,7 +128,9 @@ class DelayPredictor:
             # resting on the ground, the model stays there until its thrust lifts it
             if ground_contact(xs)[0] != NONE:
                 return list(x)
-        return xs[:12].tolist()
+        out = np.empty(16)
+        view_into(xs, out)
+        return out[:12].tolist()
 
     def record(self, t: float, rotor_frac: Sequence[float]) -> None:
         """The command just sent, answering the state of time t."""

@@ -1,4 +1,8 @@
-"""Analytic checks of the vehicle model: equilibria, mixer, free fall, RK4 order, symmetry."""
+"""Analytic checks of the vehicle model: equilibria, mixer, free fall, RK4 order, symmetry.
+
+The paper's Eq. 29 (ftc_core.model, ``plant="paper"``) where a test is about its equations;
+either plant where it is about the simulator (the rigid body's own tests:
+test_rigid_body.py)."""
 
 from __future__ import annotations
 
@@ -158,7 +162,8 @@ def test_gust_noise_is_reproducible_from_seed():
 def test_simulator_step_matches_generic_rk4_of_the_full_model():
     """The exact-lag integrator agrees with RK4 of the 16-state model to RK4 accuracy."""
     p = load_profile("quad_tw5")
-    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 5.0), 0.0, True))
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 5.0), 0.0, True),
+                    plant="paper")
     x = list(sim.x)
     cmd = [0.5, 0.45, 0.52, 0.47]
     w = [c * p.w_max for c in cmd]
@@ -251,7 +256,9 @@ def test_the_simulators_accelerometer_reads_what_the_motion_did():
     sim, lift = run(InitialState((0.0, 0.0, 0.0), 0.0, False), 0.9, 100)
     assert sim.x[4] > 0.0 and max(lift) > 1.5 * p.g  # the climb is in the reading
     sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 0.02), 0.0, True))
-    sim.x[5] = -0.8  # descending at 0.8 m/s, 2 cm above the ground, motors off
+    x = sim.x.copy()
+    x[5] = -0.8  # descending at 0.8 m/s, 2 cm above the ground, motors off
+    sim.set_state(x)
     peak = 0.0
     for _ in range(25):
         sim.step([0.0] * 4, 0.004)
@@ -260,9 +267,10 @@ def test_the_simulators_accelerometer_reads_what_the_motion_did():
     assert peak > 0.5 * 0.8 / 0.004  # the stop: 0.8 m/s within a tick (clipped at 16 g)
 
 
-def test_gyroscopic_coupling_against_its_analytic_value():
-    """SPEC 1: phi'' has -Ir Wr theta' / Ixx and theta'' has +Ir Wr phi' / Iyy (Wr = W2 + W4
-    - W1 - W3). With no torque (W1 = W3, W2 = W4), level, and only theta' (then only phi')
+def test_eq29_gyroscopic_coupling_as_the_paper_wrote_it():
+    """Eq. 29 (plant: paper): phi'' has -Ir Wr theta' / Ixx and theta'' has +Ir Wr phi' / Iyy
+    (Wr = W2 + W4 - W1 - W3), the sign the paper wrote (the physical one is the other: the
+    rigid body's test_rotor_torques_have_the_signs_their_spin_gives). With no torque (W1 = W3, W2 = W4), level, and only theta' (then only phi')
     non-zero, the angular accelerations are that term alone, in the reference derivatives
     and in the simulator's hot-path rhs; a flipped sign in either fails."""
     from ftc_core.model import NO_DISTURBANCE, TrueConditions, derivatives
