@@ -48,7 +48,7 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_DISARM_PRE", 10.0, 0.0, 600.0,
                  doc="armed on the ground without a takeoff this long: disarm, s (PX4's "
                      "COM_DISARM_PRFLT; 0 off)"),
-        ParamDef("FTC_YAW_LEAD", -1.0, -1.0, 2.0,
+        ParamDef("FTC_YAW_LEAD", -1.0, -1.0, 2.0, False, False,
                  doc="the rotors' spin-up lead in yaw the controller cancels, s (cascade."
                      "spin_up_lead_s); -1: the profile's (Ir / 2 d_M W_h), 0: none (Eq. 29)"),
         ParamDef("FTC_DISARM_LAND", 1.0, -1.0, 20.0,

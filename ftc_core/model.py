@@ -317,6 +317,7 @@ def world_to_body_clipped(x: Vec, f: Sequence[float], body_z: float = 0.0
 
 
 CRASH_TILT_RAD = math.radians(80.0)
+COS_CRASH_TILT = math.cos(CRASH_TILT_RAD)
 CRASH_DESCENT_M_S = 1.0
 # ground_contact's answers: what happened (NONE, or a crash), and the ground contact; TILTED
 # is Eq. 29's end (its attitude beyond 80 deg), IMPACT_TILTED the rigid body's touching the
@@ -342,7 +343,7 @@ def ground_contact(x: np.ndarray) -> tuple[int, int]:
         total += v
     if not math.isfinite(total):
         return DIVERGED, UNDECIDED
-    if abs(x[6]) > CRASH_TILT_RAD or abs(x[8]) > CRASH_TILT_RAD:
+    if math.cos(x[6]) * math.cos(x[8]) < COS_CRASH_TILT:  # the body's z axis 80 deg over
         return TILTED, UNDECIDED
     if x[4] < 0.0:
         if x[5] < -CRASH_DESCENT_M_S:
@@ -365,7 +366,8 @@ def crash_text(code: int, x: Vec, t_s: float) -> str | None:
     if code == DIVERGED:
         return f"numerical divergence at t={t_s:.3f} s"
     if code == TILTED:
-        return (f"attitude beyond 80 deg (roll {math.degrees(x[6]):.0f}, pitch "
+        return (f"attitude beyond 80 deg (tilt {math.degrees(tilt_rad(x)):.0f}: roll "
+                f"{math.degrees(x[6]):.0f}, pitch "
                 f"{math.degrees(x[8]):.0f}) at t={t_s:.3f} s")
     if code == IMPACT:
         return f"ground impact at {-x[5]:.2f} m/s at t={t_s:.3f} s"

@@ -27,7 +27,8 @@ F_b = (0, 0, U1) plus, with the profile's aero: section, each rotor's drag again
 airspeed (the body's airspeed plus omega x r_i; rotorpy's H-force and induced drag) and the
 airframe's parasitic drag; then the gust acts as wind (model.pack_params says how). tau =
 (U2, U3, U4) plus the moments of those rotor forces. K (kx, ky, kz) is the translational
-drag of the profile, in world axes as in Eq. 29; D the profile's linear rotational damping.
+drag of the profile, in world axes as in Eq. 29, on the airspeed (the ground speed without
+aero); D the profile's linear rotational damping.
 Faults act as in Eq. 29: each rotor's effectiveness scales its thrust and drag torque, the
 channel faults (Eq. 2) scale and bias U1..U4, stuck rotors keep their speed.
 """
@@ -97,6 +98,7 @@ def rigid_rhs(x: np.ndarray, w1: float, w2: float, w3: float, w4: float, dw1: fl
     mz = cc[C_R + 3] * dm * (s2 + s4 - s1 - s3) + cc[C_F + 3]
     vx, vy, vz = x[3], x[4], x[5]
     ax, ay, az = d[0], d[1], d[2]
+    ux, uy, uz = vx, vy, vz  # the airspeed (world), the linear drag's argument
     if pp[P_AERO] != 0.0:
         # the gust as wind: the airspeed in the body
         ux = vx - d[0] * pp[P_WINDH]
@@ -129,9 +131,9 @@ def rigid_rhs(x: np.ndarray, w1: float, w2: float, w3: float, w4: float, dw1: fl
     out[0] = vx
     out[1] = vy
     out[2] = vz
-    out[3] = (r00 * fx + r01 * fy + r02 * fz - pp[P_KX] * vx) / m + ax
-    out[4] = (r10 * fx + r11 * fy + r12 * fz - pp[P_KY] * vy) / m + ay
-    out[5] = (r20 * fx + r21 * fy + r22 * fz - pp[P_KZ] * vz) / m - pp[P_G] + az
+    out[3] = (r00 * fx + r01 * fy + r02 * fz - pp[P_KX] * ux) / m + ax
+    out[4] = (r10 * fx + r11 * fy + r12 * fz - pp[P_KY] * uy) / m + ay
+    out[5] = (r20 * fx + r21 * fy + r22 * fz - pp[P_KZ] * uz) / m - pp[P_G] + az
     out[6] = 0.5 * (-qx * p - qy * q - qz * r)
     out[7] = 0.5 * (qw * p + qy * r - qz * q)
     out[8] = 0.5 * (qw * q - qx * r + qz * p)

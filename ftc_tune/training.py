@@ -115,7 +115,8 @@ def flown_costs(shape_sets: list[dict[str, RbfShape]], scenarios: list, profile:
     out = np.empty(len(flights))
     for i, (fl, log) in enumerate(zip(flights, logs)):
         m = score(log, fl.scenario.onset_s)  # type: ignore[arg-type]
-        out[i] = CRASH_COST if m.crashed else m.rmse_pos_after + 0.1 * m.max_yaw_err_after
+        out[i] = (CRASH_COST if m.crashed or m.lost_control
+                  else m.rmse_pos_after + 0.1 * m.max_yaw_err_after)
     return out.reshape(len(shape_sets), len(scs))
 
 

@@ -25,9 +25,9 @@ import numpy as np
 FIRST = """
 import time
 import numpy as np
-from ftc_core.model import substep
-args = (np.zeros(16), np.zeros(4), np.ones(18), np.ones(17), np.zeros(6), 0.5, 0.2, 1e-3,
-        np.empty(16))
+from ftc_core.rigid import substep
+args = (np.eye(1, 17, 6)[0], np.zeros(4), np.ones(29), np.ones(17), np.zeros(6), 0.5, 0.2,
+        1e-3, np.empty(17))
 t0 = time.perf_counter()
 substep(*args)
 t1 = time.perf_counter()
@@ -59,13 +59,15 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     p = load_profile("quad_tw5")
     sim = Simulator(p, np.random.default_rng(0))
+    paper = Simulator(p, np.random.default_rng(0), plant="paper")
     ctl = CascadeController(p, build_config("mpso_rbf", p.name))
     sp = Hold((0.0, 0.0, 1.0), 0.0).setpoint(0.0)
     x = np.zeros(12)
     x[4] = 1.0
     spa = pack_setpoint(sp, np.zeros(12))
     rows = [
-        ("Simulator.step, 4 ms (4 RK4 substeps)", lambda: sim.step((0.5,) * 4, 0.004)),
+        ("Simulator.step, 4 ms (4 RK4 substeps), rigid", lambda: sim.step((0.5,) * 4, 0.004)),
+        ("Simulator.step, 4 ms, Eq. 29 (plant paper)", lambda: paper.step((0.5,) * 4, 0.004)),
         ("CascadeController.update, MPSO-RBF", lambda: ctl.update(x, sp)),
         ("cascade_update, the compiled call alone",
          lambda: cascade_update(x, spa, ctl.pp, ctl.cfg_rows, ctl.st, ctl.cas)),

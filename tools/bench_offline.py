@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 import time
 from pathlib import Path
 
@@ -32,10 +33,13 @@ def main(argv: list[str] | None = None) -> int:
     sc = load_scenario(args.mission)
     dur = 40.0
     print(f"offline flight: {sc.name}, {dur:g} s simulated, RK4 1 kHz, control 250 Hz")
-    for ctl in ("smc", "asmc", "mpso_rbf"):
-        best = min(_timed(lambda ctl=ctl: run_offline(sc, ctl, duration_s=dur))
-                   for _ in range(args.repeat))
-        print(f"  {ctl:9s} wall {best:6.2f} s   real-time factor {dur / best:6.1f}x")
+    for plant in ("rigid", "paper"):
+        for ctl in ("smc", "asmc", "mpso_rbf"):
+            scp = replace(sc, plant=plant)
+            best = min(_timed(lambda ctl=ctl, scp=scp: run_offline(scp, ctl, duration_s=dur))
+                       for _ in range(args.repeat))
+            print(f"  {plant:5s} {ctl:9s} wall {best:6.2f} s   real-time factor "
+                  f"{dur / best:6.1f}x")
 
     p = load_profile(sc.vehicle)
     x = [0.1, 0.2, -0.1, 0.05, 1.0, 0.1, 0.02, 0.1, -0.03, 0.05, 0.1, 0.02]

@@ -75,7 +75,8 @@ def spin_up_lead_s(p: VehicleParams) -> float:
     design model says. On Eq. 29 (no such lead) it would only slow the yaw: a plant without
     the term is flown with lead 0 (CascadeController's spin_up_lead).
     """
-    return p.ir / (2.0 * p.d_m * p.hover_speed_rad_s) if p.ir > 0.0 else 0.0
+    # without a motor lag the rotor speeds jump: no spin-up torque (ftc_core.rigid.substep)
+    return p.ir / (2.0 * p.d_m * p.hover_speed_rad_s) if p.ir > 0.0 and p.tau_m > 0.0 else 0.0
 
 
 Z, X, Y, PHI, THETA, PSI = range(6)
