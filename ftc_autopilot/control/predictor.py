@@ -7,11 +7,13 @@ through exactly those d commands, with the rotor speeds tracked through the moto
 hands the controller the state at T + d dt. With the model right (no fault) the loop sees no
 delay at all; after a fault the model error over d ticks is what the adaptive laws absorb.
 
-The model integrated is the rigid body (ftc_core.rigid) with the profile's nominal
-parameters: what the autopilot believes the vehicle is, physically. The controllers keep the
-paper's Eq. 29 as their design model (its terms are their nominal f and g), but a prediction
-is a forecast of the state, not a design choice, and the rigid body is the better forecast
-at any attitude (near hover the two agree to the small-angle terms over a few ticks).
+The model integrated is the paper's Eq. 29 (the controllers' design model), also on the
+rigid-body plant. The rigid body was tried here and lost the lossy-link flight
+(tests/integration/test_failsafe.py: a crash in the take-off): its rotors' spin-up torque
+Ir dW/dt makes the prediction hang on the rotor speeds, which over a lossy link the
+predictor only dead-reckons from the commands it sent, so an error of a few rad/s in them
+is a yaw torque the vehicle never feels. Over the few ticks predicted, near hover, the two
+models differ by second-order terms (tests/unit/test_rigid_body.py).
 
 A jittery link would make d change from command to command, and no single horizon is right
 then (a tick of error is enough to upset the attitude loop). So the delay is made fixed: the
@@ -31,8 +33,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ftc_core.jit import loaded
-from ftc_core.model import NONE, TrueConditions, Vec, lag_factors, pack_conditions, pack_params
-from ftc_core.rigid import N_RIGID, from_view, ground_contact, substep, view_into
+from ftc_core.model import (NONE, TrueConditions, Vec, ground_contact, lag_factors, pack_conditions,
+                            pack_params, substep)
 from ftc_core.vehicle import VehicleParams
 
 MAX_TICKS = 50  # 200 ms at 250 Hz: beyond that the link is lost, not slow
@@ -59,13 +61,10 @@ class DelayPredictor:
         self.slow = 0  # round trips of 1 s or more since the link came up
         self.ticks = 0  # the horizon d in use
         if not loaded(substep):  # at start-up, not at the first prediction (ftc_core.jit)
-            substep(np.eye(1, N_RIGID, 6)[0], np.zeros(4), self._pp, self._cc, np.zeros(6),
-                    *self._lag, dt_s, np.empty(N_RIGID))
-        for fn, args in ((ground_contact, (np.ones(N_RIGID),)),
-                         (from_view, (np.zeros(16), np.empty(N_RIGID))),
-                         (view_into, (np.eye(1, N_RIGID, 6)[0], np.empty(16)))):
-            if not loaded(fn):
-                fn(*args)
+            substep(np.zeros(16), np.zeros(4), self._pp, self._cc, np.zeros(6), *self._lag,
+                    dt_s, np.empty(16))
+        if not loaded(ground_contact):
+            ground_contact(np.ones(16))
 
     # -- horizon ----------------------------------------------------------------------------
     def add_rtt(self, rtt_s: float) -> None:
@@ -115,9 +114,8 @@ class DelayPredictor:
         d = self.ticks
         if d == 0:
             return list(x)
-        xs = np.empty(N_RIGID)
-        from_view(np.array([*x[:12], *self.w], dtype=float), xs)
-        nxt = np.empty(N_RIGID)
+        xs = np.array([*x[:12], *self.w], dtype=float)
+        nxt = np.empty(16)
         p, dt = self.p, self.dt
         no_wind = np.zeros(6)
         for j in range(d):
@@ -128,9 +126,7 @@ class DelayPredictor:
             # resting on the ground, the model stays there until its thrust lifts it
             if ground_contact(xs)[0] != NONE:
                 return list(x)
-        out = np.empty(16)
-        view_into(xs, out)
-        return out[:12].tolist()
+        return xs[:12].tolist()
 
     def record(self, t: float, rotor_frac: Sequence[float]) -> None:
         """The command just sent, answering the state of time t."""

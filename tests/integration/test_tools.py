@@ -63,7 +63,9 @@ def test_gcs_cli_params_and_faults(vehicle, capsys):
 
 
 def test_gcs_cli_monitor_prints_a_status_line(vehicle, capsys):
-    assert gcs_main(["--connect", url(vehicle), "monitor", "--seconds", "1.5"]) == 0
+    """Three seconds: HEARTBEAT comes at 1 Hz of simulated time, and a loaded machine paces
+    that below the wall clock (1.5 s missed it once, under load)."""
+    assert gcs_main(["--connect", url(vehicle), "monitor", "--seconds", "3"]) == 0
     out = capsys.readouterr().out
     assert "disarmed" in out and ("READY" in out or "LOITER" in out)
 

@@ -12,9 +12,11 @@ DT = 0.004
 
 
 def test_prediction_matches_the_plant_d_ticks_later():
+    """On the plant it integrates (Eq. 29: the predictor's model, see its docstring)."""
     p = load_profile("quad_tw5")
     rng = np.random.default_rng(4)
-    plant = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 2.0), 0.0, True))
+    plant = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 2.0), 0.0, True),
+                      plant="paper")
     pred = DelayPredictor(p, DT)
     pred.ticks = d = 12
     hover = p.hover_speed_rad_s / p.w_max
