@@ -171,3 +171,44 @@ def test_allocation_gives_up_yaw_first_then_thrust():
     assert b.saturated[0] and not b.saturated[1]
     assert b.achieved[1] == pytest.approx(0.3, rel=1e-6)
     assert all(0.0 <= f <= 1.0 for f in b.rotor_frac)
+
+
+def test_the_yaw_lead_filter_makes_the_rigid_bodys_yaw_torque_the_commanded_one():
+    """cascade.spin_up_lead_s: a U4 step through the rotors of the rigid body overshoots
+    about ten-fold at once (the spin-up torque Ir dW/dt: the rotors sped up for the torque
+    turn the body the same way); through the cascade's (1 + tau_m s) / (1 + lead s) the
+    body's yaw torque is the step itself within a few per cent from the first tick on."""
+    from ftc_autopilot.config import build_config
+    from ftc_autopilot.control.cascade import (A_YAWC, A_YAWG, A_YAWK, CascadeController,
+                                               spin_up_lead_s)
+    from ftc_core.model import inverse_mixer
+    from sim_vehicle.simulator import InitialState, Simulator
+
+    p = load_profile("quad_tw5")
+    dt = 0.004
+    assert spin_up_lead_s(p) == pytest.approx(p.ir / (2 * p.d_m * p.hover_speed_rad_s))
+    ctl = CascadeController(p, build_config("smc", p.name))
+    a, c, g = ctl.cas[A_YAWK], ctl.cas[A_YAWC], ctl.cas[A_YAWG]
+    step = 0.05  # N m
+    hover_u1 = p.mass_kg * p.g
+
+    def torques(filtered: bool) -> np.ndarray:
+        sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 50.0), 0.0, True))
+        y = u_prev = 0.0
+        out = []
+        for _ in range(40):
+            u = step
+            if filtered:
+                y = a * y + g * (u - c * u_prev)
+                u_prev = u
+            else:
+                y = u
+            w_sq = inverse_mixer((hover_u1, 0.0, 0.0, y), p)
+            r0 = sim.xn[12]  # the body's yaw rate (rigid state)
+            sim.step([math.sqrt(max(v, 0.0)) / p.w_max for v in w_sq], dt)
+            out.append((sim.xn[12] - r0) / dt * p.izz)  # the mean yaw torque over the tick
+        return np.array(out)
+
+    raw, comp = torques(False), torques(True)
+    assert raw[0] > 5.0 * step  # the spin-up kick
+    assert np.abs(comp - step).max() < 0.1 * step, comp[:5]
