@@ -313,11 +313,13 @@ def test_mission_service_stores_into_the_core():
 
 
 def test_predictor_is_the_core_model():
-    """The delay predictor integrates ftc_core's model: over 5 ticks at hover its prediction
-    equals the simulator's own steps (no faults, no gust) to 1e-9."""
+    """The delay predictor integrates ftc_core's Eq. 29 (its docstring says why not the
+    rigid body): over 5 ticks at hover its prediction equals the simulator's own steps on
+    that plant (no faults, no gust) to 1e-9."""
     p = load_profile("quad_tw5")
     pred = DelayPredictor(p, DT)
-    sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 1.0)), physics_hz=250.0)
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0.0, 0.0, 1.0)), physics_hz=250.0,
+                    plant="paper")
     cmd = (0.62, 0.6, 0.62, 0.6)
     pred.w = sim.x[12:16]
     pred.t_w = 0.0
