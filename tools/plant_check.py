@@ -13,38 +13,21 @@ Asserts nothing; the tests hold the limits.
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def yaw_torque_on_a_tilt() -> None:
-    from ftc_core.frames import matrix_of, quat_zyx
-    from ftc_core.vehicle import load_profile
-    from sim_vehicle.simulator import InitialState, Simulator
+    from tests.unit.test_rigid_body import yaw_torque_on_a_tilt as measure
 
-    p = load_profile("quad_tw5")
-    h = p.hover_speed_rad_s / p.w_max
-    cmd = [h * 0.8, h * 1.18, h * 0.8, h * 1.18]
     print("| plant | heading turned (rad) | z axis moved (deg) | tilt direction turned (deg) |")
     print("|---|---|---|---|")
     for plant in ("rigid", "paper"):
-        sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 50.0), 0.0, True),
-                        plant=plant)
-        x = sim.x.copy()
-        x[6] = math.radians(15.0)
-        sim.set_state(x)
-        z0 = np.array(matrix_of(quat_zyx(sim.x[6], sim.x[8], sim.x[10])))[:, 2]
-        for _ in range(250):
-            sim.step(cmd, 0.004)
-        z1 = np.array(matrix_of(quat_zyx(sim.x[6], sim.x[8], sim.x[10])))[:, 2]
-        turn = (math.degrees(math.atan2(z1[1], z1[0]) - math.atan2(z0[1], z0[0])) + 180) % 360
-        moved = math.degrees(math.acos(min(1.0, float(z0 @ z1))))
-        print(f"| {plant} | {sim.x[10]:.2f} | {moved:.2g} | {turn - 180:.1f} |")
+        heading, moved, turn = measure(plant)
+        print(f"| {plant} | {heading:.2f} | {moved:.2g} | {turn:.1f} |")
 
 
 def against_rotorpy() -> None:

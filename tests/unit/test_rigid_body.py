@@ -109,29 +109,35 @@ def test_a_constant_rate_about_a_tilted_axis_gives_the_closed_form_attitude():
         assert_allclose(tr[k, 10:13], omega, atol=1e-12)
 
 
-def test_a_yaw_torque_on_a_tilted_body_leaves_its_z_axis_in_the_world():
-    """The issue's measurement, through the simulator: tilted 15 deg, the rotors then push a
-    pure body-yaw torque (2 and 4 up, 1 and 3 down, collective kept). A rigid body turns
-    about its own z axis, so that axis stays where it points; Eq. 29 (plant: paper) turns
-    the tilt with the heading."""
+def yaw_torque_on_a_tilt(plant: str) -> tuple[float, float, float]:
+    """Through the simulator: tilted 15 deg, then a pure body-yaw torque for 1 s (rotors 2
+    and 4 up, 1 and 3 down, collective kept). Returns the heading turned (rad), how far the
+    body's z axis moved in the world (deg) and how far the tilt's direction turned (deg);
+    tools/plant_check.py prints them."""
     p = load_profile("quad_tw5")
     h = p.hover_speed_rad_s / p.w_max
     cmd = [h * 0.8, h * 1.18, h * 0.8, h * 1.18]
-    tilts = {}
+    sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 50.0), 0.0, True),
+                    plant=plant)
+    x = sim.x.copy()
+    x[6] = math.radians(15.0)
+    sim.set_state(x)
+    z0 = rot(np.array(quat_zyx(sim.x)))[:, 2]
+    for _ in range(250):
+        sim.step(cmd, 0.004)
+    z1 = rot(np.array(quat_zyx(sim.x)))[:, 2]
+    turn = (math.degrees(math.atan2(z1[1], z1[0]) - math.atan2(z0[1], z0[0])) + 180) % 360
+    return float(sim.x[10]), math.degrees(math.acos(np.clip(z1 @ z0, -1, 1))), turn - 180
+
+
+def test_a_yaw_torque_on_a_tilted_body_leaves_its_z_axis_in_the_world():
+    """The issue's measurement (yaw_torque_on_a_tilt). A rigid body turns about its own z
+    axis, so that axis stays where it points; Eq. 29 (plant: paper) turns the tilt with the
+    heading."""
     for plant in ("rigid", "paper"):
-        sim = Simulator(p, np.random.default_rng(0), InitialState((0, 0, 50.0), 0.0, True),
-                        plant=plant)
-        x = sim.x.copy()
-        x[6] = math.radians(15.0)
-        sim.set_state(x)
-        z0 = rot(np.array(quat_zyx(sim.x)))[:, 2]
-        for _ in range(250):
-            sim.step(cmd, 0.004)
-        assert abs(sim.x[10]) > 1.0  # it did turn, by more than a radian
-        tilts[plant] = math.degrees(math.acos(np.clip(
-            rot(np.array(quat_zyx(sim.x)))[:, 2] @ z0, -1, 1)))
-    assert tilts["rigid"] < 1e-6, tilts
-    assert tilts["paper"] > 10.0, tilts  # the hover approximation's error, for the record
+        assert abs(yaw_torque_on_a_tilt(plant)[0]) > 1.0  # it did turn, by more than a radian
+    assert yaw_torque_on_a_tilt("rigid")[1] < 1e-6
+    assert yaw_torque_on_a_tilt("paper")[1] > 10.0  # the hover approximation's error
 
 
 def quat_zyx(x) -> tuple[float, float, float, float]:  # noqa: ANN001
