@@ -210,6 +210,11 @@ class InjectFailure:
 FaultCommand = ParamWrite | InjectFailure
 
 
+def _state(raw: Any) -> str:
+    """A motor state as written: YAML 1.1 reads a bare ``off`` as false, which means off."""
+    return "off" if raw is False else str(raw)
+
+
 def parse_event(raw: dict[str, Any]) -> Event:
     """An event from a mission YAML mapping; raises FaultError naming what is wrong."""
     try:
@@ -225,7 +230,7 @@ def parse_event(raw: dict[str, Any]) -> Event:
     value = float(raw.get("effectiveness", raw.get("scale", 1.0)))
     ev = Event(
         t_s=t_s, kind=kind, rotor=int(raw.get("rotor", 0)), channel=int(raw.get("channel", 0)),
-        state=str(raw.get("state", "degraded")), value=value,
+        state=_state(raw.get("state", "degraded")), value=value,
         bias=None if raw.get("bias") is None else float(raw["bias"]),
         bias_fraction=None if raw.get("bias_fraction") is None else float(raw["bias_fraction"]),
         enabled=bool(raw.get("enabled", True)),

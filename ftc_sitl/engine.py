@@ -24,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from ftc_autopilot.control.cascade import A_ROTOR, A_SAT, A_WRENCH, CascadeConfig, \
+from ftc_autopilot.control.cascade import A_RL, A_ROTOR, A_SAT, A_WRENCH, CascadeConfig, \
     CascadeController, cascade_update
+from ftc_autopilot.control.rotor_loss import L_MODE, L_ROTOR, L_T, NORMAL
 from ftc_autopilot.control.channel import S_E, S_ED, S_FNOM, S_GNOM, S_U, S_W
 from ftc_core.faults import FaultState
 from ftc_core.jit import njit
@@ -53,6 +54,7 @@ class Flight:
     duration_s: float | None = None  # None: the scenario's
     physics_hz: float = 1000.0
     plant: str | None = None  # None: the scenario's (rigid unless its mission says paper)
+    rl_law: str | None = None  # None: the mission's rotor_loss law
 
     @property
     def plant_name(self) -> str:
@@ -67,6 +69,8 @@ class Result:
     crash_t_s: float | None
     ticks: int
     lost_control: str | None = None  # a tilt beyond 80 deg in the air, in words
+    rl_rotor: int = 0  # the rotor the spinning mode engaged for (control.rotor_loss), 0 none
+    rl_t_s: float | None = None  # when
 
 
 @functools.lru_cache(maxsize=32)
@@ -241,11 +245,20 @@ def fly(flights: Sequence[Flight], keep_logs: bool = True) -> list[FlightLog] | 
     return out
 
 
+def _rotor_loss(fl: Flight, plant: int) -> dict:
+    """The spinning mode's options of a flight: its mission's, the law overridden by the
+    flight's; never on Eq. 29 (it cannot spin)."""
+    rl = fl.scenario.rotor_loss
+    return dict(rotor_loss_mode=rl.enabled and plant == RIGID, rl_law=fl.rl_law or rl.law,
+                rl_action=rl.action, rl_hold_s=rl.hold_s, rl_switch_eff=rl.switch_eff)
+
+
 def _controllers(flights: list[Flight], profiles: list, plant: int) -> tuple[np.ndarray, ...]:
     """Each flight's cascade, packed side by side: cfg (F, 6, w), st (F, 6, w'), cas (F, .);
     on Eq. 29 without the spin-up lead it does not have (cascade.spin_up_lead_s)."""
     lead = None if plant == RIGID else 0.0
-    ctls = [CascadeController(p, fl.cfg, lead) for p, fl in zip(profiles, flights)]
+    ctls = [CascadeController(p, fl.cfg, lead, **_rotor_loss(fl, plant))
+            for p, fl in zip(profiles, flights)]
     w_cfg = max(c.cfg_rows.shape[1] for c in ctls)
     mw = max((c.st.shape[1] - S_W) // 2 for c in ctls)
     cfg = np.zeros((len(ctls), 6, w_cfg))
@@ -332,27 +345,40 @@ def _fly_group(flights: list[Flight], n: int, dt: float, hz: float, keep: bool, 
     fly_batch(plant, n, dt, n_sub, k_half, k_full, sp, sp_of, x0, pp, cond0, ev_tick, ev_cond,
               ev_gust, n_ev, draws, gust_ab.a, gust_ab.b, cfg, st, cas, keep, *logs, code,
               ticks_out, t_out, x_out, away, loc)
-    return _results(flights, dt, keep, logs, code, ticks_out, t_out, x_out, away, loc)
+    return _results(flights, dt, keep, logs, code, ticks_out, t_out, x_out, away, loc, cas)
+
+
+def _switched(cas: np.ndarray, m: int, dt: float) -> tuple[int, float | None]:
+    """The rotor the spinning mode engaged for (0: none) and when, from the cascade's last
+    state: the mode counts its own time since."""
+    rl = cas[A_RL:]
+    if rl[L_MODE] == NORMAL:
+        return 0, None
+    return int(rl[L_ROTOR]), round(m * dt - rl[L_T], 9)
 
 
 def _results(flights: list[Flight], dt: float, keep: bool, logs: tuple, code: np.ndarray,
              ticks_out: np.ndarray, t_out: np.ndarray, x_out: np.ndarray, away: np.ndarray,
-             loc: np.ndarray) -> list:
+             loc: np.ndarray, cas: np.ndarray) -> list:
     results: list = []
     for i, fl in enumerate(flights):
+        rotor, t_sw = _switched(cas[i], int(ticks_out[i]), dt)
         crash = (f"fly-away: {away[i]:.0f} m from the reference at t={t_out[i]:.3f} s"
                  if code[i] == FLYAWAY else crash_text(int(code[i]), x_out[i], float(t_out[i])))
         m = int(ticks_out[i])
         if not keep:
             lost = (None if loc[i] < 0.0 else
                     f"loss of control: tilted beyond 80 deg at t={loc[i]:.3f} s")
-            results.append(Result(crash, None if crash is None else float(t_out[i]), m, lost))
+            results.append(Result(crash, None if crash is None else float(t_out[i]), m, lost,
+                                  rotor, t_sw))
             continue
         log = FlightLog(np.arange(m) * dt, logs[0][i, :m], logs[1][i, :m, :3],
                         logs[1][i, :m, 3], logs[2][i, :m], logs[6][i, :m], logs[3][i, :m],
                         logs[4][i, :m], logs[5][i, :m])
         log.meta = {"scenario": fl.scenario.name, "controller": fl.cfg.controller,
                     "vehicle": fl.scenario.vehicle, "plant": fl.plant_name}
+        if rotor:
+            log.meta["rotor_loss_rotor"], log.meta["rotor_loss_t_s"] = str(rotor), f"{t_sw:.3f}"
         if crash is not None:
             log.crash, log.crash_t_s = crash, float(t_out[i])
         results.append(log)

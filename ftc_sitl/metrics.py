@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,17 @@ class Metrics:
     effort: float
     chattering: float
     sat_share: float
+    # the spinning mode (control.rotor_loss), NaN when it did not engage: the switch's
+    # delay after the onset, the altitude lost in the 3 s after, the spin rate (rad/s,
+    # median over the hold from 3 s on), the position's largest and RMS distance from the
+    # held point over that hold (up to 30 s), the descent speed at touchdown
+    rl_rotor: int = 0
+    rl_detect_s: float = math.nan
+    rl_dip_m: float = math.nan
+    rl_spin_rad_s: float = math.nan
+    rl_hold_max_m: float = math.nan
+    rl_hold_rms_m: float = math.nan
+    rl_touchdown_m_s: float = math.nan
 
     def to_dict(self) -> dict[str, object]:
         return {k: (None if isinstance(v, float) and math.isnan(v) else v)
@@ -74,7 +86,7 @@ def _max(v: np.ndarray) -> float:
 
 
 def score(log: FlightLog, onset_s: float | None, settle_s: float = 5.0,
-          planned_duration_s: float | None = None) -> Metrics:
+          planned_duration_s: float | None = None, hold_s: float = 30.0) -> Metrics:
     t = log.t_s
     pos = log.x[:, [0, 2, 4]]
     err = np.linalg.norm(pos - log.ref_pos, axis=1)
@@ -103,7 +115,50 @@ def score(log: FlightLog, onset_s: float | None, settle_s: float = 5.0,
         effort=float(np.sum(log.rotor_frac**2) * dt),
         chattering=float(tv / dur) if dur > 0 else math.nan,
         sat_share=float(np.mean(log.saturated)) if len(t) else math.nan,
+        **rotor_loss_figures(log, onset_s, hold_s),
     )
+
+
+def body_rates(x: np.ndarray) -> np.ndarray:
+    """(N, 3) body rates (FLU) of a log's Euler states."""
+    phi, th = x[:, 6], x[:, 8]
+    dphi, dth, dpsi = x[:, 7], x[:, 9], x[:, 11]
+    return np.stack([dphi - np.sin(th) * dpsi,
+                     np.cos(phi) * dth + np.sin(phi) * np.cos(th) * dpsi,
+                     -np.sin(phi) * dth + np.cos(phi) * np.cos(th) * dpsi], axis=1)
+
+
+def rotor_loss_figures(log: FlightLog, onset_s: float | None, hold_s: float = 30.0
+                       ) -> dict[str, Any]:
+    """The spinning mode's scores (Metrics' rl_* fields) from a log whose meta says when it
+    engaged (rotor_loss_t_s): the held point is where the vehicle was then, at the height
+    of the setpoint if that was higher (as the mode takes it)."""
+    if "rotor_loss_t_s" not in log.meta or not len(log.t_s):
+        return {}
+    t, x = log.t_s, log.x
+    t_sw = float(log.meta["rotor_loss_t_s"])
+    k = min(int(np.searchsorted(t, t_sw)), len(t) - 1)
+    target = np.array([x[k, 0], x[k, 2], max(x[k, 4], log.ref_pos[k, 2])])
+    onset = t_sw if onset_s is None else onset_s
+    out: dict[str, Any] = {"rl_rotor": int(log.meta["rotor_loss_rotor"]),
+                                   "rl_detect_s": t_sw - onset}
+    early = (t >= onset) & (t <= t_sw + 3.0)
+    if early.any():
+        out["rl_dip_m"] = max(0.0, float(x[max(k - 1, 0), 4] - x[early, 4].min()))
+    end = min(t_sw + hold_s, t_sw + 30.0)
+    hold = (t >= t_sw + 3.0) & (t <= end)
+    if hold.sum() > 1 and log.crash is None:
+        d = np.linalg.norm(x[hold][:, [0, 2, 4]] - target, axis=1)
+        out["rl_hold_max_m"], out["rl_hold_rms_m"] = float(d.max()), _rms(d)
+        out["rl_spin_rad_s"] = float(np.median(np.linalg.norm(body_rates(x[hold]), axis=1)))
+    ground = np.where((t > t_sw + 1.0) & (x[:, 4] <= 0.005))[0]
+    if len(ground) and log.crash is None:
+        g = ground[0]
+        before = (t >= t[g] - 0.2) & (t < t[g])
+        out["rl_touchdown_m_s"] = float(-x[before, 5].min()) if before.any() else math.nan
+    elif log.crash is not None and "impact" in log.crash.lower():
+        out["rl_touchdown_m_s"] = math.inf
+    return out
 
 
 _COLUMNS = (

@@ -27,6 +27,18 @@ class ScenarioError(ValueError):
 
 
 @dataclass(frozen=True, slots=True)
+class RotorLoss:
+    """A mission's ``rotor_loss:`` section: the spinning mode's choices (the autopilot's
+    FTC_RL_* parameters; ftc_autopilot.control.rotor_loss)."""
+
+    law: str = "indi"  # indi | ndi
+    action: str = "land"  # continue | hold | land
+    hold_s: float = 0.0  # held before the land
+    switch_eff: float = 0.4  # the effectiveness below which the mode engages
+    enabled: bool = True
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     name: str
     vehicle: str
@@ -43,6 +55,7 @@ class Scenario:
     source: str = ""
     sensors: str = "ideal"  # what the simulator sends (sim_vehicle.sensors.PRESETS, SITL only)
     plant: str = "rigid"  # the simulator's plant (SPEC 2b): rigid, or paper (Eq. 29)
+    rotor_loss: RotorLoss = RotorLoss()
 
 
 def missions_dir() -> Path:
@@ -81,9 +94,11 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 TOP_KEYS = ("name", "description", "vehicle", "controller", "trajectory", "duration_s",
-            "initial", "events", "seed", "onset_s", "pass", "expect_crash", "sensors", "plant")
+            "initial", "events", "seed", "onset_s", "pass", "expect_crash", "sensors", "plant",
+            "rotor_loss")
 
 REQUIRED_KEYS = ("trajectory", "duration_s")
+ROTOR_LOSS_KEYS = ("law", "action", "hold_s", "switch_eff", "enabled")
 TRAJECTORY_KEYS = ("type", "radius_m", "omega_rad_s", "z0_m", "climb_m_s", "yaw_rad", "centre_m")
 INITIAL_KEYS = ("pos_enu_m", "yaw_rad", "airborne")
 
@@ -125,7 +140,7 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
             raise ScenarioError(f"{path}: missing {key!r} (every mission needs "
                                 f"{' and '.join(REQUIRED_KEYS)}; see missions/nominal.yaml)")
     for key, known in (("trajectory", TRAJECTORY_KEYS), ("initial", INITIAL_KEYS),
-                       ("pass", _pass_keys())):
+                       ("pass", _pass_keys()), ("rotor_loss", ROTOR_LOSS_KEYS)):
         sub = raw.get(key, {})
         if not isinstance(sub, dict):
             raise ScenarioError(f"{path}: {key!r} must be a mapping")
@@ -160,6 +175,7 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
     onset = raw.get("onset_s", events[0].t_s if events else None)
     sensors = _choice(raw, "sensors", SENSOR_PRESETS, path)
     plant = _choice(raw, "plant", tuple(PLANTS), path)
+    rl = _rotor_loss(raw.get("rotor_loss", {}), path)
     return Scenario(
         name=str(raw.get("name", path.stem)), vehicle=vehicle,
         controller=str(raw.get("controller", "mpso_rbf")), helix=helix, duration_s=duration,
@@ -167,8 +183,22 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
         onset_s=None if onset is None else float(onset), criteria=dict(raw.get("pass", {})),
         expect_crash=bool(raw.get("expect_crash", False)),
         description=str(raw.get("description", "")), source=str(path), sensors=sensors,
-        plant=plant,
+        plant=plant, rotor_loss=rl,
     )
+
+
+def _rotor_loss(rl_raw: dict, path: Path) -> RotorLoss:
+    """A mission's rotor_loss: section, checked."""
+    law = _choice(rl_raw, "law", ("indi", "ndi"), path)
+    action = _choice(rl_raw, "action", ("land", "hold", "continue"), path)
+    try:
+        rl = RotorLoss(law, action, float(rl_raw.get("hold_s", 0.0)),
+                       float(rl_raw.get("switch_eff", 0.4)), bool(rl_raw.get("enabled", True)))
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{path}: rotor_loss: {exc}") from None
+    if not (0.0 <= rl.switch_eff < 1.0 and rl.hold_s >= 0.0):
+        raise ScenarioError(f"{path}: rotor_loss: switch_eff in [0, 1), hold_s >= 0")
+    return rl
 
 
 def check_criteria(m: Metrics, sc: Scenario) -> list[str]:

@@ -21,7 +21,9 @@ from ftc_autopilot.control.allocation import Allocation, allocate_into
 from ftc_autopilot.control.channel import (S_GHAT, S_SAT, ChannelGains, Robustness,
                                            SlidingModeChannel, cfg_width, channel_step,
                                            state_width)
+from ftc_autopilot.control import rotor_loss
 from ftc_autopilot.control.filters import coefficients, filter_step
+from ftc_autopilot.control.rotor_loss import NORMAL, L_MODE, detect, spin_step
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
 from ftc_core.defaults import CONTROLLERS
@@ -57,8 +59,9 @@ wrap_pi_c = njit(wrap_pi)
 
 # the cascade's own state and outputs, one float array (cas)
 (A_ROTOR, A_WRENCH, A_ATT, A_EFF, A_SAT, A_ACH, A_FILT, A_COEF, A_TILT, A_DT, A_RBF,
- A_YAW, A_YAWU, A_YAWK, A_YAWC, A_YAWG, A_N) = (0, 4, 8, 10, 11, 15, 19, 23, 31, 32, 33, 34, 35,
-                                                36, 37, 38, 39)
+ A_YAW, A_YAWU, A_YAWK, A_YAWC, A_YAWG, A_RL) = (0, 4, 8, 10, 11, 15, 19, 23, 31, 32, 33, 34, 35,
+                                                 36, 37, 38, 39)
+A_N = A_RL + rotor_loss.RL_N  # then the rotor-loss block (control.rotor_loss)
 
 
 def spin_up_lead_s(p: VehicleParams) -> float:
@@ -79,6 +82,18 @@ def spin_up_lead_s(p: VehicleParams) -> float:
     return p.ir / (2.0 * p.d_m * p.hover_speed_rad_s) if p.ir > 0.0 and p.tau_m > 0.0 else 0.0
 
 
+def equilibria(p: VehicleParams) -> np.ndarray:
+    """The relaxed hover for each rotor lost (ftc_core.relaxed), as the rotor-loss block
+    keeps them: (4, ROW) of axis n, body rates, thrusts, feasible."""
+    from ftc_core.relaxed import relaxed_hover
+    out = np.zeros((4, rotor_loss.ROW))
+    for i in range(4):
+        h = relaxed_hover(p, (i + 1,))
+        out[i, 0:3], out[i, 3:6], out[i, 6:10] = h.axis_body, h.omega_body, h.thrust_n
+        out[i, 10] = 1.0 if h.feasible else 0.0
+    return out
+
+
 Z, X, Y, PHI, THETA, PSI = range(6)
 
 
@@ -89,6 +104,15 @@ def cascade_update(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, cfg: np.ndarra
     yaw acceleration: (12,)), the nominal vehicle pp (pack_params), the six channels' rows
     cfg and st, the cascade's array cas (in place: its A_ROTOR entries are the answer)."""
     dt = cas[A_DT]
+    # a rotor lost? (control.rotor_loss: the residual every tick, the spinning mode after)
+    rl = cas[A_RL:]
+    lost = detect(x, pp, rl, cas[A_ROTOR:A_ROTOR + 4], dt)
+    if rl[L_MODE] == NORMAL and lost > 0:
+        rotor_loss._engage(rl, lost, x, sp)
+    if rl[L_MODE] != NORMAL:
+        spin_step(x, sp, pp, rl, cas[A_ROTOR:A_ROTOR + 4], cas[A_WRENCH:A_WRENCH + 4], dt)
+        cas[A_SAT:A_SAT + 4] = 0.0
+        return
     px, vx, py, vy, pz, vz = x[0], x[1], x[2], x[3], x[4], x[5]
     phi, dphi, th, dth, psi, dpsi = x[6], x[7], x[8], x[9], x[10], x[11]
     m = pp[P_MASS]
@@ -166,9 +190,13 @@ class CascadeController:
     """
 
     def __init__(self, params: VehicleParams, cfg: CascadeConfig,
-                 spin_up_lead: float | None = None) -> None:
+                 spin_up_lead: float | None = None, rotor_loss_mode: bool = True,
+                 rl_law: str = "indi", rl_action: str = "land", rl_hold_s: float = 0.0,
+                 rl_switch_eff: float = rotor_loss.SWITCH_EFF) -> None:
         """spin_up_lead: the yaw lead to cancel (s; spin_up_lead_s); None: the profile's, for
-        a rigid body with rotor inertia; 0: none, for Eq. 29."""
+        a rigid body with rotor inertia; 0: none, for Eq. 29. rotor_loss_mode: detect a
+        lost rotor and fly on spinning (control.rotor_loss; off on Eq. 29, which cannot
+        spin), with that mode's law, action, hold time and switch threshold."""
         if cfg.controller not in CONTROLLERS:
             raise ValueError(f"controller {cfg.controller!r} not in {CONTROLLERS}")
         kind = {"smc": "smc", "asmc": "asmc", "mpso_rbf": "rbf"}[cfg.controller]
@@ -199,6 +227,10 @@ class CascadeController:
         c = math.exp(-cfg.dt_s / p.tau_m) if lead > 0.0 and p.tau_m > 0.0 else 0.0
         self.cas[A_YAWK], self.cas[A_YAWC], self.cas[A_YAWG] = a, c, (1.0 - a) / (1.0 - c)
         self._sp = np.zeros(12)
+        self.rl = self.cas[A_RL:]
+        rotor_loss.init_block(self.rl, equilibria(p), cfg.dt_s, p.tau_m,
+                              rotor_loss.LAWS[rl_law], rotor_loss.ACTIONS[rl_action], rl_hold_s,
+                              rl_switch_eff, rotor_loss_mode)
         self.reset()
         if not loaded(cascade_update):  # now, not at the first armed tick (ftc_core.jit)
             cascade_update(np.zeros(12), self._sp, self.pp, self.cfg_rows.copy(),
@@ -214,6 +246,7 @@ class CascadeController:
         cas[A_EFF] = 1.0
         cas[A_SAT:A_SAT + 8] = 0.0
         cas[A_YAW] = cas[A_YAWU] = 0.0
+        rotor_loss.reset_block(self.rl)
         self.last: Allocation | None = None
 
     @property
