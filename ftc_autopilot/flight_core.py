@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.allocation import Allocation
+from ftc_autopilot.control import rotor_loss
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeConfig, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
 from ftc_autopilot.land_detector import LandDetector, LandState
@@ -102,10 +103,44 @@ class FlightCore:
 
     def build_controller(self) -> CascadeController:
         """A fresh controller (adaptive states zeroed) from cfg or the parameters."""
-        lead = float(self.params.values["FTC_YAW_LEAD"])
-        self.ctl = CascadeController(self.p, self.cfg or self._config(),
-                                     None if lead < 0.0 else lead)
+        v = self.params.values
+        lead = float(v["FTC_YAW_LEAD"])
+        self.ctl = CascadeController(
+            self.p, self.cfg or self._config(), None if lead < 0.0 else lead,
+            rotor_loss_mode=bool(v["FTC_RL_EN"]), rl_law=("ndi", "indi")[int(v["FTC_RL_LAW"])],
+            rl_action=("continue", "hold", "land")[int(v["FTC_RL_ACT"])],
+            rl_hold_s=float(v["FTC_RL_HOLD"]), rl_switch_eff=float(v["FTC_RL_EFF"]))
+        self.spinning = 0  # the rotor the spinning mode flies without (0: none)
         return self.ctl
+
+    def _rotor_loss(self, t_s: float) -> None:
+        """The spinning mode's news: its engagement (said CRITICAL; the mission paused) and
+        its touchdown (the land detector's answer: it cannot read a spinning body)."""
+        rl = self.ctl.rl
+        mode = int(rl[rotor_loss.L_MODE])
+        if mode == rotor_loss.NORMAL:
+            return
+        if not self.spinning:
+            self.spinning = rotor = int(rl[rotor_loss.L_ROTOR])
+            eff = max(0.0, 1.0 - float(rl[rotor_loss.L_DELTA + rotor - 1]))
+            hold = self.ctl.relaxed[rotor - 1]
+            # (STATUSTEXT holds 50 characters)
+            self.text(f"Rotor {rotor} lost ({100 * eff:.0f} %): spinning on 3, "
+                      + ("holds alt" if hold.feasible else "cannot hold alt"),
+                      M.MAV_SEVERITY_CRITICAL)
+            act = int(rl[rotor_loss.L_ACT])
+            if not hold.feasible:
+                self.text(f"Infeasible: needs {100 * hold.load:.0f} % of a rotor; landing",
+                          M.MAV_SEVERITY_CRITICAL)
+            elif act == rotor_loss.LAND:
+                self.text(f"Rotor loss: landing in {rl[rotor_loss.L_HOLD]:.0f} s")
+            if act != rotor_loss.CONTINUE or not hold.feasible:
+                self.nav.hold(t_s, self.pos, self.yaw)  # the mission paused, as it is flown
+        if mode == rotor_loss.LANDED and self.nav.flying:
+            self.nav.touchdown()
+            self.landed_s = t_s
+            self.outbox.append(Reply(M.MAVLink_extended_sys_state_message(
+                M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_ON_GROUND)))
 
     def nav_cfg(self) -> dict[str, float]:
         v = self.params.values
@@ -161,9 +196,10 @@ class FlightCore:
         else:
             self.alloc = self.ctl.update(x, sp)
             rotors = tuple(self.alloc.rotor_frac)
-            if self.land.state == LandState.GROUND_CONTACT:
+            self._rotor_loss(t_s)
+            if self.land.state == LandState.GROUND_CONTACT and not self.spinning:
                 rotors = self._contact_rotors(t_s)
-        if sp is not None:
+        if sp is not None and not self.spinning:
             self._detect_landing(t_s, x, sp, rotors)
         self.rotor = rotors
         self.pred.record(t_s, rotors)
@@ -381,6 +417,8 @@ class FlightCore:
         if mode not in go:
             return M.MAV_RESULT_DENIED, f"{mode.name} denied while flying"
         go[mode](self.t_s, self.pos, self.yaw)
+        if self.spinning:  # asked for by the operator: the spinning mode flies it
+            self.ctl.rl[rotor_loss.L_FOLLOW] = 1.0
         return OK
 
     def _switch_mission(self) -> Result:

@@ -51,6 +51,18 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_YAW_LEAD", -1.0, -1.0, 2.0, False, False,
                  doc="the rotors' spin-up lead in yaw the controller cancels, s (cascade."
                      "spin_up_lead_s); -1: the profile's (Ir / 2 d_M W_h), 0: none (Eq. 29)"),
+        ParamDef("FTC_RL_EN", 1, 0, 1, True, False,
+                 doc="a lost rotor: detect it and fly on spinning on three (control.rotor_loss); "
+                     "0 off"),
+        ParamDef("FTC_RL_ACT", 2, 0, 2, True, False,
+                 doc="after a rotor loss: 0 continue the mission (position only), 1 hold, 2 land "
+                     "(default)"),
+        ParamDef("FTC_RL_HOLD", 0.0, 0.0, 600.0, False, False,
+                 doc="after a rotor loss, hold this long before the land, s"),
+        ParamDef("FTC_RL_LAW", 1, 0, 1, True, False,
+                 doc="the spinning mode's rate law: 0 NDI, 1 INDI (default)"),
+        ParamDef("FTC_RL_EFF", 0.48, 0.05, 0.9, False, False,
+                 doc="a rotor found below this effectiveness is given up (the mode engages)"),
         ParamDef("FTC_DISARM_LAND", 1.0, -1.0, 20.0,
                  doc="landed (the land detector) this long: disarm, s (PX4's COM_DISARM_LAND, "
                      "2 s there; <= 0: stay armed at idle)"),

@@ -34,7 +34,7 @@ class RotorLoss:
     law: str = "indi"  # indi | ndi
     action: str = "land"  # continue | hold | land
     hold_s: float = 0.0  # held before the land
-    switch_eff: float = 0.4  # the effectiveness below which the mode engages
+    switch_eff: float = 0.48  # the effectiveness below which the mode engages
     enabled: bool = True
 
 
@@ -193,7 +193,7 @@ def _rotor_loss(rl_raw: dict, path: Path) -> RotorLoss:
     action = _choice(rl_raw, "action", ("land", "hold", "continue"), path)
     try:
         rl = RotorLoss(law, action, float(rl_raw.get("hold_s", 0.0)),
-                       float(rl_raw.get("switch_eff", 0.4)), bool(rl_raw.get("enabled", True)))
+                       float(rl_raw.get("switch_eff", 0.48)), bool(rl_raw.get("enabled", True)))
     except (TypeError, ValueError) as exc:
         raise ScenarioError(f"{path}: rotor_loss: {exc}") from None
     if not (0.0 <= rl.switch_eff < 1.0 and rl.hold_s >= 0.0):

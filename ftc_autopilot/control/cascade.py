@@ -88,7 +88,7 @@ def equilibria(p: VehicleParams) -> np.ndarray:
     from ftc_core.relaxed import relaxed_hover
     out = np.zeros((4, rotor_loss.ROW))
     for i in range(4):
-        h = relaxed_hover(p, (i + 1,))
+        h = relaxed_hover(p, (i + 1,))  # cached per profile
         out[i, 0:3], out[i, 3:6], out[i, 6:10] = h.axis_body, h.omega_body, h.thrust_n
         out[i, 10] = 1.0 if h.feasible else 0.0
     return out
@@ -228,6 +228,8 @@ class CascadeController:
         self.cas[A_YAWK], self.cas[A_YAWC], self.cas[A_YAWG] = a, c, (1.0 - a) / (1.0 - c)
         self._sp = np.zeros(12)
         self.rl = self.cas[A_RL:]
+        from ftc_core.relaxed import relaxed_hover
+        self.relaxed = [relaxed_hover(p, (i + 1,)) for i in range(4)]  # each rotor lost
         rotor_loss.init_block(self.rl, equilibria(p), cfg.dt_s, p.tau_m,
                               rotor_loss.LAWS[rl_law], rotor_loss.ACTIONS[rl_action], rl_hold_s,
                               rl_switch_eff, rotor_loss_mode)

@@ -9,7 +9,9 @@ thrust leaves a residual along its own lever: rotor 1 (front) +l delta f1 in pit
 -l delta f3, rotor 2 (right) +l delta f2 in roll, rotor 4 -l delta f4. The residual divided
 by the rotor's commanded moment is delta; above the switch threshold (``FTC_RL_EFF``, the
 effectiveness below which the mode engages) for ``DETECT_TICKS`` ticks, the mode engages
-for that rotor. Gusts push (a force, no torque about the centre of mass), a payload adds
+for that rotor; so it does for a rotor short of more than YAW_LOST_DELTA while the body
+yaws faster than YAW_LOST_RATE or tilts beyond 40 deg (the cascade's limit is 35): yaw or
+attitude can no longer be held, a partial fault near the normal controller's cliff. Gusts push (a force, no torque about the centre of mass), a payload adds
 mass, a yaw bias acts on yaw: none of them leaves a roll or pitch residual of that size.
 
 **The mode** (SPEC 2b's relaxed hover, ftc_core.relaxed): the failed rotor is commanded to
@@ -53,7 +55,7 @@ _names = ("MODE ROTOR ACT HOLD T TX TY TZ IX IY IZ PREV PREV1 PREV2 ALPHA ALPHA1
           "MF MF1 MF2 MP MP1 MP2 WM WM1 WM2 WM3 DELTA DELTA1 DELTA2 DELTA3 CNT EN LAW THR "
           "LEADO LEADO1 LEADO2 LEADO3 LEADI LEADI1 LEADI2 LEADI3 LEADA LEADC LEADG "
           "KN KW KPXY KDXY KIXY KPZ KDZ KIZ TILT VLAND PRED FA TQ TQ1 TQ2 FSUM LOAD "
-          "INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN").split()
+          "INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN MSQ MSQ1 MSQ2 MSQ3").split()
 L = {n: i for i, n in enumerate(_names)}
 TABLE = len(_names)  # then per lost rotor: n (3), omega (3), thrusts (4), feasible
 ROW = 11
@@ -62,10 +64,10 @@ RL_N = TABLE + 4 * ROW
  L_DELTA, L_CNT, L_EN, L_LAW, L_THR, L_LEADO, L_LEADI, L_LEADA, L_LEADC, L_LEADG, L_KN,
  L_KW, L_KPXY, L_KDXY, L_KIXY, L_KPZ, L_KDZ, L_KIZ, L_TILT, L_VLAND, L_PRED, L_FA, L_TQ,
  L_FSUM, L_LOAD, L_INFEAS, L_PRIMED, L_LANDT, L_FOLLOW, L_BOOST, L_STEER,
- L_SPUN) = (
+ L_SPUN, L_MSQ) = (
     L[n] for n in ("MODE ROTOR ACT HOLD T TX IX PREV ALPHA MF MP WM DELTA CNT EN LAW THR "
                    "LEADO LEADI LEADA LEADC LEADG KN KW KPXY KDXY KIXY KPZ KDZ KIZ TILT "
-                   "VLAND PRED FA TQ FSUM LOAD INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN").split())
+                   "VLAND PRED FA TQ FSUM LOAD INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN MSQ").split())
 NORMAL, SPINNING, LANDED = 0, 1, 2
 CONTINUE, HOLD, LAND = 0, 1, 2
 NDI, INDI = 0, 1
@@ -74,7 +76,10 @@ ACTIONS = {"continue": CONTINUE, "hold": HOLD, "land": LAND}
 DETECT_TICKS = 3  # 12 ms at 250 Hz above the threshold
 DETECT_TAU_S = 0.01  # the residual's low-pass filter
 DETECT_ALT_M = 0.4  # no detection below this (ground contact pushes back)
-SWITCH_EFF = 0.4  # FTC_RL_EFF's default
+SWITCH_EFF = 0.48  # FTC_RL_EFF's default: below the normal flight's cliff (about 47 %)
+YAW_LOST_DELTA = 0.3  # a rotor short of this share of its thrust...
+YAW_LOST_RATE = 1.5  # ...and the body yawing faster than this (rad/s): yaw is lost,
+COS_LOST_TILT = math.cos(math.radians(40.0))  # or tilted beyond the cascade's limit
 EPS_C = 0.05  # N m s: the gyroscopic coupling below which steering through it fades
 
 
@@ -107,7 +112,8 @@ def reset_block(rl: np.ndarray) -> None:
     for k in (L_MODE, L_ROTOR, L_T, L_CNT, L_PRIMED, L_LANDT, L_FOLLOW, L_INFEAS, L_SPUN):
         rl[k] = 0.0
     for k, n in ((L_TGT, 3), (L_INT, 3), (L_PREV, 3), (L_ALPHA, 3), (L_MF, 3), (L_MP, 3),
-                 (L_WM, 4), (L_DELTA, 4), (L_LEADO, 4), (L_LEADI, 4), (L_TQ, 3)):
+                 (L_WM, 4), (L_DELTA, 4), (L_LEADO, 4), (L_LEADI, 4), (L_TQ, 3),
+                 (L_MSQ, 4)):
         rl[k:k + n] = 0.0
 
 
@@ -132,31 +138,40 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
     p, q, r = body_rates(x)
     w_max, tau = pp[P_WMAX], pp[P_TAU]
     c = math.exp(-dt / tau) if tau > 0.0 else 0.0
+    # over the tick, each speed went from w0 to the command u as u + (w0 - u) e^(-t/tau):
+    # the mean of its square is exact (the difference of the rates is a mean over the tick)
+    m1 = tau / dt * (1.0 - c) if tau > 0.0 else 0.0
+    m2 = 0.5 * tau / dt * (1.0 - c * c) if tau > 0.0 else 0.0
     wm = rl[L_WM:L_WM + 4]
-    for j in range(4):  # the speeds the last tick's commands give now
-        wm[j] = c * wm[j] + (1.0 - c) * min(max(rotor_cmd[j], 0.0), 1.0) * w_max
+    ms = np.empty(4)
+    for j in range(4):
+        u = min(max(rotor_cmd[j], 0.0), 1.0) * w_max
+        a = wm[j] - u
+        ms[j] = u * u + 2.0 * u * a * m1 + a * a * m2
+        wm[j] = u + a * c
     ixx, iyy, izz, ir = pp[P_IXX], pp[P_IYY], pp[P_IZZ], pp[P_IR]
     h = ir * (wm[0] - wm[1] + wm[2] - wm[3])
-    tx, ty = _rotor_torques(wm, pp)
-    # the commanded angular acceleration, all but what the residual is to find
-    mx = tx - (q * (izz * r + h) - r * iyy * q) - pp[P_DP] * p
-    my = ty - (r * ixx * p - p * (izz * r + h)) - pp[P_DQ] * q
+    lb = pp[P_B] * pp[P_ARM]
+    # what the body's motion takes (gyroscopic, damping), at this tick's end
+    gx = -(q * (izz * r + h) - r * iyy * q) - pp[P_DP] * p
+    gy = -(r * ixx * p - p * (izz * r + h)) - pp[P_DQ] * q
     fa = rl[L_FA]
     if rl[L_PRIMED] == 0.0:
         rl[L_PREV], rl[L_PREV + 1], rl[L_PREV + 2] = p, q, r
-        rl[L_MP], rl[L_MP + 1] = mx, my
-        rl[L_MF], rl[L_MF + 1] = mx, my
-        rl[L_ALPHA] = rl[L_ALPHA + 1] = 0.0
-        rl[L_ALPHA], rl[L_ALPHA + 1] = mx / ixx, my / iyy
+        rl[L_MP], rl[L_MP + 1] = gx, gy
+        rl[L_MF] = lb * (ms[3] - ms[1]) + gx
+        rl[L_MF + 1] = lb * (ms[2] - ms[0]) + gy
+        rl[L_ALPHA], rl[L_ALPHA + 1] = rl[L_MF] / ixx, rl[L_MF + 1] / iyy
+        rl[L_MSQ:L_MSQ + 4] = ms
         rl[L_PRIMED] = 1.0
         return 0
+    mxm = lb * (ms[3] - ms[1]) + 0.5 * (gx + rl[L_MP])
+    mym = lb * (ms[2] - ms[0]) + 0.5 * (gy + rl[L_MP + 1])
+    rl[L_MP], rl[L_MP + 1] = gx, gy
     ax = (p - rl[L_PREV]) / dt
     ay = (q - rl[L_PREV + 1]) / dt
     az = (r - rl[L_PREV + 2]) / dt
     rl[L_PREV], rl[L_PREV + 1], rl[L_PREV + 2] = p, q, r
-    # the difference is the mean over the tick: so is the model's, the two ends' mean
-    mxm, mym = 0.5 * (mx + rl[L_MP]), 0.5 * (my + rl[L_MP + 1])
-    rl[L_MP], rl[L_MP + 1] = mx, my
     rl[L_ALPHA] = fa * rl[L_ALPHA] + (1.0 - fa) * ax
     rl[L_ALPHA + 1] = fa * rl[L_ALPHA + 1] + (1.0 - fa) * ay
     rl[L_ALPHA + 2] = fa * rl[L_ALPHA + 2] + (1.0 - fa) * az
@@ -164,14 +179,17 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
     rl[L_MF + 1] = fa * rl[L_MF + 1] + (1.0 - fa) * mym
     res_x = ixx * rl[L_ALPHA] - rl[L_MF]
     res_y = iyy * rl[L_ALPHA + 1] - rl[L_MF + 1]
-    lb = pp[P_B] * pp[P_ARM]
-    # each rotor's share lost: its residual over its commanded moment (none if it is idle)
+    # each rotor's share lost: its residual over its commanded moment, filtered alike
+    # (none if it is idle)
     f_min = 0.05 * pp[P_MASS] * pp[P_G] / 4.0 / pp[P_B]  # W^2 of 5 % of a hover thrust
+    sq = rl[L_MSQ:L_MSQ + 4]
+    for j in range(4):
+        sq[j] = fa * sq[j] + (1.0 - fa) * ms[j]
     dl = rl[L_DELTA:L_DELTA + 4]
-    dl[0] = res_y / (lb * wm[0] * wm[0]) if wm[0] * wm[0] > f_min else 0.0
-    dl[2] = -res_y / (lb * wm[2] * wm[2]) if wm[2] * wm[2] > f_min else 0.0
-    dl[1] = res_x / (lb * wm[1] * wm[1]) if wm[1] * wm[1] > f_min else 0.0
-    dl[3] = -res_x / (lb * wm[3] * wm[3]) if wm[3] * wm[3] > f_min else 0.0
+    dl[0] = res_y / (lb * sq[0]) if sq[0] > f_min else 0.0
+    dl[2] = -res_y / (lb * sq[2]) if sq[2] > f_min else 0.0
+    dl[1] = res_x / (lb * sq[1]) if sq[1] > f_min else 0.0
+    dl[3] = -res_x / (lb * sq[3]) if sq[3] > f_min else 0.0
     if rl[L_EN] == 0.0 or x[4] < DETECT_ALT_M:
         rl[L_CNT] = 0.0
         return 0
@@ -179,7 +197,11 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
     for j in range(4):
         if dl[j] > d_max:
             j_max, d_max = j, dl[j]
-    if d_max > rl[L_THR]:
+    # below the threshold, a rotor short of a large share (YAW_LOST_DELTA) while the yaw
+    # runs away (YAW_LOST_RATE): yaw can no longer be held, the mode engages as well
+    tilted = math.cos(x[6]) * math.cos(x[8]) < COS_LOST_TILT
+    lost = d_max > YAW_LOST_DELTA and (abs(r) > YAW_LOST_RATE or tilted)
+    if d_max > rl[L_THR] or lost:
         rl[L_CNT] += 1.0
         if rl[L_CNT] >= DETECT_TICKS:
             return j_max + 1

@@ -62,7 +62,7 @@ class TelemetryService:
             | M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
         if core.armed:
             base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-        if core.emergency:
+        if core.emergency or (core.spinning and core.armed):  # motors cut, or on three
             status = M.MAV_STATE_EMERGENCY
         else:
             status = M.MAV_STATE_ACTIVE if core.armed else M.MAV_STATE_STANDBY
