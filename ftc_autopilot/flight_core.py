@@ -125,7 +125,7 @@ class FlightCore:
             eff = max(0.0, 1.0 - float(rl[rotor_loss.L_DELTA + rotor - 1]))
             hold = self.ctl.relaxed[rotor - 1]
             # (STATUSTEXT holds 50 characters)
-            self.text(f"Rotor {rotor} lost ({100 * eff:.0f} %): spinning on 3, "
+            self.text(f"Rotor {rotor} lost (<={100 * eff:.0f} %): spinning on 3, "
                       + ("holds alt" if hold.feasible else "cannot hold alt"),
                       M.MAV_SEVERITY_CRITICAL)
             act = int(rl[rotor_loss.L_ACT])

@@ -21,6 +21,8 @@ M = mavlink
 LAND_SLOW_M = 1.5  # a landing descends at the land speed from this high above home
 ALT_ACC_M = 0.8  # PX4's NAV_MC_ALT_RAD: vertical acceptance of a waypoint
 
+SAME_POINT_M = 1e-3  # waypoints this close are one point of a path
+
 
 @dataclass(frozen=True, slots=True)
 class Mark:
@@ -187,7 +189,17 @@ class Navigator:
                 if p is None:
                     return f"waypoint {it.seq} has no position"
                 radius = float(it.param2) if it.param2 > 0.0 else self.cfg["acc_rad"]
-                run.append((it.seq, p, item_yaw_enu(it), radius))
+                if run and math.dist(run[-1][1], p) <= SAME_POINT_M:
+                    # a waypoint where the last one is (a hover written as two): reached
+                    # with it, no leg of zero length
+                    riders.setdefault(run[-1][0], []).append(it.seq)
+                else:
+                    run.append((it.seq, p, item_yaw_enu(it), radius))
+                hold_s = float(it.param1) if math.isfinite(it.param1) else 0.0
+                if hold_s > 0.0:  # param1: hold there this long (PX4's rotary-wing reading)
+                    yaw = run[-1][2]
+                    flush()
+                    plan.append(("hold", [], {"pos": p, "yaw": yaw, "s": hold_s}))
                 continue
             if (it.command == M.MAV_CMD_DO_CHANGE_SPEED and run
                     and abs(float(it.param2) - speed) <= 1e-6 * speed):
@@ -197,7 +209,9 @@ class Navigator:
                 continue
             flush()
             if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
-                speed = float(it.param2)
+                # -1 no change, -2 back to the default (MAV_CMD_DO_CHANGE_SPEED's param2)
+                speed = (float(it.param2) if it.param2 > 0.0 else
+                         speed if it.param2 == -1.0 else self.cfg["xy_spd"])
             leg = _leg(it, p, home_geo)
             if leg is not None:
                 plan.append(leg)
@@ -218,7 +232,7 @@ class Navigator:
                 self.rtl(t, pos, yaw)
                 return
             pieces = {"takeoff": self._takeoff_leg, "path": self._path_leg,
-                      "land": self._land_leg}[kind](pos, seqs, args)
+                      "land": self._land_leg, "hold": self._hold_leg}[kind](pos, seqs, args)
             if pieces:
                 self._start(pieces, t)
                 return
@@ -236,6 +250,11 @@ class Navigator:
         top = (p0[0], p0[1], args["alt"])
         return [Piece(Quintic.rest_to_rest(p0, top, yaw0, self.cfg["tko_spd"], 2.0),
                       [Mark(math.inf, s, top, math.inf) for s in seqs])]
+
+    def _hold_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:
+        p0, _, _, yaw0 = self._anchor(pos)
+        yaw = args["yaw"] if args["yaw"] is not None else yaw0
+        return [Piece(Hold(tuple(args["pos"]), yaw, args["s"]))]  # type: ignore[arg-type]
 
     def _path_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:
         p0, v0, a0, yaw0 = self._anchor(pos)

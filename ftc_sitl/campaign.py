@@ -35,7 +35,7 @@ import yaml
 from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_sitl.scenario import ScenarioError, scenario_from_dict
 
-FAULT_KINDS = ("motor", "thrust", "yaw_bias", "mass")
+FAULT_KINDS = ("motor", "thrust", "yaw_bias", "mass", "rotor")
 DEFAULT_SUCCESS = {"recovery_pos_s": 10.0}
 
 
@@ -132,6 +132,21 @@ def draws(spec: dict[str, Any], n: int | None = None) -> list[Draw]:
             ev = {"t_s": onset, "kind": "motor", "rotor": rotor, "state": "degraded",
                   "effectiveness": sev}
             what = f"rotor {rotor} at {sev:.0%}"
+        elif kind == "rotor":  # the whole envelope: 0-100 %, off and stuck (issue 22)
+            u = float(rng.random())  # drawn for this kind only: other specs' draws unchanged
+            p_off = float(faults[kind].get("off_probability", 0.0))
+            p_stuck = float(faults[kind].get("stuck_probability", 0.0))
+            if u < p_off:
+                ev, what, sev = {"t_s": onset, "kind": "motor", "rotor": rotor, "state": "off"}, \
+                    f"rotor {rotor} off", 0.0
+            elif u < p_off + p_stuck:
+                ev, what = {"t_s": onset, "kind": "motor", "rotor": rotor, "state": "stuck"}, \
+                    f"rotor {rotor} stuck"
+                sev = -1.0
+            else:
+                ev = {"t_s": onset, "kind": "motor", "rotor": rotor, "state": "degraded",
+                      "effectiveness": sev}
+                what = f"rotor {rotor} at {sev:.0%}"
         elif kind == "thrust":
             ev = {"t_s": onset, "kind": "channel", "channel": 1, "effectiveness": sev}
             what = f"thrust channel rho1 = {sev:.2f}"
@@ -159,6 +174,8 @@ def draws(spec: dict[str, Any], n: int | None = None) -> list[Draw]:
             "onset_s": onset,
             "pass": dict(spec.get("success", DEFAULT_SUCCESS)),
         }
+        if "rotor_loss" in spec:  # the spinning mode's choices (scenario.RotorLoss)
+            mission["rotor_loss"] = dict(spec["rotor_loss"])
         out.append(Draw(i, kind, sev, mission))
     return out
 
@@ -441,7 +458,8 @@ def _plot(summary: dict, results: list[dict], path: Path) -> Path:
 
     fig, axes = figure(1, 2, (12, 4))
     for c in summary["controllers"]:
-        rec = [r["recovery_pos_s"] for r in results if r["controller"] == c and r["success"]]
+        rec = [r["recovery_pos_s"] for r in results if r["controller"] == c and r["success"]
+               and r["recovery_pos_s"] is not None]  # (a spinning flight: position only)
         rm = [r["rmse_pos_after"] for r in results if r["controller"] == c and not r["crashed"]
               and r["rmse_pos_after"]]
         if rec:

@@ -390,19 +390,24 @@ def helix_mission(sc: Scenario, per_turn: int = 24, frame: str = "local_enu",
     degE7, about 1.1 cm).
     """
     pts = helix_waypoints(sc.helix, per_turn)
+    # a helix that stands still is a hover: one waypoint held for the duration (param1)
+    hold_s = sc.helix.duration_s if sc.helix.speed_m_s <= 0.0 else 0.0
+    if hold_s:
+        pts = pts[:1]
     yaw_deg = math.degrees(fr.yaw_enu_to_ned(sc.helix.yaw_rad))
     items = [MissionItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0,
                          0, yaw_deg, 0, 0, float(pts[0][2])),
              MissionItem(1, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 1.0,
-                         float(sc.helix.speed_m_s), -1.0, 0, 0, 0, 0.0)]
+                         float(sc.helix.speed_m_s) if sc.helix.speed_m_s > 0.0 else -1.0,
+                         -1.0, 0, 0, 0, 0.0)]  # a helix that stands still (a hover): no change
     for p in pts:
         if frame == "global":
             lat, lon, _ = fr.enu_to_geodetic(p, home)
             x, y, f = round(lat * 1e7), round(lon * 1e7), M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
         else:
             x, y, f = round(p[0] * 1e4), round(p[1] * 1e4), M.MAV_FRAME_LOCAL_ENU
-        items.append(MissionItem(len(items), f, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, yaw_deg,
-                                 x, y, float(p[2])))
+        items.append(MissionItem(len(items), f, M.MAV_CMD_NAV_WAYPOINT, 0, 1, hold_s, 0, 0,
+                                 yaw_deg, x, y, float(p[2])))
     items.append(MissionItem(len(items), M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_LAND,
                              0, 1, 0, 0, 0, float("nan"), 0, 0, 0.0))
     return items

@@ -59,6 +59,7 @@ class Metrics:
     rl_hold_max_m: float = math.nan
     rl_hold_rms_m: float = math.nan
     rl_touchdown_m_s: float = math.nan
+    rl_track_max_m: float = math.nan  # from 3 s after the switch to the end, vs the reference
 
     def to_dict(self) -> dict[str, object]:
         return {k: (None if isinstance(v, float) and math.isnan(v) else v)
@@ -151,6 +152,10 @@ def rotor_loss_figures(log: FlightLog, onset_s: float | None, hold_s: float = 30
         d = np.linalg.norm(x[hold][:, [0, 2, 4]] - target, axis=1)
         out["rl_hold_max_m"], out["rl_hold_rms_m"] = float(d.max()), _rms(d)
         out["rl_spin_rad_s"] = float(np.median(np.linalg.norm(body_rates(x[hold]), axis=1)))
+    track = t >= t_sw + 3.0
+    if track.any() and log.crash is None:
+        out["rl_track_max_m"] = float(np.linalg.norm(x[track][:, [0, 2, 4]] - log.ref_pos[track],
+                                                     axis=1).max())
     ground = np.where((t > t_sw + 1.0) & (x[:, 4] <= 0.005))[0]
     if len(ground) and log.crash is None:
         g = ground[0]

@@ -201,6 +201,18 @@ def _rotor_loss(rl_raw: dict, path: Path) -> RotorLoss:
     return rl
 
 
+SPINNING_TRACK_M = 0.5  # the spinning mode's success: the path within this, 3 s after
+
+
+def spinning_criteria(m: Metrics, criteria: dict[str, Any]) -> dict[str, Any]:
+    """The criteria a flight is held to: as written, unless the spinning mode engaged and
+    the mission wrote none of its own (rl_*): then position only (yaw is given up), the
+    path held within SPINNING_TRACK_M from 3 s after the switch on."""
+    if not m.rl_rotor or any(k.startswith("rl_") for k in criteria):
+        return criteria
+    return {"rl_track_max_m": SPINNING_TRACK_M}
+
+
 def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
     """Failures against the mission's pass criteria (an empty list is a pass).
 
@@ -215,7 +227,7 @@ def check_criteria(m: Metrics, sc: Scenario) -> list[str]:
     if m.lost_control:
         return [f"LOST CONTROL at {m.lost_control_t_s:.2f} s (tilted beyond 80 deg)"]
     fails = []
-    for key, limit in sc.criteria.items():
+    for key, limit in spinning_criteria(m, sc.criteria).items():
         v = getattr(m, key, None)
         if v is None:
             fails.append(f"unknown pass criterion {key!r}")

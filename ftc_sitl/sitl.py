@@ -40,6 +40,9 @@ from sim_vehicle.sensors import ekf2_params
 M = mavlink
 HELIX_FIRST_SEQ = 2  # TAKEOFF, DO_CHANGE_SPEED, then the helix waypoints
 SILENT_S = 5.0  # wall seconds without a word from the autopilot: stuck (it sends 1 Hz at least)
+# a child's first start after an install or an upgrade compiles the engine's kernels (numba,
+# cached after: ftc_core.jit): a minute on this machine, cold; later starts take seconds
+START_S = 180.0
 STALLED_S = 10.0  # wall seconds of simulated time standing still in flight: the simulator
 
 
@@ -126,8 +129,9 @@ class Processes:
             pass  # affinity is an optimisation, never a requirement
 
     @staticmethod
-    def _read_line(proc: subprocess.Popen, marker: str, timeout: float = 20.0) -> str:
-        """The first line a child prints that contains marker."""
+    def _read_line(proc: subprocess.Popen, marker: str, timeout: float = START_S) -> str:
+        """The first line a child prints that contains marker (a child that exits first
+        ends the wait at once)."""
         assert proc.stdout is not None
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -185,6 +189,19 @@ def set_params(gcs: Gcs, params: dict[str, float]) -> None:
         got = gcs.param_set(name, value)
         if not math.isclose(got, value, rel_tol=1e-6):
             raise GcsError(f"{name} = {value:g} refused (it stays {got:g})")
+
+
+def rotor_loss_params(sc: Scenario) -> dict[str, float]:
+    """The mission's rotor_loss: section as the autopilot's FTC_RL_* parameters (only those
+    that differ from the defaults, so a default mission sets none); off on Eq. 29."""
+    rl = sc.rotor_loss
+    want = {"FTC_RL_EN": 1.0 if rl.enabled and sc.plant != "paper" else 0.0,
+            "FTC_RL_ACT": float(("continue", "hold", "land").index(rl.action)),
+            "FTC_RL_HOLD": rl.hold_s, "FTC_RL_LAW": float(("ndi", "indi").index(rl.law)),
+            "FTC_RL_EFF": rl.switch_eff}
+    defaults = {"FTC_RL_EN": 1.0, "FTC_RL_ACT": 2.0, "FTC_RL_HOLD": 0.0, "FTC_RL_LAW": 1.0,
+                "FTC_RL_EFF": 0.48}
+    return {k: v for k, v in want.items() if not math.isclose(v, defaults[k])}
 
 
 def tell_estimator(gcs: Gcs, preset: str) -> None:
@@ -305,6 +322,10 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
     if crash or rec.crash:
         log.crash = crash or rec.crash
         log.crash_t_s = float(t[-1] - rec.t0)
+    lost = [(t_txt, txt) for t_txt, txt in rec.texts if txt.startswith("Rotor ") and " lost" in txt]
+    if lost:  # the spinning mode engaged, as the autopilot said it (metrics.rotor_loss_figures)
+        log.meta["rotor_loss_rotor"] = lost[0][1].split()[1]
+        log.meta["rotor_loss_t_s"] = f"{lost[0][0] - rec.t0:.3f}"
     fault_t = [float(a) for a, txt in zip(ev_t, ev_text) if str(txt).startswith(("SIM_", "INJECT"))
                and a >= rec.t0]
     onset = fault_t[0] - rec.t0 if fault_t else None
@@ -341,9 +362,9 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
         gcs.wait_heartbeat()
         if tell_sensors and source in ("ekf", "hil_state"):
             tell_estimator(gcs, sc.sensors)
-        # Eq. 29 has no rotor spin-up torque for the controller to cancel
+        # Eq. 29 has no rotor spin-up torque for the controller to cancel, and cannot spin
         set_params(gcs, {**({"FTC_YAW_LEAD": 0.0} if sc.plant == "paper" else {}),
-                         **(params or {})})
+                         **rotor_loss_params(sc), **(params or {})})
         fly_mission(gcs, sc, rec, alive=procs.check_alive)
     finally:
         procs.stop()

@@ -80,6 +80,7 @@ SWITCH_EFF = 0.48  # FTC_RL_EFF's default: below the normal flight's cliff (abou
 YAW_LOST_DELTA = 0.3  # a rotor short of this share of its thrust...
 YAW_LOST_RATE = 1.5  # ...and the body yawing faster than this (rad/s): yaw is lost,
 COS_LOST_TILT = math.cos(math.radians(40.0))  # or tilted beyond the cascade's limit
+BOOST_S = 1.5  # the spin-up's extra thrust lasts this long at most (s)
 EPS_C = 0.05  # N m s: the gyroscopic coupling below which steering through it fades
 
 
@@ -97,8 +98,8 @@ def init_block(rl: np.ndarray, table: np.ndarray, dt: float, tau_m: float, law: 
     rl[L_LEADA], rl[L_LEADC] = a, c
     rl[L_LEADG] = (1.0 - a) / (1.0 - c) if tau_m > 0.0 else 1.0
     rl[L_KN], rl[L_KW] = 6.0, 30.0
-    rl[L_KPXY], rl[L_KDXY], rl[L_KIXY] = 1.2, 1.8, 0.15
-    rl[L_KPZ], rl[L_KDZ], rl[L_KIZ] = 2.5, 3.0, 0.8
+    rl[L_KPXY], rl[L_KDXY], rl[L_KIXY] = 4.0, 3.5, 1.0
+    rl[L_KPZ], rl[L_KDZ], rl[L_KIZ] = 4.0, 3.5, 1.5
     rl[L_TILT] = math.radians(25.0)
     rl[L_VLAND] = 0.5
     rl[L_BOOST] = 1.4
@@ -245,7 +246,8 @@ def spin_step(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, rl: np.ndarray,
     f_sum = pp[P_MASS] * dn / max(nbz, 0.5)
     # spinning up, the spin is what makes the body controllable (the rotor opposite the
     # lost one pushes one way only): more thrust on the two beside it spins it up faster
-    boost = 0.0 if landing else min(max((0.5 - s) / 0.15, 0.0), 1.0)
+    # (for BOOST_S at most: a rotor stuck at speed may keep the body from spinning at all)
+    boost = 0.0 if landing or rl[L_T] > BOOST_S else min(max((0.5 - s) / 0.15, 0.0), 1.0)
     f_sum *= 1.0 + rl[L_BOOST] * boost
     rl[L_SPUN] = max(rl[L_SPUN], s)
     p_d, q_d = _axis_rates(x, acc, dn, nbx, nby, rl, r)
@@ -284,7 +286,7 @@ def _position_loop(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, rl: np.ndarray
     lim = np.array([2.0 / max(rl[L_KIXY], 1e-9), 2.0 / max(rl[L_KIXY], 1e-9),
                     0.5 * g / max(rl[L_KIZ], 1e-9)])
     for k in range(3):  # integrating once spun up (the spin-up's climb is no offset)
-        if (k == 2 or not landing) and rl[L_SPUN] > 0.9:
+        if (k == 2 or not landing) and (rl[L_SPUN] > 0.9 or rl[L_T] > 2.0 * BOOST_S):
             rl[L_INT + k] = min(max(rl[L_INT + k] + e[k] * dt, -lim[k]), lim[k])
     acc = np.empty(3)
     drag = (pp[P_KX], pp[P_KY], pp[P_KZ])

@@ -64,7 +64,9 @@ def item_error(it: MissionItem) -> int | None:
     if math.isnan(it.z) and it.command in NAV_WITH_POSITION:
         return M.MAV_MISSION_INVALID
     if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
-        if not (math.isfinite(it.param2) and 0.0 < it.param2 <= 20.0):
+        # a speed, or -1 (no change) or -2 (the default), as the command's spec says
+        if not (math.isfinite(it.param2) and (0.0 < it.param2 <= 20.0
+                                              or it.param2 in (-1.0, -2.0))):
             return M.MAV_MISSION_INVALID_PARAM2
         return None
     if it.command in NAV_WITH_POSITION:

@@ -1,0 +1,61 @@
+"""A lost rotor through the two processes (issue 22): the fault set at the simulator as a
+SIM_* parameter (the autopilot forwards it but never reads it: it finds the rotor from
+the body's motion), and what the ground station sees: the CRITICAL STATUSTEXT naming the
+rotor, HEARTBEAT EMERGENCY while on three rotors, the hold, the landing, the disarm."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from ftc_core.faults import Event
+from ftc_sitl.metrics import score
+from ftc_sitl.scenario import check_criteria, load_scenario
+from ftc_sitl.sitl import run_sitl
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+
+def _tlog(path: Path) -> tuple[list, list, list]:
+    """What the autopilot sent, in order: STATUSTEXTs as (severity, text), and HEARTBEATs'
+    system_status before and after the first text saying a rotor was lost."""
+    mlog = mavutil.mavlink_connection(str(path), dialect="common")
+    texts: list = []
+    before: list = []
+    after: list = []
+    while (m := mlog.recv_match(type=["STATUSTEXT", "HEARTBEAT"])) is not None:
+        if m.get_srcSystem() != 1:
+            continue
+        if m.get_type() == "STATUSTEXT":
+            texts.append((m.severity, m.text))
+        elif m.type == mavutil.mavlink.MAV_TYPE_QUADROTOR:
+            lost = any(t.startswith("Rotor ") and " lost" in t for _, t in texts)
+            (after if lost else before).append(m.system_status)
+    return texts, before, after
+
+
+@pytest.mark.slow
+def test_a_rotor_lost_at_the_simulator_is_found_said_and_flown_on(tmp_path):
+    sc = load_scenario(MISSIONS / "rotor_off_hover.yaml")
+    # SIM_MOT_EFF1 = 0 (a degraded event at 0), not INJECT_FAILURE; 20 s held, then land
+    sc = replace(sc, events=(Event(t_s=10.0, kind="motor", rotor=1, state="degraded",
+                                   value=0.0),),
+                 rotor_loss=replace(sc.rotor_loss, hold_s=20.0), duration_s=45.0,
+                 helix=replace(sc.helix, duration_s=45.0))
+    assert sc.events[0].commands(None)[0].name == "SIM_MOT_EFF1"
+    log = run_sitl(sc, "mpso_rbf", tmp_path)
+    m = score(log, float(log.meta["onset_s"]), planned_duration_s=sc.duration_s,
+              hold_s=sc.rotor_loss.hold_s)
+    assert check_criteria(m, sc) == [], check_criteria(m, sc)
+    assert m.rl_rotor == 1 and m.rl_detect_s <= 0.25
+    texts, before, after = _tlog(tmp_path / "flight.tlog")
+    lost = [(sev, t) for sev, t in texts if t.startswith("Rotor 1 lost")]
+    assert lost and lost[0][0] == mavutil.mavlink.MAV_SEVERITY_CRITICAL, texts
+    assert "holds alt" in lost[0][1]
+    assert any(t.startswith("Landed") for _, t in texts), texts
+    emergency = mavutil.mavlink.MAV_STATE_EMERGENCY
+    assert before and emergency not in before
+    assert after and emergency in after, "no HEARTBEAT said EMERGENCY while on three rotors"
