@@ -199,8 +199,51 @@ def _solve(p: VehicleParams, lost: tuple[int, ...], eff: tuple[float, ...],
     if best is None:
         return _replace(none, "no relaxed hover found: the equations have no solution near "
                               "the start (rotors too weak for the weight?)")
-    z, load = best
+    z = _deterministic(eqs, best[0])
+    if z is None:
+        return _replace(none, "no relaxed hover found: the polished optimum did not converge")
     return _result(p, lost, eff_used, speeds(z), z[:3], spin_max)
+
+
+def _deterministic(eqs: Callable[[np.ndarray], np.ndarray], z: np.ndarray
+                   ) -> np.ndarray | None:
+    """The optimum made one number whatever the machine's threads: the optimiser's answer
+    differs in its last digits with the BLAS thread count (measured: 1e-14), so it is
+    rounded to 1e-9 (rad/s, shares of W_max), the two last rotor speeds kept there and the
+    rest solved from them by Newton's method on the square system, in plain Python (a campaign's flights must be the same number for
+    number in any worker)."""
+    z = np.round(np.array(z, dtype=float), 9)  # then the same start on every machine
+    free = [k for k in range(z.size - 2)]
+    for _ in range(30):
+        f = eqs(z)
+        if float(np.max(np.abs(f))) < 1e-13:
+            return z
+        jac = np.empty((f.size, len(free)))
+        for c, k in enumerate(free):
+            dz = 1e-7 * max(1.0, abs(z[k]))
+            zp = z.copy()
+            zp[k] += dz
+            jac[:, c] = (eqs(zp) - f) / dz
+        z[free] -= _solve4(jac, f)
+    return z if float(np.max(np.abs(eqs(z)))) < 1e-9 else None
+
+
+def _solve4(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x = b by Gaussian elimination with partial pivoting in plain Python (no BLAS: the
+    same operations in the same order on every machine)."""
+    n = len(b)
+    m = [list(map(float, a[i])) + [float(b[i])] for i in range(n)]
+    for c in range(n):
+        piv = max(range(c, n), key=lambda r: abs(m[r][c]))
+        m[c], m[piv] = m[piv], m[c]
+        for r in range(c + 1, n):
+            k = m[r][c] / m[c][c]
+            for j in range(c, n + 1):
+                m[r][j] -= k * m[c][j]
+    x = [0.0] * n
+    for r in range(n - 1, -1, -1):
+        x[r] = (m[r][n] - sum(m[r][j] * x[j] for j in range(r + 1, n))) / m[r][r]
+    return np.array(x)
 
 
 def _result(p: VehicleParams, lost: tuple[int, ...], eff_used: tuple[float, ...],

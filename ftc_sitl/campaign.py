@@ -470,7 +470,8 @@ def _plot(summary: dict, results: list[dict], path: Path) -> Path:
     axes[1].set_xlabel("log10 RMSE after onset (m), flights without a crash")
     for ax in axes:
         ax.set_ylabel("flights")
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:  # (every flight spinning: no recovery time)
+            ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     return save(fig, path)
 
