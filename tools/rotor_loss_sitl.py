@@ -25,6 +25,19 @@ def _f(v: float, nd: int = 3) -> str:
     return "-" if isinstance(v, float) and math.isnan(v) else f"{v:.{nd}f}"
 
 
+def _est_err(log, onset: float | None) -> str:
+    """The largest distance between what the autopilot flew on and the truth, from the
+    onset until 1 s before the end (the touchdown's jolt excluded)."""
+    import numpy as np
+
+    if log.est_pos is None or not len(log.t_s):
+        return "-"
+    sel = (log.t_s >= (onset or 0.0)) & (log.t_s <= log.t_s[-1] - 1.0)
+    if not sel.any():
+        return "-"
+    return f"{float(np.linalg.norm(log.est_pos[sel] - log.x[sel][:, [0, 2, 4]], axis=1).max()):.3f}"
+
+
 def main(argv: list[str] | None = None) -> int:
     from ftc_sitl.metrics import score
     from ftc_sitl.offline import run_offline
@@ -35,8 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--presets", default="ideal,px4_gazebo")
     args = ap.parse_args(argv)
     print("| mission | sensors | result | engaged | detect s | dip m | spin rad/s | hold max m | "
-          "hold RMS m | touchdown m/s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "hold RMS m | touchdown m/s | estimate's largest error m |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     flights = [(m, s) for m in ("rotor_off_hover", "rotor_off") for s in args.presets.split(",")]
     flights.append(("motor_degraded", "px4_gazebo"))
     for name, preset in flights:
@@ -45,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 log = run_sitl(sc, "mpso_rbf", Path(tmp))
             except Exception as exc:  # noqa: BLE001 - a tool's table: the failure is a row
-                print(f"| {name} | {preset} | FAILED: {exc} | | | | | | | |")
+                print(f"| {name} | {preset} | FAILED: {exc} | | | | | | | | |")
                 continue
         onset = float(log.meta["onset_s"]) if log.meta.get("onset_s") else sc.onset_s
         m = score(log, onset, planned_duration_s=sc.duration_s, hold_s=sc.rotor_loss.hold_s)
@@ -54,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
                                                                        else "fail")
         print(f"| {name} | {preset} | {res} | {f'rotor {m.rl_rotor}' if m.rl_rotor else 'no'} | "
               f"{_f(m.rl_detect_s)} | {_f(m.rl_dip_m, 2)} | {_f(m.rl_spin_rad_s, 1)} | "
-              f"{_f(m.rl_hold_max_m)} | {_f(m.rl_hold_rms_m)} | {_f(m.rl_touchdown_m_s, 2)} |")
+              f"{_f(m.rl_hold_max_m)} | {_f(m.rl_hold_rms_m)} | {_f(m.rl_touchdown_m_s, 2)} | "
+              f"{_est_err(log, onset)} |")
     sc = replace(load_scenario(MISSIONS / "rotor_off_hover.yaml"), vehicle="quad_tw2")
     log = run_offline(sc)
     m = score(log, sc.onset_s, planned_duration_s=sc.duration_s, hold_s=sc.rotor_loss.hold_s)

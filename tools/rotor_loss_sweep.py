@@ -2,7 +2,7 @@
 mid-helix), offline on the rigid body, and the figures the spinning mode is held to.
 
     python tools/rotor_loss_sweep.py [--profile quad_tw5] [--law indi|ndi] [--step 5]
-                                     [--gust] [--stuck] [--out docs/rotor_loss_sweep.md]
+                                     [--gust] [--stuck] [--torque-bias N_M] [--out FILE]
 
 Hovering is missions/rotor_off_hover.yaml (rotor off at 10 s), mid-helix
 missions/rotor_off.yaml (at 20 s), each with the fault replaced by the sweep's: the rotor at
@@ -27,7 +27,8 @@ TARGETS = {"rl_detect_s": 0.25, "rl_dip_m": 1.0, "rl_hold_max_m": 0.5, "rl_hold_
            "rl_touchdown_m_s": 1.0}
 
 
-def flights(profile: str, law: str, step: int, gust: bool, stuck: bool, sensors: str = "ideal"):
+def flights(profile: str, law: str, step: int, gust: bool, stuck: bool, sensors: str = "ideal",
+            torque_bias: float = 0.0):
     from ftc_core.faults import Event
     from ftc_sitl.scenario import load_scenario
 
@@ -44,6 +45,9 @@ def flights(profile: str, law: str, step: int, gust: bool, stuck: bool, sensors:
                     ev = Event(t_s=onset, kind="motor", rotor=rotor,
                                state="off" if pct == 0 else "degraded", value=eff)
                 evs = (ev,) + ((Event(t_s=0.0, kind="gust"),) if gust else ())
+                if torque_bias:  # a payload off the centre: roll and pitch torques the model lacks
+                    evs += tuple(Event(t_s=0.0, kind="channel", channel=c, bias=torque_bias)
+                                 for c in (2, 3))
                 sc = replace(base, vehicle=profile, events=tuple(sorted(evs, key=lambda e: e.t_s)),
                              onset_s=onset, name=f"{phase} r{rotor} {pct}%", sensors=sensors,
                              rotor_loss=replace(base.rotor_loss, law=law))
@@ -67,17 +71,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--step", type=int, default=5, help="effectiveness step, percent")
     ap.add_argument("--gust", action="store_true", help="the gust on from the start")
     ap.add_argument("--stuck", action="store_true", help="each rotor stuck instead")
+    ap.add_argument("--torque-bias", type=float, default=0.0,
+                    help="N m on roll and pitch from the start (an off-centre payload)")
     ap.add_argument("--out", type=Path, help="also write the report here (markdown)")
     args = ap.parse_args(argv)
     p = load_profile(args.profile)
     cfg = build_config("mpso_rbf", args.profile)
-    todo = flights(args.profile, args.law, args.step, args.gust, args.stuck)
+    todo = flights(args.profile, args.law, args.step, args.gust, args.stuck,
+                   torque_bias=args.torque_bias)
     t0 = time.perf_counter()
     logs = fly([Flight(sc, cfg) for *_, sc in todo])
     wall = time.perf_counter() - t0
     lines = [f"Rotor-loss sweep: {args.profile}, law {args.law}, "
              f"{'stuck rotors' if args.stuck else f'effectiveness 0-100 % step {args.step}'}"
-             f"{', gust on' if args.gust else ''}; {len(todo)} flights offline "
+             f"{', gust on' if args.gust else ''}"
+             f"{f', {args.torque_bias:g} N m roll and pitch bias' if args.torque_bias else ''}; "
+             f"{len(todo)} flights offline "
              f"(rigid body, ideal sensing), {wall:.0f} s wall.", "",
              "| phase | rotor | eff % | result | detect s | dip m | max tilt deg | "
              "spin rad/s (solver) | hold max m | hold RMS m | touchdown m/s |",

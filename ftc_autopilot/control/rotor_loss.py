@@ -55,7 +55,7 @@ _names = ("MODE ROTOR ACT HOLD T TX TY TZ IX IY IZ PREV PREV1 PREV2 ALPHA ALPHA1
           "MF MF1 MF2 MP MP1 MP2 WM WM1 WM2 WM3 DELTA DELTA1 DELTA2 DELTA3 CNT EN LAW THR "
           "LEADO LEADO1 LEADO2 LEADO3 LEADI LEADI1 LEADI2 LEADI3 LEADA LEADC LEADG "
           "KN KW KPXY KDXY KIXY KPZ KDZ KIZ TILT VLAND PRED FA TQ TQ1 TQ2 FSUM LOAD "
-          "INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN MSQ MSQ1 MSQ2 MSQ3").split()
+          "INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN MSQ MSQ1 MSQ2 MSQ3 CAND").split()
 L = {n: i for i, n in enumerate(_names)}
 TABLE = len(_names)  # then per lost rotor: n (3), omega (3), thrusts (4), feasible
 ROW = 11
@@ -64,10 +64,10 @@ RL_N = TABLE + 4 * ROW
  L_DELTA, L_CNT, L_EN, L_LAW, L_THR, L_LEADO, L_LEADI, L_LEADA, L_LEADC, L_LEADG, L_KN,
  L_KW, L_KPXY, L_KDXY, L_KIXY, L_KPZ, L_KDZ, L_KIZ, L_TILT, L_VLAND, L_PRED, L_FA, L_TQ,
  L_FSUM, L_LOAD, L_INFEAS, L_PRIMED, L_LANDT, L_FOLLOW, L_BOOST, L_STEER,
- L_SPUN, L_MSQ) = (
+ L_SPUN, L_MSQ, L_CAND) = (
     L[n] for n in ("MODE ROTOR ACT HOLD T TX IX PREV ALPHA MF MP WM DELTA CNT EN LAW THR "
                    "LEADO LEADI LEADA LEADC LEADG KN KW KPXY KDXY KIXY KPZ KDZ KIZ TILT "
-                   "VLAND PRED FA TQ FSUM LOAD INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN MSQ").split())
+                   "VLAND PRED FA TQ FSUM LOAD INFEAS PRIMED LANDT FOLLOW BOOST STEER SPUN MSQ CAND").split())
 NORMAL, SPINNING, LANDED = 0, 1, 2
 CONTINUE, HOLD, LAND = 0, 1, 2
 NDI, INDI = 0, 1
@@ -110,7 +110,8 @@ def init_block(rl: np.ndarray, table: np.ndarray, dt: float, tau_m: float, law: 
 
 def reset_block(rl: np.ndarray) -> None:
     """Back to normal flight, detection re-armed (at arming): the table and gains kept."""
-    for k in (L_MODE, L_ROTOR, L_T, L_CNT, L_PRIMED, L_LANDT, L_FOLLOW, L_INFEAS, L_SPUN):
+    for k in (L_MODE, L_ROTOR, L_T, L_CNT, L_PRIMED, L_LANDT, L_FOLLOW, L_INFEAS, L_SPUN,
+              L_CAND):
         rl[k] = 0.0
     for k, n in ((L_TGT, 3), (L_INT, 3), (L_PREV, 3), (L_ALPHA, 3), (L_MF, 3), (L_MP, 3),
                  (L_WM, 4), (L_DELTA, 4), (L_LEADO, 4), (L_LEADI, 4), (L_TQ, 3),
@@ -203,7 +204,9 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
     tilted = math.cos(x[6]) * math.cos(x[8]) < COS_LOST_TILT
     lost = d_max > YAW_LOST_DELTA and (abs(r) > YAW_LOST_RATE or tilted)
     if d_max > rl[L_THR] or lost:
-        rl[L_CNT] += 1.0
+        # the same rotor, tick after tick (noise or a sensor's garbage picks one at random)
+        rl[L_CNT] = rl[L_CNT] + 1.0 if rl[L_CAND] == j_max + 1 else 1.0
+        rl[L_CAND] = j_max + 1
         if rl[L_CNT] >= DETECT_TICKS:
             return j_max + 1
     else:
@@ -277,6 +280,7 @@ def _position_loop(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, rl: np.ndarray
     landing = False
     if rl[L_FOLLOW] != 0.0 or act == CONTINUE:
         tgt[:] = sp[0:9]
+        landing = sp[5] < -0.05  # the setpoint descends: touchdown ends it (a LAND, an RTL)
     elif act == LAND and rl[L_T] > rl[L_HOLD]:
         landing = True
         tgt[2] = max(rl[L_TGT + 2] - rl[L_VLAND] * (rl[L_T] - rl[L_HOLD]), -1.0)

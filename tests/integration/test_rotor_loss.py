@@ -26,6 +26,14 @@ def _tlog(path: Path) -> tuple[list, list, list]:
     texts: list = []
     before: list = []
     after: list = []
+    try:
+        _read(mlog, texts, before, after)
+    finally:
+        mlog.close()
+    return texts, before, after
+
+
+def _read(mlog, texts: list, before: list, after: list) -> None:  # noqa: ANN001
     while (m := mlog.recv_match(type=["STATUSTEXT", "HEARTBEAT"])) is not None:
         if m.get_srcSystem() != 1:
             continue
@@ -34,7 +42,6 @@ def _tlog(path: Path) -> tuple[list, list, list]:
         elif m.type == mavutil.mavlink.MAV_TYPE_QUADROTOR:
             lost = any(t.startswith("Rotor ") and " lost" in t for _, t in texts)
             (after if lost else before).append(m.system_status)
-    return texts, before, after
 
 
 @pytest.mark.slow

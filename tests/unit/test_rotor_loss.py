@@ -148,3 +148,45 @@ def test_the_laws_and_actions_differ_where_they_should():
 def test_a_stuck_event_parses():
     ev = Event(t_s=1.0, kind="motor", rotor=2, state="stuck")
     assert ev.commands(None)[0].ftype == 2
+
+
+def test_the_autopilot_says_it_and_an_rtl_is_flown_spinning():
+    """FlightCore on the simulator's truth, in-process: rotor 1 stops in a hover; the core
+    switches (CRITICAL STATUSTEXT naming the rotor), an RTL commanded then is flown by the
+    spinning mode (position only) home and down to a touchdown and a disarm."""
+    from ftc_autopilot.config import load_gains
+    from ftc_autopilot.control import rotor_loss
+    from ftc_autopilot.flight_core import FlightCore
+    from ftc_autopilot.params import ParamTable, definitions
+    from ftc_autopilot.services.out import Notice
+    from ftc_core.faults import FaultState, set_motor
+    from ftc_core.mavlink.codec import mavlink as M
+    from ftc_core.mavlink.modes import Mode
+    from sim_vehicle.simulator import InitialState, Simulator
+
+    p = load_profile("quad_tw5")
+    core = FlightCore(p, ParamTable(definitions(load_gains()[0])))
+    sim = Simulator(p, np.random.default_rng(0), InitialState((2.0, 1.0, 0.0), 0.0, False))
+    dt, t_loss, t_rtl, said, rtl, followed = 0.004, 8.0, 11.0, [], None, 0.0
+    for k in range(int(40.0 / dt)):
+        t = k * dt
+        if k == 10:
+            assert core.arm("") == (0, "") and core.takeoff(3.0)[0] == 0
+        if abs(t - t_loss) < 1e-9:
+            sim.set_faults(set_motor(FaultState(), 1, "off"))
+        if abs(t - t_rtl) < 1e-9:
+            assert core.spinning == 1
+            rtl = core.switch(Mode.RTL)
+            followed = core.ctl.rl[rotor_loss.L_FOLLOW]
+        rotors = core.step(t, sim.x[:12].tolist())
+        said += [o for o in core.outbox if isinstance(o, Notice)]
+        core.outbox.clear()
+        sim.step(rotors, dt)
+        assert sim.crash is None and sim.lost_control is None, (t, sim.crash)
+        if not core.armed and t > t_rtl:
+            break
+    crit = [n.text for n in said if n.severity == M.MAV_SEVERITY_CRITICAL]
+    assert crit and crit[0].startswith("Rotor 1 lost"), [n.text for n in said]
+    assert rtl == (0, "") and followed == 1.0
+    assert not core.armed, "not landed and disarmed within 40 s"
+    assert math.hypot(sim.x[0], sim.x[2]) < 0.5  # home
