@@ -50,8 +50,15 @@ SECTIONS = [
      "--out docs/rotor_loss/sweep_indi_gust_bias.md", "sweep_indi_gust_bias.md", None),
     ("", "python tools/rotor_loss_sweep.py --gust --torque-bias 0.1 --law ndi "
      "--out docs/rotor_loss/sweep_ndi_gust_bias.md", "sweep_ndi_gust_bias.md",
-     "The shipped law is the one of these two with the smaller worst hold error (the "
-     "summary lines above): INDI, the default (`FTC_RL_LAW` 1)."),
+     "The two laws are within a few millimetres of each other in every figure above: the "
+     "off-centre torque is absorbed by the position loop's integral under NDI and by the "
+     "measured acceleration under INDI, and the gust is a force. What separates them is what "
+     "each needs to be true: NDI the inertia, the damping and the rotors' momentum of the "
+     "model, INDI only the rotors' effect and the gyro. INDI ships (`FTC_RL_LAW` 1, the "
+     "default); NDI stays selectable. An LQR on the linearisation was not built: the "
+     "transient from a hover with no spin to the relaxed hover crosses a spin where the "
+     "linearisation loses the pitch axis (below), which a gain about the equilibrium does "
+     "not see."),
     ("Stuck rotors (not covered)", "python tools/rotor_loss_sweep.py --stuck "
      "--out docs/rotor_loss/sweep_stuck.md", "sweep_stuck.md",
      "A rotor frozen at its speed is found late (only once the controller asks it for "
@@ -62,6 +69,7 @@ SECTIONS = [
      "200 draws: one rotor at an effectiveness in [0, 1], 15 % of them off, 10 % stuck; "
      "gusts in half; MPSO-RBF. A flight the mode takes over continues the helix in "
      "position and is scored on position only (within 0.5 m from 3 s after the switch)."),
+    ("", "SPLIT docs/rotor_loss/campaign", None, None),
     ("The rotor campaign without the mode (today's figure before this change)",
      "ftc-sitl campaign docs/rotor_loss/rotor_without_mode.yaml "
      "--out docs/rotor_loss/campaign_without_mode --no-progress", None, None),
@@ -69,11 +77,35 @@ SECTIONS = [
      "python tools/rotor_loss_sitl.py", None,
      "The fault is sent as a ground station sends it (INJECT_FAILURE motor OFF); the "
      "autopilot is not told, it finds the rotor. motor_degraded (half a rotor) on "
-     "px4_gazebo must not engage the mode."),
+     "px4_gazebo must not engage the mode. The detection delay here is the STATUSTEXT's "
+     "arrival on the ground station's clock against the simulator's logged onset: good to "
+     "a tick or two either way (hence the signs); the offline sweep's is exact."),
 ]
 
 
+def split(folder: str) -> str:
+    """The campaign's success by kind of draw (effectiveness and off, stuck), with Wilson
+    intervals, from its results.jsonl."""
+    import json
+
+    from ftc_sitl.campaign import wilson
+
+    rows = [json.loads(ln) for ln in (ROOT / folder / "results.jsonl").read_text().splitlines()
+            if ln.strip()]
+    out = []
+    for label, sel in (("effectiveness 0-100 % and off", lambda r: r["severity"] >= 0.0),
+                       ("stuck", lambda r: r["severity"] < 0.0)):
+        rs = [r for r in rows if sel(r)]
+        k = sum(1 for r in rs if r["success"])
+        lo, hi = wilson(k, len(rs))
+        out.append(f"- {label}: {k}/{len(rs)} = {100 * k / max(len(rs), 1):.1f} % "
+                   f"(95 % [{100 * lo:.1f} %, {100 * hi:.1f} %])")
+    return "\n".join(out)
+
+
 def run(cmd: str) -> str:
+    if cmd.startswith("SPLIT "):
+        return split(cmd.split()[1])
     parts = cmd.split()
     if parts[0] == "python":
         parts[0] = sys.executable
@@ -113,7 +145,9 @@ def main(argv: list[str] | None = None) -> int:
                               f"\nEvery flight: [`docs/rotor_loss/{full}`](rotor_loss/{full})."])
         if title:
             body.append(f"## {title}\n")
-        body.append(f"`{cmd}`\n\n{text}\n")
+        shown = (f"from `{cmd.split()[1]}/results.jsonl` (`tools/rotor_loss_report.py`), by "
+                 "kind of draw:" if cmd.startswith("SPLIT ") else f"`{cmd}`")
+        body.append(f"{shown}\n\n{text}\n")
         if note:
             body.append(note + "\n")
     wall = time.perf_counter() - t0

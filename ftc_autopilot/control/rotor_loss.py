@@ -76,6 +76,7 @@ ACTIONS = {"continue": CONTINUE, "hold": HOLD, "land": LAND}
 DETECT_TICKS = 3  # 12 ms at 250 Hz above the threshold
 DETECT_TAU_S = 0.01  # the residual's low-pass filter
 DETECT_ALT_M = 0.4  # no detection below this (ground contact pushes back)
+DETECT_WARMUP_S = 0.3  # nor this long after a reset
 SWITCH_EFF = 0.48  # FTC_RL_EFF's default: below the normal flight's cliff (about 47 %)
 YAW_LOST_DELTA = 0.3  # a rotor short of this share of its thrust...
 YAW_LOST_RATE = 1.5  # ...and the body yawing faster than this (rad/s): yaw is lost,
@@ -165,7 +166,7 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
         rl[L_MF + 1] = lb * (ms[2] - ms[0]) + gy
         rl[L_ALPHA], rl[L_ALPHA + 1] = rl[L_MF] / ixx, rl[L_MF + 1] / iyy
         rl[L_MSQ:L_MSQ + 4] = ms
-        rl[L_PRIMED] = 1.0
+        rl[L_PRIMED] = dt
         return 0
     mxm = lb * (ms[3] - ms[1]) + 0.5 * (gx + rl[L_MP])
     mym = lb * (ms[2] - ms[0]) + 0.5 * (gy + rl[L_MP + 1])
@@ -181,9 +182,10 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
     rl[L_MF + 1] = fa * rl[L_MF + 1] + (1.0 - fa) * mym
     res_x = ixx * rl[L_ALPHA] - rl[L_MF]
     res_y = iyy * rl[L_ALPHA + 1] - rl[L_MF + 1]
-    # each rotor's share lost: its residual over its commanded moment, filtered alike
-    # (none if it is idle)
-    f_min = 0.05 * pp[P_MASS] * pp[P_G] / 4.0 / pp[P_B]  # W^2 of 5 % of a hover thrust
+    # each rotor's share lost: its residual over its commanded moment, filtered alike; none
+    # for a rotor asked for less than half its hover thrust (there any small torque the
+    # model lacks, an off-centre payload, reads as a large share)
+    f_min = 0.5 * pp[P_MASS] * pp[P_G] / 4.0 / pp[P_B]  # W^2 of half a hover thrust
     sq = rl[L_MSQ:L_MSQ + 4]
     for j in range(4):
         sq[j] = fa * sq[j] + (1.0 - fa) * ms[j]
@@ -192,7 +194,9 @@ def detect(x: np.ndarray, pp: np.ndarray, rl: np.ndarray, rotor_cmd: np.ndarray,
     dl[2] = -res_y / (lb * sq[2]) if sq[2] > f_min else 0.0
     dl[1] = res_x / (lb * sq[1]) if sq[1] > f_min else 0.0
     dl[3] = -res_x / (lb * sq[3]) if sq[3] > f_min else 0.0
-    if rl[L_EN] == 0.0 or x[4] < DETECT_ALT_M:
+    rl[L_PRIMED] += dt  # (the time since priming: the model's rotor speeds start from the
+    # last command, which after a reset is not what the rotors run at; 15 motor lags on)
+    if rl[L_EN] == 0.0 or x[4] < DETECT_ALT_M or rl[L_PRIMED] < DETECT_WARMUP_S:
         rl[L_CNT] = 0.0
         return 0
     j_max, d_max = 0, 0.0

@@ -26,3 +26,5 @@ onset_s: 24.708
 pass:
   recovery_pos_s: 10.0
   recovery_yaw_s: 10.0
+rotor_loss:
+  action: continue

@@ -17,3 +17,4 @@ faults:
   mass: {weight: 1, range: [1.1, 1.5]}       # payload: mass scale
 gust: {probability: 0.5, onset_s: [5, 30]}   # SPEC 6 gust plus seeded noise, when drawn
 success: {recovery_pos_s: 10.0, recovery_yaw_s: 10.0}
+rotor_loss: {action: continue}               # a rotor given up: the helix flown on, in position

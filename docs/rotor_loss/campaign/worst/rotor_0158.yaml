@@ -1,10 +1,10 @@
-name: faults_0040
-description: 'campaign faults draw 40: rotor 3 at 43% at 15.931 s, gust from 23.503
-  s (seed 1450927118)'
+name: rotor_0158
+description: 'campaign rotor draw 158: rotor 3 stuck at 19.763 s, gust from 25.483
+  s (seed 228415319)'
 vehicle: quad_tw5
 controller: mpso_rbf
 duration_s: 40.0
-seed: 1450927118
+seed: 228415319
 trajectory:
   type: helix
   radius_m: 2.0
@@ -14,20 +14,21 @@ trajectory:
   yaw_rad: 0.13
 initial:
   pos_enu_m:
-  - 0.0102
-  - 0.0164
-  - 0.2157
-  yaw_rad: -0.0367
+  - 0.1931
+  - 0.2734
+  - 0.2262
+  yaw_rad: 0.0267
 events:
-- t_s: 15.931
+- t_s: 19.763
   kind: motor
   rotor: 3
-  state: degraded
-  effectiveness: 0.427
-- t_s: 23.503
+  state: stuck
+- t_s: 25.483
   kind: gust
   enabled: true
-onset_s: 15.931
+onset_s: 19.763
 pass:
   recovery_pos_s: 10.0
   recovery_yaw_s: 10.0
+rotor_loss:
+  action: continue

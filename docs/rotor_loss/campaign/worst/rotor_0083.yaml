@@ -1,9 +1,9 @@
-name: faults_0091
-description: 'campaign faults draw 91: rotor 4 at 42% at 21.858 s'
+name: rotor_0083
+description: 'campaign rotor draw 83: rotor 3 stuck at 24.534 s'
 vehicle: quad_tw5
 controller: mpso_rbf
 duration_s: 40.0
-seed: 613706833
+seed: 1689293684
 trajectory:
   type: helix
   radius_m: 2.0
@@ -13,17 +13,18 @@ trajectory:
   yaw_rad: 0.13
 initial:
   pos_enu_m:
-  - 0.1168
-  - 0.1323
-  - 0.1002
-  yaw_rad: -0.0687
+  - 0.0898
+  - 0.0953
+  - 0.1665
+  yaw_rad: 0.0307
 events:
-- t_s: 21.858
+- t_s: 24.534
   kind: motor
-  rotor: 4
-  state: degraded
-  effectiveness: 0.4209
-onset_s: 21.858
+  rotor: 3
+  state: stuck
+onset_s: 24.534
 pass:
   recovery_pos_s: 10.0
   recovery_yaw_s: 10.0
+rotor_loss:
+  action: continue

@@ -1,10 +1,10 @@
-name: faults_0105
-description: 'campaign faults draw 105: rotor 3 at 48% at 23.394 s, gust from 16.175
-  s (seed 1122117869)'
+name: rotor_0190
+description: 'campaign rotor draw 190: rotor 3 stuck at 20.505 s, gust from 19.791
+  s (seed 597539714)'
 vehicle: quad_tw5
 controller: mpso_rbf
 duration_s: 40.0
-seed: 1122117869
+seed: 597539714
 trajectory:
   type: helix
   radius_m: 2.0
@@ -14,20 +14,21 @@ trajectory:
   yaw_rad: 0.13
 initial:
   pos_enu_m:
-  - 0.176
-  - 0.0959
-  - 0.1383
-  yaw_rad: 0.0329
+  - 0.2166
+  - 0.225
+  - 0.0742
+  yaw_rad: -0.008
 events:
-- t_s: 16.175
+- t_s: 19.791
   kind: gust
   enabled: true
-- t_s: 23.394
+- t_s: 20.505
   kind: motor
   rotor: 3
-  state: degraded
-  effectiveness: 0.4757
-onset_s: 23.394
+  state: stuck
+onset_s: 20.505
 pass:
   recovery_pos_s: 10.0
   recovery_yaw_s: 10.0
+rotor_loss:
+  action: continue
