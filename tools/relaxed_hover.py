@@ -37,6 +37,12 @@ def main(argv: list[str] | None = None) -> int:
             ok = "yes" if h.feasible else f"no: {h.reason}"
             print(f"| {name} | {rotor} | {ok} | {h.spin_rad_s:.2f} | ({om}) | ({n}) | [{f}] | "
                   f"{100 * h.load:.0f} % | {res:.1e} |")
+    p = load_profile("quad_tw5")
+    free = relaxed_hover(p, (1,), spin_max_rad_s=1e3)
+    print(f"\nUnbounded (quad_tw5, rotor 1 lost): spin {free.spin_rad_s:.1f} rad/s, the "
+          f"most-loaded rotor at {100 * free.load:.0f} % (the bound: "
+          f"{relaxed_hover(p, (1,)).spin_rad_s:.1f} rad/s at "
+          f"{100 * relaxed_hover(p, (1,)).load:.0f} %).")
     b, kappa = 6.41e-6, 1.69e-2
     hb = VehicleParams("hummingbird", 0.5, 0.17, 3.2e-3, 3.2e-3, 5.5e-3, 0, 0, 0, 0, 0, 0,
                        b, kappa * b, 1.5e-5, math.sqrt(3.8 / b), 0.015, 9.81,
