@@ -111,6 +111,7 @@ class FlightCore:
             rl_action=("continue", "hold", "land")[int(v["FTC_RL_ACT"])],
             rl_hold_s=float(v["FTC_RL_HOLD"]), rl_switch_eff=float(v["FTC_RL_EFF"]))
         self.spinning = 0  # the rotor the spinning mode flies without (0: none)
+        self._spin_nav = Mode.READY  # the navigator's mode the spinning mode began in
         return self.ctl
 
     def _rotor_loss(self, t_s: float) -> None:
@@ -125,17 +126,21 @@ class FlightCore:
             eff = max(0.0, 1.0 - float(rl[rotor_loss.L_DELTA + rotor - 1]))
             hold = self.ctl.relaxed[rotor - 1]
             # (STATUSTEXT holds 50 characters)
-            self.text(f"Rotor {rotor} lost (<={100 * eff:.0f} %): spinning on 3, "
+            self.text(f"Rotor {rotor} lost (<={100 * eff:.0f} %): spinning, "
                       + ("holds alt" if hold.feasible else "cannot hold alt"),
                       M.MAV_SEVERITY_CRITICAL)
             act = int(rl[rotor_loss.L_ACT])
             if not hold.feasible:
-                self.text(f"Infeasible: needs {100 * hold.load:.0f} % of a rotor; landing",
-                          M.MAV_SEVERITY_CRITICAL)
+                self.text(f"{hold.short_reason}; landing", M.MAV_SEVERITY_CRITICAL)
             elif act == rotor_loss.LAND:
                 self.text(f"Rotor loss: landing in {rl[rotor_loss.L_HOLD]:.0f} s")
             if act != rotor_loss.CONTINUE or not hold.feasible:
                 self.nav.hold(t_s, self.pos, self.yaw)  # the mission paused, as it is flown
+            self._spin_nav = self.nav.mode
+        elif self.nav.mode != self._spin_nav:
+            # a mode asked for since (by the operator, a failsafe, a mission resumed): the
+            # spinning mode flies the navigator's setpoint from now on, position only
+            rl[rotor_loss.L_FOLLOW] = 1.0
         if mode == rotor_loss.LANDED and self.nav.flying:
             self.nav.touchdown()
             self.landed_s = t_s
@@ -401,6 +406,8 @@ class FlightCore:
 
     def switch(self, mode: Mode) -> Result:
         """A mode change as DO_SET_MODE, NAV_LAND and NAV_RETURN_TO_LAUNCH ask for it."""
+        if self.spinning:  # asked for by the operator: the spinning mode flies it
+            self.ctl.rl[rotor_loss.L_FOLLOW] = 1.0
         if mode == Mode.MISSION:
             return self._switch_mission()
         if mode == Mode.TAKEOFF:
@@ -417,8 +424,6 @@ class FlightCore:
         if mode not in go:
             return M.MAV_RESULT_DENIED, f"{mode.name} denied while flying"
         go[mode](self.t_s, self.pos, self.yaw)
-        if self.spinning:  # asked for by the operator: the spinning mode flies it
-            self.ctl.rl[rotor_loss.L_FOLLOW] = 1.0
         return OK
 
     def _switch_mission(self) -> Result:

@@ -277,7 +277,7 @@ class Navigator:
                 t_mark = _time_at_arc(path, float(s_arc))
                 marks += [Mark(t_mark, q, pt, rad) for q in (seq, *riders_of.get(seq, []))]
             pieces.append(Piece(path, marks))
-        return pieces or [Piece(Hold(tuple(pts[0]), yaw_p))]  # type: ignore[arg-type]
+        return pieces  # none: there already, the plan goes on (a hold, the end's hold)
 
     def _land_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:
         p0, _, _, yaw0 = self._anchor(pos)

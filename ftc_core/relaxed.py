@@ -63,6 +63,15 @@ class RelaxedHover:
         return math.sqrt(sum(v * v for v in self.omega_body))
 
     @property
+    def short_reason(self) -> str:
+        """Why there is none, in a STATUSTEXT's 50 characters."""
+        if "spin of" in self.reason:
+            return f"Infeasible: needs {self.spin_rad_s:.0f} rad/s of spin"
+        if math.isfinite(self.load) and "% of rotor" in self.reason:
+            return f"Infeasible: needs {100 * self.load:.0f} % of a rotor"
+        return "Infeasible: no relaxed hover"
+
+    @property
     def margin(self) -> float:
         return 1.0 - self.load
 
@@ -214,6 +223,8 @@ def _deterministic(eqs: Callable[[np.ndarray], np.ndarray], z: np.ndarray
     number in any worker)."""
     z = np.round(np.array(z, dtype=float), 9)  # then the same start on every machine
     free = [k for k in range(z.size - 2)]
+    if len(free) != eqs(z).size:  # (not one lost rotor of four: no square system to finish)
+        return _polish(eqs, z)
     for _ in range(30):
         f = eqs(z)
         if float(np.max(np.abs(f))) < 1e-13:

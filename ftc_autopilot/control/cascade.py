@@ -82,13 +82,12 @@ def spin_up_lead_s(p: VehicleParams) -> float:
     return p.ir / (2.0 * p.d_m * p.hover_speed_rad_s) if p.ir > 0.0 and p.tau_m > 0.0 else 0.0
 
 
-def equilibria(p: VehicleParams) -> np.ndarray:
-    """The relaxed hover for each rotor lost (ftc_core.relaxed), as the rotor-loss block
-    keeps them: (4, ROW) of axis n, body rates, thrusts, feasible."""
-    from ftc_core.relaxed import relaxed_hover
+def equilibria(hovers: list) -> np.ndarray:
+    """The relaxed hover for each rotor lost (ftc_core.relaxed.RelaxedHover, rotor 1..4 in
+    order), as the rotor-loss block keeps them: (4, ROW) of axis n, body rates, thrusts,
+    feasible."""
     out = np.zeros((4, rotor_loss.ROW))
-    for i in range(4):
-        h = relaxed_hover(p, (i + 1,))  # cached per profile
+    for i, h in enumerate(hovers):
         out[i, 0:3], out[i, 3:6], out[i, 6:10] = h.axis_body, h.omega_body, h.thrust_n
         out[i, 10] = 1.0 if h.feasible else 0.0
     return out
@@ -229,8 +228,8 @@ class CascadeController:
         self._sp = np.zeros(12)
         self.rl = self.cas[A_RL:]
         from ftc_core.relaxed import relaxed_hover
-        self.relaxed = [relaxed_hover(p, (i + 1,)) for i in range(4)]  # each rotor lost
-        rotor_loss.init_block(self.rl, equilibria(p), cfg.dt_s, p.tau_m,
+        self.relaxed = [relaxed_hover(p, (i + 1,)) for i in range(4)]  # each lost, cached
+        rotor_loss.init_block(self.rl, equilibria(self.relaxed), cfg.dt_s, p.tau_m,
                               rotor_loss.LAWS[rl_law], rotor_loss.ACTIONS[rl_action], rl_hold_s,
                               rl_switch_eff, rotor_loss_mode)
         self.reset()

@@ -19,20 +19,26 @@ zero, yaw is given up, and the body is flown about the primary axis n of the rel
 its profile has for that rotor. A position loop asks for an acceleration a; the axis is to
 point along a + g (tilt-limited) and the thrust is m |a + g| / n_z. The desired direction
 seen from the body, h, moves as dh/dt = h x omega, so the body rates (p, q) that bring h to
-n at the rate k_n are, with r what it is,
+n are, with r what it is,
 
-    q_d = (h_y r + k_n (h_x - n_x)) / h_z,    p_d = (h_x r - k_n (h_y - n_y)) / h_z
+    q_d = (n_y r + k_n (h_x - n_x)) / h_z,    p_d = (n_x r - k_n (h_y - n_y)) / h_z
 
-(the reduced-attitude law of Sun et al., T-RO 2021; at h = n it is the equilibrium's own
-omega ~ n). A rate loop turns them into roll and pitch torques, one of two laws
+the reduced-attitude law of Sun et al. (T-RO 2021) with the error's rotation in the body
+*not* cancelled (their h_y r, h_x r are n_y r, n_x r here, the equilibrium's own rates):
+the rotor opposite the lost one pushes one way only, and an error it cannot correct is
+then carried by the spin into the axis that can (cancelling it flipped four flights of six
+while spinning up). What the one-sided axis cannot give is also asked of the other axis's
+rate through the gyroscopic coupling, faded where that coupling vanishes. A rate loop turns them into roll and pitch torques, one of two laws
 (``FTC_RL_LAW``): NDI inverts the rigid body's model (omega x (I omega + H), the damping);
 INDI adds to the torque the rotors give now the inertia times the acceleration still
 missing (the filtered measured angular acceleration, Sun et al.'s incremental law), which
 needs no model of what disturbs the body. Three rotors take (thrust, roll torque, pitch
 torque); the yaw torque is what it comes to, and the spin settles where the yaw drag
 balances it (the solver's spin). The rotor lag is led by (1 + tau_m s) / (1 + tau_m s / 4)
-on each rotor's speed, and h is taken where it will be a lead's time ahead (it turns at the
-spin rate in the body).
+on each rotor's speed, and h is taken where it will be that lead's time (tau_m / 4) ahead
+(it turns at the spin rate in the body). Spinning up, the thrust is 2.4 times what the
+position loop asks for (BOOST 1.4 more) until a third of the spin is reached (none from
+half of it), for BOOST_S at most: the faster the spin comes, the sooner the body is controllable.
 
 What the mode does next (``FTC_RL_ACT``): 0 continue (the setpoint's position, yaw
 ignored), 1 hold where it engaged, 2 land there (the default, as PX4's failsafes end),
@@ -126,12 +132,6 @@ def body_rates(x: np.ndarray) -> tuple[float, float, float]:
     dphi, dth, dpsi = x[7], x[9], x[11]
     sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
     return dphi - st * dpsi, cf * dth + sf * ct * dpsi, -sf * dth + cf * ct * dpsi
-
-
-@njit
-def _rotor_torques(w: np.ndarray, pp: np.ndarray) -> tuple[float, float]:
-    lb = pp[P_B] * pp[P_ARM]
-    return lb * (w[3] * w[3] - w[1] * w[1]), lb * (w[2] * w[2] - w[0] * w[0])
 
 
 @njit
@@ -234,7 +234,7 @@ def _engage(rl: np.ndarray, rotor: int, x: np.ndarray, sp: np.ndarray) -> None:
 def spin_step(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, rl: np.ndarray,
               frac: np.ndarray, wrench: np.ndarray, dt: float) -> None:
     """One tick of the mode: rotor fractions into frac (4,), (thrust, roll torque, pitch
-    torque, spin) into wrench (4,)."""
+    torque, 0: yaw is not asked) into wrench (4,)."""
     rl[L_T] += dt
     if rl[L_MODE] == LANDED:
         frac[:] = 0.0
@@ -263,7 +263,7 @@ def spin_step(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, rl: np.ndarray,
     _allocate3(lost, f_sum, tqx, tqy, pp[P_B] * pp[P_WMAX] * pp[P_WMAX], pp[P_ARM], f)
     rl[L_TQ], rl[L_TQ + 1], rl[L_FSUM] = tqx, tqy, f_sum
     _rotor_commands(pp, rl, lost, f, frac)
-    wrench[0], wrench[1], wrench[2], wrench[3] = f_sum, tqx, tqy, r
+    wrench[0], wrench[1], wrench[2], wrench[3] = f_sum, tqx, tqy, 0.0  # no yaw torque asked
     # touchdown: near the ground and no longer descending (the legs took it), the motors
     # stop at once (a spinning body would hop and tip on its legs otherwise)
     if landing and x[4] < 0.15 and x[5] > -0.25 * rl[L_VLAND]:
