@@ -1,7 +1,8 @@
 """docs/rotor_loss.md, regenerated: the solver, the sweeps (two laws, with and without
 gusts and an off-centre payload, stuck rotors), the rotor campaign with and without the
 spinning mode, and the SITL flights. Every figure in that document is printed by one of the
-commands it names; this runs them all (about 20 minutes here).
+commands it names; this runs them all (190-227 s in the working tree here today, its
+numba cache warm).
 
     python tools/rotor_loss_report.py [--out docs/rotor_loss.md] [--sweep-dir docs/rotor_loss]
 """
