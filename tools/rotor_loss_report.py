@@ -4,7 +4,7 @@ spinning mode, and the SITL flights. Every figure in that document is printed by
 commands it names; this runs them all (190-227 s in the working tree here today, its
 numba cache warm).
 
-    python tools/rotor_loss_report.py [--out docs/rotor_loss.md] [--sweep-dir docs/rotor_loss]
+    python tools/rotor_loss_report.py [--out docs/rotor_loss.md]   (every flight: docs/rotor_loss/)
 """
 
 from __future__ import annotations
