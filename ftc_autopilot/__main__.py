@@ -6,6 +6,7 @@ import argparse
 import math
 import os
 import sys
+from pathlib import Path
 
 from ftc_autopilot.autopilot import Autopilot
 from ftc_autopilot.options import AutopilotOptions
@@ -53,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
                          "link; SETUP_SIGNING writes new keys there")
     ap.add_argument("--exit-on-sim-close", action="store_true",
                     help="exit when the simulator closes the link (otherwise: reconnect)")
+    ap.add_argument("--log-dir", default="log",
+                    help="flight logs: a ULog per armed flight in DIR/YYYY-MM-DD/HH_MM_SS.ulg "
+                         "(PX4 SITL's layout; ground stations download them over MAVLink); "
+                         "'none': no logs")
     ap.add_argument("--quiet", action="store_true",
                     help="do not print the STATUSTEXTs (arming, refusals, failsafes) on stderr")
     ap.add_argument("--verbose", action="store_true", help=argparse.SUPPRESS)  # the old default
@@ -87,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                             controller=args.controller, shapes=args.shapes,
                             verbose=args.verbose or not args.quiet,
                             exit_on_hil_close=args.exit_on_sim_close, signing_key=key,
-                            signing_key_file=args.signing_key)
+                            signing_key_file=args.signing_key,
+                            log_dir=None if args.log_dir == "none" else Path(args.log_dir))
     try:
         ap_ = Autopilot(params, opts)
     except PortInUse as exc:
@@ -95,7 +101,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     prepare_process(ap_)
-    return ap_.run()
+    try:
+        return ap_.run()
+    finally:  # an armed exit finishes its log
+        ap_.logger.close()
+        ap_.logs.close()
 
 
 if __name__ == "__main__":

@@ -1,15 +1,14 @@
 """ftc-autopilot's loop and dispatch: the HIL link in, the FlightCore ticked, the services
-answering the ground stations.
+answering the ground stations, the flight logged.
 
-Clocks. Simulated time (from the simulator's time_usec) drives the control loop, telemetry
-rates, mission legs and failsafe delays. Timers whose peer lives on the wall clock run on it:
-the ground station's heartbeat loss (a GCS sends 1 Hz wall-clock heartbeats; under lockstep
-at 15x a simulated-time timer would fire between two of them), the mission protocol's and
-the command protocol's retries, and, in real-time mode only, the simulator link loss. In
+Clocks. Simulated time (from the simulator's time_usec) drives the control loop, telemetry rates,
+mission legs, failsafe delays and the log. Timers whose peer lives on the wall clock run on it:
+the ground station's heartbeat loss (a GCS sends 1 Hz wall-clock heartbeats; under lockstep at
+15x a simulated-time timer would fire between two of them), the mission, command and log
+protocols' retries and streams, and, in real-time mode only, the simulator link loss. In
 lockstep a slow simulator tick is waited for however long it takes, as PX4 waits for its
-simulator; a simulator that answers no PARAM request (PX4's own) is taken as lockstep after
-2 s. The services take the time as an argument; this module and the links read the clock.
-"""
+simulator; a simulator that answers no PARAM request (PX4's own) is taken as lockstep after 2 s.
+The services take the time as an argument; this module and the links read the clock."""
 
 from __future__ import annotations
 
@@ -28,6 +27,7 @@ from ftc_autopilot.links.hil import EKF_POSE, STATE_MSG, HilLink, ekf_inputs, un
 from ftc_autopilot.options import AutopilotOptions, Counters
 from ftc_autopilot.params import ParamTable, definitions
 from ftc_autopilot.services.commands import CommandService, ack
+from ftc_autopilot.services.logger import FlightLogger, LogService, log_infos
 from ftc_autopilot.services.mission import MissionService
 from ftc_autopilot.services.out import Addr, Notice, Out, Reply, ToSim
 from ftc_autopilot.services.params import ParamService
@@ -61,13 +61,15 @@ class Autopilot:
                                           lambda: sum(self.counters.ignored.values()))
         self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready, now)
         self.params = ParamService(self.core, self.hil, now)
-        self.missions = MissionService()
-        self.missions.store = self.core.mission
+        self.missions = MissionService(self.core.mission)
         self.signing = SigningService(self.gcs_codec, opts.signing_key, opts.signing_key_file)
         self.failsafes = Failsafes(self.core)
+        self.logger = FlightLogger(opts.log_dir, params, log_infos(params), table,
+                                   lambda: self.o.home, time.time)
+        self.logs = LogService(opts.log_dir, self.logger)
         self._hil_handlers: dict[str, Callable[[mavlink.MAVLink_message], object]] = {  # once
             self.state_type: self._on_state, "PARAM_VALUE": self.params.on_sim_value,
-            "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self._on_timesync,
+            "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self.hil.on_timesync_msg,
             "STATUSTEXT": self._relay_text, "HIL_GPS": self._home_from_gps}
         if self.ekf is not None:
             ekf = self.ekf  # the pose message each estimator source fuses
@@ -80,8 +82,7 @@ class Autopilot:
         self.last_state_wall: float | None = None
         self.links = GcsLinks.open((opts.gcs_bind, opts.gcs_target), None if opts.api_target
                                    is None else (opts.api_bind, opts.api_target))
-        self.stop = False
-        self._last_checks = 0.0
+        self.stop, self._last_checks = False, 0.0
 
     # -- sending --------------------------------------------------------------------------------
     def send(self, outs: Iterable[Out]) -> None:
@@ -97,8 +98,9 @@ class Autopilot:
         self.links.send(self.gcs_codec.pack(msg), to)
 
     def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
-        if self.o.verbose:  # the console sees what the ground stations are told
+        if self.o.verbose or severity <= M.MAV_SEVERITY_ERROR:  # the console sees them too
             print(f"[ap] t={self.core.t_s:.2f} {text}", file=sys.stderr, flush=True)
+        self.logger.text(self.core.t_s, severity, text)
         self.send_gcs(M.MAVLink_statustext_message(severity, text[:50].encode()))
 
     # -- the HIL side -----------------------------------------------------------------------------
@@ -130,8 +132,7 @@ class Autopilot:
 
     def on_hil(self, msg: mavlink.MAVLink_message) -> None:
         t = msg.get_type()
-        handler = self._hil_handlers.get(t)
-        if handler is not None:
+        if (handler := self._hil_handlers.get(t)) is not None:
             out = handler(msg)
             if isinstance(out, list):
                 self.send(out)
@@ -153,14 +154,12 @@ class Autopilot:
         elif x is not None:
             self.tick(msg.time_usec * 1e-6, x)
 
-    def _on_timesync(self, msg: mavlink.MAVLink_message) -> None:
-        if msg.tc1 != 0:  # the simulator's answer to ours: ts1 is our send time
-            self.hil.on_timesync(msg.tc1, msg.ts1, time.monotonic_ns())
-
     def _relay_text(self, msg: mavlink.MAVLink_message) -> None:
+        self.logger.text(self.core.t_s, msg.severity, msg.text)
         self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
 
     def _home_from_gps(self, msg: mavlink.MAVLink_message) -> None:
+        self.logger.gps(msg.time_usec * 1e-6, msg)
         if self.ekf is not None:  # the local origin, as EKF2 sets it at the first fix
             home = self.ekf.on_gps(msg)
         else:
@@ -179,8 +178,7 @@ class Autopilot:
         """One control tick on the state x at t (None: no estimate yet, the motors stay off)."""
         now = self.last_state_wall = time.monotonic()
         if self.hil_lost and self.hil.up:
-            self.hil_lost = False
-            self.core.emergency = False
+            self.hil_lost = self.core.emergency = False
             self.text("Simulator link back: disarmed, ready", M.MAV_SEVERITY_NOTICE)
         comp = self._compensate()
         sends = self.hil.timers(now, comp, self.core.armed)
@@ -194,12 +192,12 @@ class Autopilot:
         self.send(ToSim(m) for m in [*sends, self.hil.actuator(t, rotors, self.core.armed)])
         self.links.batch()
         try:
-            self.send(self._drain_core())
-            self.send(self.telemetry.on_tick(t, now))
-            self.send(self.failsafes.on_tick(t, now))
+            self.send([*self._drain_core(), *self.telemetry.on_tick(t, now),
+                       *self.failsafes.on_tick(t, now)])
             self.send(self._drain_core())
         finally:
             self.links.flush()
+        self.logger.on_tick(t, self.core, self.ekf, comp)
 
     def wall_checks(self) -> None:
         now = time.monotonic()
@@ -207,7 +205,7 @@ class Autopilot:
         if Failsafes.hil_stale(self.hil.realtime(), self.last_state_wall, now, to):
             self._hil_failsafe(f"no simulator state for {to:g} s")
         self.send(self.telemetry.on_wall(now))
-        for service in (self.params, self.commands, self.missions, self.signing):
+        for service in (self.params, self.commands, self.missions, self.signing, self.logs):
             self.send(service.on_timer(now))
         for link in self.links:
             link.expire(now)
@@ -250,6 +248,8 @@ class Autopilot:
             return [Notice(why, M.MAV_SEVERITY_WARNING)] * bool(why) + extra + self._drain_core()
         if t == "SETUP_SIGNING":
             return self.signing.handle(msg, addr)
+        if t.startswith("LOG_"):
+            return self.logs.handle(msg, addr)
         if t != "REQUEST_DATA_STREAM":  # legacy; the streams run anyway
             self.counters.bump(f"gcs:{t}")
         return []
@@ -288,9 +288,8 @@ class Autopilot:
             r, _, _ = select.select([lk.sock for lk in self.links] + hil, [], [], 0.05)
             if hil and hil[0] in r and not self._read_hil() and self.o.exit_on_hil_close:
                 return 0
-            for link in self.links:
-                if link.sock in r:
-                    self._read_gcs(link)
+            for link in (lk for lk in self.links if lk.sock in r):
+                self._read_gcs(link)
             now = time.monotonic()
             if now - self._last_checks >= 0.01:  # wall-clock timers need no finer grain
                 self._last_checks = now
@@ -298,3 +297,4 @@ class Autopilot:
             if not self.hil.up and not self.stop and self.hil.connect(0.2, self):
                 self.text("Simulator reconnected", M.MAV_SEVERITY_NOTICE)
         return 0
+

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ftc_core.defaults import HOME_GEO
 
@@ -25,6 +26,7 @@ class AutopilotOptions:
     exit_on_hil_close: bool = False
     signing_key: bytes | None = None
     signing_key_file: str | None = None  # where SETUP_SIGNING stores a new key
+    log_dir: Path | None = None  # the ULog folder (PX4 SITL's log/); None: no logs
 
 
 @dataclass

@@ -38,11 +38,12 @@ def _positive(q: Quat) -> Quat:
     return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
 
 
-def quat_zyx(phi: float, theta: float, psi: float) -> Quat:
-    """Quaternion (w, x, y, z) of the Z-Y-X Euler rotation (body -> world)."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+def quat_zyx(phi: float, theta: float, psi: float, m=math) -> Quat:  # noqa: ANN001
+    """Quaternion (w, x, y, z) of the Z-Y-X Euler rotation (body -> world); m=numpy: of
+    arrays of angles, each component an array."""
+    cr, sr = m.cos(phi / 2), m.sin(phi / 2)
+    cp, sp = m.cos(theta / 2), m.sin(theta / 2)
+    cy, sy = m.cos(psi / 2), m.sin(psi / 2)
     return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
@@ -92,6 +93,14 @@ def euler_enu_to_quat_ned(phi: float, theta: float, psi: float) -> Quat:
     return _positive(qmul(qmul(_Q_T, quat_zyx(phi, theta, psi)), _Q_F))
 
 
+def euler_enu_to_quat_ned_rows(phi, theta, psi):  # noqa: ANN001, ANN201
+    """`euler_enu_to_quat_ned` of arrays of N angles: an (N, 4) array (w first, w >= 0)."""
+    import numpy as np
+
+    q = np.column_stack(qmul(qmul(_Q_T, quat_zyx(phi, theta, psi, np)), _Q_F))
+    return np.where(q[:, :1] < 0.0, -q, q)
+
+
 def quat_ned_to_euler_enu(q: Sequence[float]) -> Vec3:
     return euler_of_quat(qmul(qmul(_Q_T, _unit(q)), _Q_F))
 
@@ -109,9 +118,10 @@ def yaw_enu_to_ned(psi: float) -> float:
 yaw_ned_to_enu = yaw_enu_to_ned  # the same reflection
 
 
-def body_rates_flu(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> Vec3:
-    """Euler-angle rates -> body angular rates (p, q, r) in FLU."""
-    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+def body_rates_flu(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float,
+                   m=math) -> Vec3:  # noqa: ANN001
+    """Euler-angle rates -> body angular rates (p, q, r) in FLU (m=numpy: of arrays)."""
+    sf, cf, st, ct = m.sin(phi), m.cos(phi), m.sin(theta), m.cos(theta)
     return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
 
 

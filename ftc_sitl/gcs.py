@@ -12,7 +12,7 @@ import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -372,6 +372,73 @@ class Gcs:
             if m is not None:
                 return m
         return None
+
+    # -- the log protocol (LOG_*) ------------------------------------------------------------------
+    def log_list(self, timeout: float = 5.0) -> list[tuple[int, int, int]]:
+        """The vehicle's logs as (id, time_utc s, size bytes): LOG_REQUEST_LIST, then each
+        missing entry asked for again by itself, as MAVSDK does."""
+        entries: dict[int, tuple[int, int, int]] = {}
+        n: int | None = None
+        end = time.monotonic() + timeout
+        ask: tuple[int, int] = (0, 0xFFFF)
+        while time.monotonic() < end:
+            self.conn.mav.log_request_list_send(*self.target, *ask)
+            deadline = time.monotonic() + self.retry_s
+            while time.monotonic() < deadline:
+                m = self.recv("LOG_ENTRY", max(0.0, deadline - time.monotonic()))
+                if m is None:
+                    break
+                n = m.num_logs
+                if n:
+                    entries[m.id] = (m.id, m.time_utc, m.size)
+                if len(entries) >= n:
+                    return [entries[i] for i in sorted(entries)]
+            if n is not None:
+                gap = min(i for i in range(n) if i not in entries)
+                ask = (gap, gap)
+        raise GcsError(f"log list: {len(entries)} of {n if n is not None else '?'} entries came")
+
+    def log_download(self, log_id: int, size: int, out: BinaryIO, timeout: float = 60.0,
+                     chunk: int = 128 * 90) -> int:
+        """Log log_id (size bytes, from log_list) into out: LOG_REQUEST_DATA a chunk at a
+        time, each gap of a chunk asked for again after retry_s without progress; then
+        LOG_REQUEST_END. Returns the bytes written."""
+        got = bytearray(size)
+        have = [False] * ((size + 89) // 90)
+        end = time.monotonic() + timeout
+        ofs = 0
+        while ofs < size:
+            if time.monotonic() > end:
+                raise GcsError(f"log download: {sum(have) * 90} of {size} bytes in {timeout:g} s")
+            first = ofs // 90
+            last = min(len(have), (ofs + chunk + 89) // 90)
+            gap = next((k for k in range(first, last) if not have[k]), None)
+            if gap is None:
+                ofs = last * 90
+                continue
+            span = min(size, last * 90) - gap * 90
+            self.conn.mav.log_request_data_send(*self.target, log_id, gap * 90, span)
+            deadline = time.monotonic() + self.retry_s
+            while time.monotonic() < deadline:
+                m = self.recv("LOG_DATA", max(0.0, deadline - time.monotonic()),
+                              lambda x: x.id == log_id)
+                if m is None:
+                    break
+                k = m.ofs // 90
+                if m.ofs % 90 or k >= len(have) or m.count == 0:
+                    continue
+                got[m.ofs:m.ofs + m.count] = bytes(m.data[:m.count])
+                have[k] = True
+                deadline = time.monotonic() + self.retry_s
+                if all(have[first:last]):
+                    break
+        self.conn.mav.log_request_end_send(*self.target)
+        out.write(bytes(got))
+        return size
+
+    def log_erase(self) -> None:
+        """LOG_ERASE (no answer in the protocol; the autopilot says what it erased)."""
+        self.conn.mav.log_erase_send(*self.target)
 
     def clear(self, timeout: float = 5.0) -> int:
         m = self._ask(lambda: self.conn.mav.mission_clear_all_send(

@@ -24,6 +24,7 @@ in the command line or its input files (nothing was sent).
 from __future__ import annotations
 
 import argparse
+import io
 import math
 import shlex
 import sys
@@ -122,6 +123,12 @@ def _parser() -> tuple[argparse.ArgumentParser, argparse.ArgumentParser]:
     se.add_argument("type", choices=tuple(SENSOR_TYPE))
     mo = sub.add_parser("monitor", help="one status line (5 Hz on a terminal, 1 Hz into a pipe)")
     mo.add_argument("--seconds", type=float, default=30.0)
+    lg = sub.add_parser("logs", help="the vehicle's flight logs (ULog) over MAVLink's log "
+                        "protocol, as QGroundControl's Log Download: list, download, erase")
+    lg.add_argument("action", choices=("list", "download", "erase"))
+    lg.add_argument("id", nargs="?", default="latest",
+                    help="download: the log's id (from list) or 'latest' (default)")
+    lg.add_argument("--out", default=None, help="download: the file (default log_<id>.ulg)")
     rc = sub.add_parser("record", help="write every message both ways to a tlog")
     rc.add_argument("tlog")
     rc.add_argument("--seconds", type=float, default=60.0)
@@ -205,6 +212,8 @@ def _prepare(args: argparse.Namespace, fault_parser: argparse.ArgumentParser) ->
         raise UsageError(f"param {args.action} needs a name")
     if args.cmd == "param" and args.action == "set" and args.value is None:
         raise UsageError("param set needs a value")
+    if args.cmd == "logs" and args.id != "latest" and not args.id.isdigit():
+        raise UsageError(f"logs {args.action} {args.id}: give a log id (from list) or latest")
     if args.cmd == "takeoff" and not (args.alt == 0.0 or 0.3 <= args.alt <= 100.0):
         raise UsageError(f"--alt {args.alt:g}: 0 (the default altitude) or 0.3..100 m")
     return prep
@@ -296,12 +305,45 @@ def _run(gcs: Gcs, args: argparse.Namespace, prep: dict) -> int:  # noqa: C901
                         4.0, float(mode.value))
     if c == "param":
         return _param(gcs, args)
+    if c == "logs":
+        return _logs(gcs, args)
     if c == "fault":
         return _fault(gcs, args)
     if c == "sensor":
         return _command(gcs, M.MAV_CMD_INJECT_FAILURE, SENSOR_UNIT[args.unit],
                         SENSOR_TYPE[args.type], 0.0)
     return _watch(gcs, args)
+
+
+def _logs(gcs: Gcs, args: argparse.Namespace) -> int:
+    if args.action == "erase":
+        mark = len(gcs.texts)
+        gcs.log_erase()
+        print(gcs.text_since(mark, "Logs erased", timeout=3.0) or "LOG_ERASE sent (no answer)")
+        return 0
+    entries = gcs.log_list()
+    if args.action == "list":
+        for i, t_utc, size in entries:
+            stamp = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(t_utc)) if t_utc else "-"
+            print(f"{i:4d}  {stamp} UTC  {size:10d} bytes")
+        print(f"{len(entries)} logs")
+        return 0
+    if not entries:
+        print("ftc-gcs: the vehicle has no logs", file=sys.stderr)
+        return 1
+    want = entries[-1][0] if args.id == "latest" else int(args.id)
+    found = [e for e in entries if e[0] == want]
+    if not found:
+        print(f"ftc-gcs: no log {want} (ids 0..{len(entries) - 1})", file=sys.stderr)
+        return 1
+    out = args.out or f"log_{want}.ulg"
+    t0 = time.monotonic()
+    buf = io.BytesIO()  # the file is written only once the whole log came
+    n = gcs.log_download(want, found[0][2], buf)
+    with open(out, "wb") as f:
+        f.write(buf.getvalue())
+    print(f"log {want}: {n} bytes -> {out} ({time.monotonic() - t0:.1f} s)")
+    return 0
 
 
 def _param(gcs: Gcs, args: argparse.Namespace) -> int:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import shutil
 import subprocess
 import sys
 import time
@@ -72,10 +73,20 @@ class Processes:
     # sim port -> port the autopilot connects to (a proxy in between); None: direct
     hil_via: Callable[[int], int] | None = None
     _own_affinity: set[int] | None = None
+    ap_preexec: Callable[[], None] | None = None  # run in the autopilot's child before exec
 
     @property
     def truth_path(self) -> Path:
         return self.workdir / "truth.npz"
+
+    @property
+    def log_dir(self) -> Path:
+        """The autopilot's ULog folder (its --log-dir)."""
+        return self.workdir / "log"
+
+    def ulogs(self) -> list[Path]:
+        """The autopilot's flight logs, oldest first (one per armed flight)."""
+        return sorted(self.log_dir.glob("*/*.ulg"))
 
     def start(self, gcs_port: int) -> None:
         self.workdir.mkdir(parents=True, exist_ok=True)
@@ -99,9 +110,11 @@ class Processes:
                   "--controller", self.controller, "--exit-on-sim-close",
                   "--gcs-bind", "127.0.0.1:0",  # any free port: several vehicles at once
                   "--api", "none" if self.api_port is None else f"udpout:127.0.0.1:{self.api_port}",
-                  "--api-bind", "127.0.0.1:0", *self.extra_ap_args]
+                  "--api-bind", "127.0.0.1:0", "--log-dir", str(self.log_dir),
+                  *self.extra_ap_args]
         ap_cmd.append("--verbose" if self.verbose else "--quiet")
-        self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True)
+        self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True,
+                                   preexec_fn=self.ap_preexec)
         self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
         if self.pin and not self.realtime:  # lockstep only: free-running, the two overlap
             self._pin()
@@ -369,6 +382,9 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
     finally:
         procs.stop()
         gcs.close()
+        ulogs = procs.ulogs()
+        if ulogs:  # the flight's ULog beside its tlog (the last armed flight's)
+            shutil.copyfile(ulogs[-1], workdir / "flight.ulg")
     log, onset = truth_to_log(procs.truth_path, rec, sc, controller)
     log.meta["onset_s"] = "" if onset is None else repr(onset)
     return log

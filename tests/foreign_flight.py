@@ -112,7 +112,8 @@ def fly(workdir: Path, sensors: str = "truth", rate_hz: float = 400.0, mission: 
         port = Processes._read_line_port(sim, "listening on port ")
         ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{port}",
                   "--gcs", f"udpout:127.0.0.1:{gcs.local_port}", "--gcs-bind", "127.0.0.1:0",
-                  "--api", "none", "--exit-on-sim-close", "--quiet", *(extra_ap or [])]
+                  "--api", "none", "--exit-on-sim-close", "--quiet",
+                  "--log-dir", str(workdir / "log"), *(extra_ap or [])]
         ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, text=True)
         procs = (sim, ap)
         gcs.wait_heartbeat(30.0)

@@ -74,6 +74,8 @@ class HilEstimator:
         self.est = Estimator(cfg)
         self.t_s: float | None = None
         self.bad = 0  # messages with non-finite fields, dropped
+        # the latest IMU sample as HIL_SENSOR gave it (FRD): acc xyz, gyro xyz (the log's)
+        self.imu_frd: tuple[float, ...] = (math.nan,) * 6
         self._params_key: tuple[float, ...] = ()
 
     def reset(self) -> None:
@@ -107,6 +109,7 @@ class HilEstimator:
         if self.t_s is not None and t <= self.t_s:
             return False
         self.t_s = t
+        self.imu_frd = vals
         est.on_imu(t, _flu(m.xgyro, m.ygyro, m.zgyro), _flu(m.xacc, m.yacc, m.zacc))
         return True
 

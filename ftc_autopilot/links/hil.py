@@ -226,6 +226,10 @@ class HilLink:
                 return pend
         return None
 
+    def on_timesync_msg(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.tc1 != 0:  # the simulator's answer to ours: ts1 is our send time
+            self.on_timesync(msg.tc1, msg.ts1, time.monotonic_ns())
+
     def on_timesync(self, tc1_ns: int, ts1_ns: int, now_ns: int) -> None:
         """A TIMESYNC answer: the round trip in wall seconds, converted to simulated seconds
         with the simulator's speed measured from the answers themselves (its tc1 is its

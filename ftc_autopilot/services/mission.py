@@ -159,8 +159,8 @@ class MissionService:
     that gave up and started over would be refused until the old one timed out.
     """
 
-    def __init__(self) -> None:
-        self.store = MissionStore()
+    def __init__(self, store: MissionStore | None = None) -> None:
+        self.store = MissionStore() if store is None else store
         self.upload: UploadSession | None = None
         self.upload_addr: Addr | None = None
         self.finished: FinishedUpload | None = None

@@ -15,7 +15,8 @@ from ftc_sitl.gcs import Gcs
 from ftc_sitl.sitl import Processes
 
 M = mavutil.mavlink
-ANY_PORTS = ("--gcs-bind", "127.0.0.1:0", "--api", "none", "--quiet")  # never PX4's fixed ports
+# never PX4's fixed ports, nor a log folder in the working directory
+ANY_PORTS = ("--gcs-bind", "127.0.0.1:0", "--api", "none", "--quiet", "--log-dir", "none")
 
 
 def free_port() -> int:

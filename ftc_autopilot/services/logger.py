@@ -1,0 +1,517 @@
+"""The flight log, as PX4's logger writes it: one ULog per armed flight (SDLOG_MODE 0, arm to
+disarm) under the log folder in PX4 SITL's layout (``YYYY-MM-DD/HH_MM_SS.ulg``), timestamps
+on simulated time (the simulator's time_usec, as PX4's in lockstep).
+
+Topics carry PX4's names, fields and types where PX4 has them, so Flight Review, PlotJuggler
+and pyulog read them as they read PX4's (docs/logging.md lists them and what each holds);
+the controller's own insides go in topics of this autopilot's (``ftc_*``).
+
+Off the control tick: a tick copies the values it logs into one row of floats (``Row``), at
+FTC_LOG_HZ; once a simulated second (and at disarm) the rows are handed to a writer thread,
+which turns them into PX4's frames and units (vectorised, a topic at a time) and writes the
+file. A failed write (a full disk, an unwritable folder) ends that flight's log and is said
+once (`take_error`); the control loop never waits on the disk.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import subprocess
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+
+from ftc_autopilot.control import rotor_loss
+from ftc_autopilot.control.cascade import (A_ACH, A_ATT, A_EFF, A_FILT, A_RL, A_ROTOR, A_SAT,
+                                           A_WRENCH, CHANNELS)
+from ftc_autopilot.control.channel import (S_BLEND, S_E, S_ED, S_ETA_HAT, S_FHAT, S_GHAT, S_S,
+                                           S_SAT, S_U)
+from ftc_autopilot.params import ParamTable
+from ftc_autopilot.services.log_files import LogService, log_path
+from ftc_core import frames as fr
+from ftc_core import ulog
+from ftc_core.mavlink.codec import mavlink
+from ftc_core.mavlink.modes import Mode
+from ftc_core.ulog import Topic
+from ftc_core.vehicle import VehicleParams
+
+M = mavlink
+# PX4's vehicle_status.nav_state of each mode (READY: idle on the ground, PX4's Hold)
+NAV_STATE = {Mode.READY: 4, Mode.TAKEOFF: 17, Mode.LOITER: 4, Mode.MISSION: 3, Mode.RTL: 5,
+             Mode.LAND: 18}
+NAV_TERMINATION = 13
+MODE_OF_VALUE = {m.value: m for m in Mode}
+ARMING_DISARMED, ARMING_ARMED = 1, 2
+FD_TILT_RAD = math.radians(60.0)  # PX4's FD_FAIL_R / FD_FAIL_P
+# 'L' levels of the MAVLink severities (both are syslog's: 0 emergency .. 7 debug)
+FLUSH_S = 1.0  # rows handed to the writer this often (simulated seconds)
+CAP = 2048  # rows held at most between hand-overs
+
+# -- the row: what one logged tick copies (float64) --------------------------------------------
+R_T = 0
+R_X = 1  # the 12-state the controller flew on: x, xd, y, yd, z, zd, phi, phid, th, thd, psi, psid
+R_SP = 13  # the packed setpoint (cascade.pack_setpoint): pos, vel, acc ENU, yaw, rate, acc
+R_CAS = 25  # the cascade's own array up to its rotor-loss block (cascade.A_*)
+R_ST = R_CAS + A_RL  # the six channels' visible terms (channel.S_*), 11 each
+ST_N = 11
+R_RL = R_ST + 6 * ST_N  # rotor loss: mode, rotor, the four lost shares
+R_ROT = R_RL + 6  # the rotor commands sent
+R_ARMED, R_NAV, R_EMERG, R_DELAY, R_COMP, R_LAND = range(R_ROT + 4, R_ROT + 10)
+R_IMU = R_ROT + 10  # the IMU sample: acc xyz, gyro xyz (FRD, as HIL_SENSOR), NaN: none
+R_EKF = R_IMU + 6  # aligned, gps, vision, vel/pos/hgt/mag test ratios, pos h/v sigma
+ROW_N = R_EKF + 9
+
+
+def _t(spec: str) -> Topic:
+    name, fields = spec.split(":", 1)
+    return Topic(name.strip(), fields)
+
+
+TOPICS = [_t(s) for s in (
+    "vehicle_attitude: uint64_t timestamp_sample; float[4] q; float[4] delta_q_reset;"
+    " uint8_t quat_reset_counter",
+    "vehicle_attitude_setpoint: float yaw_sp_move_rate; float[4] q_d; float[3] thrust_body",
+    "vehicle_angular_velocity: uint64_t timestamp_sample; float[3] xyz; float[3] xyz_derivative",
+    "vehicle_rates_setpoint: float roll; float pitch; float yaw; float[3] thrust_body;"
+    " bool reset_integral",
+    "vehicle_local_position: uint64_t timestamp_sample; uint64_t ref_timestamp;"
+    " double ref_lat; double ref_lon; float x; float y; float z; float vx; float vy; float vz;"
+    " float z_deriv; float ax; float ay; float az; float heading; float ref_alt; float eph;"
+    " float epv; bool xy_valid; bool z_valid; bool v_xy_valid; bool v_z_valid;"
+    " bool xy_global; bool z_global; bool heading_good_for_control",
+    "vehicle_local_position_setpoint: float x; float y; float z; float vx; float vy; float vz;"
+    " float[3] acceleration; float[3] thrust; float yaw; float yawspeed",
+    "vehicle_thrust_setpoint: uint64_t timestamp_sample; float[3] xyz",
+    "actuator_motors: uint64_t timestamp_sample; float[12] control; uint16_t reversible_flags",
+    "actuator_outputs: float[16] output; uint32_t noutputs",
+    "vehicle_status: uint64_t armed_time; uint64_t nav_state_timestamp; uint8_t arming_state;"
+    " uint8_t nav_state; uint8_t vehicle_type; bool failsafe; bool failsafe_and_user_took_over;"
+    " bool is_vtol; uint8_t system_type; uint8_t system_id; uint8_t component_id",
+    "sensor_combined: float[3] gyro_rad; uint32_t gyro_integral_dt;"
+    " int32_t accelerometer_timestamp_relative; float[3] accelerometer_m_s2;"
+    " uint32_t accelerometer_integral_dt; uint8_t accelerometer_clipping; uint8_t gyro_clipping",
+    "estimator_status: uint64_t timestamp_sample; uint64_t control_mode_flags;"
+    " float pos_horiz_accuracy; float pos_vert_accuracy; float hdg_test_ratio;"
+    " float vel_test_ratio; float pos_test_ratio; float hgt_test_ratio; float time_slip;"
+    " uint32_t filter_fault_flags; uint16_t health_flags; uint16_t timeout_flags",
+    "vehicle_gps_position: uint64_t timestamp_sample; double latitude_deg; double longitude_deg;"
+    " double altitude_msl_m; double altitude_ellipsoid_m; uint64_t time_utc_usec;"
+    " float eph; float epv; float vel_m_s; float vel_n_m_s; float vel_e_m_s; float vel_d_m_s;"
+    " float cog_rad; uint32_t device_id; uint8_t fix_type; uint8_t satellites_used;"
+    " bool vel_ned_valid",
+    "failure_detector_status: float imbalanced_prop_metric; uint16_t motor_failure_mask;"
+    " bool fd_roll; bool fd_pitch; bool fd_alt; bool fd_ext; bool fd_arm_escs; bool fd_battery;"
+    " bool fd_imbalanced_prop; bool fd_motor",
+    # the controller's own: per channel (z, x, y, phi, theta, psi) its sliding-mode terms
+    *(f"ftc_channel_{c}: float s; float e; float e_dot; float u; float f_hat; float g_hat;"
+      " float eta_hat; float blend; bool saturated" for c in CHANNELS),
+    "ftc_allocation: float[4] wrench_cmd; float[4] wrench_achieved; float[4] rotor_cmd;"
+    " float thrust_eff; bool[4] saturated",
+    "ftc_predictor: float delay_s; uint16_t delay_ticks; bool compensating",
+    "ftc_rotor_loss: float[4] lost_share; uint8_t mode; uint8_t rotor",
+)]
+TOPIC = {t.name: t for t in TOPICS}
+__all__ = ["FlightLogger", "LogService", "TOPICS", "fill_row", "log_infos", "pack"]
+
+
+def fill_row(row: np.ndarray, t_s: float, core, est, comp: bool) -> None:  # noqa: ANN001
+    """Copy one tick's values into row (ROW_N,): the hot path's whole cost."""
+    row[R_T] = t_s
+    row[R_X:R_X + 12] = core.x
+    ctl = core.ctl
+    row[R_SP:R_SP + 12] = ctl._sp
+    cas = ctl.cas
+    row[R_CAS:R_ST] = cas[:A_RL]
+    row[R_ST:R_RL] = ctl.st[:, :ST_N].ravel()
+    rl = ctl.rl
+    row[R_RL] = rl[rotor_loss.L_MODE]
+    row[R_RL + 1] = rl[rotor_loss.L_ROTOR]
+    row[R_RL + 2:R_RL + 6] = rl[rotor_loss.L_DELTA:rotor_loss.L_DELTA + 4]
+    row[R_ROT:R_ROT + 4] = core.rotor
+    row[R_ARMED] = core.armed
+    row[R_NAV] = core.nav.mode.value
+    row[R_EMERG] = core.emergency
+    row[R_DELAY] = core.pred.ticks
+    row[R_LAND] = core.land.state
+    row[R_COMP] = comp
+    if est is None:
+        row[R_IMU:R_EKF] = math.nan
+        row[R_EKF:ROW_N] = math.nan
+        return
+    row[R_IMU:R_EKF] = est.imu_frd
+    e = est.est
+    src = e.src
+    row[R_EKF] = e.aligned
+    row[R_EKF + 1] = e.has_gps
+    row[R_EKF + 2] = e.has_ev
+    row[R_EKF + 3] = max(src["gps_vel"].ratio, src["ev_vel"].ratio)
+    row[R_EKF + 4] = max(src["gps_pos"].ratio, src["ev_pos"].ratio)
+    row[R_EKF + 5] = src["baro"].ratio
+    row[R_EKF + 6] = src["mag"].ratio
+    sig = e.ekf.sigmas()
+    row[R_EKF + 7] = math.hypot(sig[3], sig[4])
+    row[R_EKF + 8] = sig[5]
+
+
+class FlightLogger:
+    """One ULog per armed flight; the autopilot calls `on_tick` every control tick, `text`
+    for each STATUSTEXT, `gps` for each HIL_GPS, and `close` at exit.
+
+    log_dir None: no logs. infos: the ULog info keys (sys_name, ver_sw, ...). params(): the
+    parameter table (every parameter is logged at the start, and each change as it is
+    seen, once a second). utc_now(): the wall clock's UTC
+    seconds, only to name a log (PX4 names it by its GPS/UTC time)."""
+
+    def __init__(self, log_dir: Path | None, p: VehicleParams, infos: dict[str, str | int | float],
+                 table: ParamTable, home: Callable[[], tuple],
+                 utc_now: Callable[[], float]) -> None:
+        self.log_dir, self.p, self.infos, self.table = log_dir, p, infos, table
+        self._home, self._utc = home, utc_now
+        self.rows = np.zeros((CAP, ROW_N))
+        self.n = 0
+        self.path: Path | None = None  # the log being written
+        self.rate_hz = 100.0
+        self._next_t = -math.inf
+        self._flush_t = 0.0
+        self._gps: list[tuple[float, ...]] = []
+        self._texts: list[tuple[int, int, str]] = []
+        self._last_params: dict[str, tuple[float, bool]] = {}
+        self._armed_t = 0.0
+        self._errors: queue.SimpleQueue[str] = queue.SimpleQueue()
+        self._jobs: queue.SimpleQueue[tuple | None] = queue.SimpleQueue()
+        self._thread: threading.Thread | None = None
+        self.written: list[Path] = []  # the logs finished (the writer closed them)
+        # the logs begun and not yet closed by the writer: not served (their size changes)
+        self.busy: set[Path] = set()
+
+    # -- the autopilot's calls ------------------------------------------------------------------
+    def on_tick(self, t_s: float, core, est, comp: bool) -> None:  # noqa: ANN001
+        """One control tick: a row if one is due; the log begins at arm and ends at disarm."""
+        armed = core.armed
+        if self.path is None:
+            v = core.params.values
+            if armed and v["SDLOG_MODE"] >= 0 and self.log_dir is not None and core.x is not None:
+                self.rate_hz = v["FTC_LOG_HZ"]
+                self._start(t_s)
+            else:
+                return
+        if t_s >= self._next_t:
+            self._next_t = max(self._next_t + 1.0 / self.rate_hz, t_s + 0.5 / self.rate_hz)
+            if self.n == CAP:
+                self._hand_over()
+            fill_row(self.rows[self.n], t_s, core, est, comp)
+            self.n += 1
+        if not armed:
+            self._stop()
+        elif t_s - self._flush_t >= FLUSH_S:
+            self._hand_over()
+            self._flush_t = t_s
+
+    def text(self, t_s: float, severity: int, text: str) -> None:
+        if self.path is not None and text:
+            self._texts.append((ord("0") + min(max(severity, 0), 7), round(t_s * 1e6), text))
+
+    def gps(self, t_s: float, m) -> None:  # noqa: ANN001
+        if self.path is not None:
+            self._gps.append((t_s, m.time_usec * 1e-6, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
+                              m.eph * 0.01, m.epv * 0.01, m.vel * 0.01, m.vn * 0.01, m.ve * 0.01,
+                              m.vd * 0.01, m.cog * 0.01, m.fix_type, m.satellites_visible))
+
+    def take_error(self) -> str | None:
+        try:
+            return self._errors.get_nowait()
+        except queue.Empty:
+            return None
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Finish the log being written (an armed exit) and the writer."""
+        self._stop()
+        if self._thread is not None:
+            self._jobs.put(None)
+            self._thread.join(timeout_s)
+            self._thread = None
+
+    # -- inside --------------------------------------------------------------------------------
+    def _params(self) -> dict[str, tuple[float, bool]]:
+        t = self.table
+        return {k: (t.values[k], t.defs[k].is_int) for k in t.order}
+
+    def _start(self, t_s: float) -> None:
+        assert self.log_dir is not None
+        path = log_path(self.log_dir, self._utc())
+        self.path, self.n, self._armed_t = path, 0, t_s
+        self.busy.add(path)
+        self._next_t, self._flush_t = -math.inf, t_s
+        self._last_params = self._params()
+        self._gps, self._texts = [], []
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._writer, name="ulog", daemon=True)
+            self._thread.start()
+        infos = {**self.infos, "time_ref_utc": 0}
+        self._jobs.put(("open", path, round(t_s * 1e6), infos, dict(self._last_params)))
+
+    def _stop(self) -> None:
+        if self.path is None:
+            return
+        self._hand_over()
+        self._jobs.put(("close", self.path))
+        self.path = None
+
+    def _hand_over(self) -> None:
+        changed = {}
+        now = self._params()
+        for k, v in now.items():
+            if self._last_params.get(k) != v:
+                changed[k] = v
+        self._last_params = now
+        if self.n or self._gps or self._texts or changed:
+            self._jobs.put(("data", self.rows[:self.n].copy(), self._gps, self._texts, changed,
+                            self._home(), self._armed_t))
+        self.n, self._gps, self._texts = 0, [], []
+
+    def _writer(self) -> None:
+        f: BinaryIO | None = None
+        failed = False
+        writer: ulog.Writer | None = None
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                if f is not None:
+                    f.close()
+                return
+            try:
+                if job[0] == "open":
+                    _, path, t_us, infos, params = job
+                    failed = False
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    f = open(path, "wb")  # noqa: SIM115
+                    writer = ulog.Writer(f)
+                    writer.begin(t_us, TOPICS, infos, params)
+                elif job[0] == "data" and f is not None and not failed:
+                    _, rows, gps, texts, changed, home, armed_t = job
+                    f.write(pack(rows, gps, texts, changed, self.p, home, armed_t))
+                elif job[0] == "close":
+                    if f is not None:
+                        f.close()
+                        if not failed:
+                            self.written.append(job[1])
+                    f = writer = None
+                    self.busy.discard(job[1])
+            except (OSError, ulog.UlogError) as exc:
+                failed = True
+                self._errors.put(f"Logging stopped: {exc.strerror or exc}"
+                                 if isinstance(exc, OSError) else f"Logging stopped: {exc}")
+                if f is not None:
+                    try:
+                        f.close()
+                    except OSError:
+                        pass
+                f = None
+        del writer
+
+
+def log_infos(p: VehicleParams) -> dict[str, str | int | float]:
+    """The ULog info keys, as PX4's logger writes them (Flight Review shows them)."""
+    return {"sys_name": "ftc-autopilot", "ver_hw": "SITL", "ver_sw": _revision(),
+            "ver_data_format": 2, "sys_vehicle": p.name}
+
+
+def _revision() -> str:
+    """The git revision of this code (PX4's ver_sw), or the package's version outside git."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                             text=True, timeout=5.0)
+        if out.returncode == 0 and out.stdout.strip():
+            return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("ftc-sitl")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+# -- rows -> ULog data messages (the writer thread) -----------------------------------------------
+def _ned(e: np.ndarray, n: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+    return n, e, -u
+
+
+def pack(rows: np.ndarray, gps: list, texts: list, changed: dict, p: VehicleParams,
+         home: tuple, armed_t: float) -> bytes:
+    """The data messages of rows (N, ROW_N), gps fixes, STATUSTEXTs and changed parameters."""
+    parts: list[bytes] = []
+    n = len(rows)
+    if n:
+        parts += _topics(rows, p, home, armed_t)
+    if gps:
+        parts.append(_gps(np.array(gps, dtype=float)))
+    parts += [ulog.logged(level, t_us, text) for level, t_us, text in texts]
+    parts += [ulog.parameter(k, v, i) for k, (v, i) in changed.items()]
+    parts.append(ulog.sync())
+    return b"".join(parts)
+
+
+def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> list[bytes]:
+    n = len(R)
+    t_us = np.round(R[:, R_T] * 1e6).astype(np.uint64)
+    x = R[:, R_X:R_X + 12]
+    phi, phid, th, thd, psi, psid = (x[:, i] for i in range(6, 12))
+    sp = R[:, R_SP:R_SP + 12]
+    cas = R[:, R_CAS:R_ST]
+    st = R[:, R_ST:R_RL].reshape(n, 6, ST_N)
+    out = []
+
+    def rows(name: str) -> np.ndarray:
+        r = TOPIC[name].rows(n)
+        r["timestamp"] = t_us
+        if "timestamp_sample" in (r.dtype.names or ()):
+            r["timestamp_sample"] = t_us
+        return r
+
+    r = rows("vehicle_attitude")
+    r["q"] = fr.euler_enu_to_quat_ned_rows(phi, th, psi)
+    out.append(r)
+
+    # the attitude the cascade asked for: its roll and pitch setpoints and the setpoint's yaw
+    phi_d, th_d = cas[:, A_ATT], cas[:, A_ATT + 1]
+    u1 = cas[:, A_WRENCH]
+    u1_max = 4.0 * p.b * p.w_max ** 2
+    r = rows("vehicle_attitude_setpoint")
+    r["q_d"] = fr.euler_enu_to_quat_ned_rows(phi_d, th_d, sp[:, 9])
+    r["thrust_body"][:, 2] = -u1 / u1_max
+    r["yaw_sp_move_rate"] = -sp[:, 10]
+    out.append(r)
+
+    r = rows("vehicle_angular_velocity")
+    pf, qf, rf = fr.body_rates_flu(phi, th, phid, thd, psid, np)  # type: ignore[arg-type]
+    r["xyz"] = np.column_stack((pf, -qf, -rf))  # FLU -> FRD
+    out.append(r)
+
+    # the rates the attitude channels track: the filtered references' and the yaw setpoint's
+    fp, fpd, ft, ftd = (cas[:, A_FILT + i] for i in range(4))
+    pr, qr, rr = fr.body_rates_flu(fp, ft, fpd, ftd, sp[:, 10], np)  # type: ignore[arg-type]
+    r = rows("vehicle_rates_setpoint")
+    r["roll"], r["pitch"], r["yaw"] = pr, -qr, -rr
+    r["thrust_body"][:, 2] = -u1 / u1_max
+    out.append(r)
+
+    r = rows("vehicle_local_position")
+    r["x"], r["y"], r["z"] = _ned(x[:, 0], x[:, 2], x[:, 4])
+    r["vx"], r["vy"], r["vz"] = _ned(x[:, 1], x[:, 3], x[:, 5])
+    r["z_deriv"] = -x[:, 5]
+    r["ax"] = r["ay"] = r["az"] = np.nan
+    r["heading"] = np.arctan2(np.cos(psi), np.sin(psi))  # fr.yaw_enu_to_ned
+    r["ref_lat"], r["ref_lon"], r["ref_alt"] = home
+    r["ref_timestamp"] = t_us[0]
+    r["eph"] = np.where(np.isnan(R[:, R_EKF + 7]), 0.0, R[:, R_EKF + 7])
+    r["epv"] = np.where(np.isnan(R[:, R_EKF + 8]), 0.0, R[:, R_EKF + 8])
+    for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "xy_global", "z_global",
+              "heading_good_for_control"):
+        r[k] = 1
+    out.append(r)
+
+    r = rows("vehicle_local_position_setpoint")
+    r["x"], r["y"], r["z"] = _ned(sp[:, 0], sp[:, 1], sp[:, 2])
+    r["vx"], r["vy"], r["vz"] = _ned(sp[:, 3], sp[:, 4], sp[:, 5])
+    r["acceleration"] = np.column_stack(_ned(sp[:, 6], sp[:, 7], sp[:, 8]))
+    r["thrust"][:, 2] = -u1 / u1_max
+    r["yaw"] = np.arctan2(np.cos(sp[:, 9]), np.sin(sp[:, 9]))
+    r["yawspeed"] = -sp[:, 10]
+    out.append(r)
+
+    r = rows("vehicle_thrust_setpoint")
+    r["xyz"][:, 2] = -u1 / u1_max
+    out.append(r)
+
+    rot = R[:, R_ROT:R_ROT + 4]
+    armed = R[:, R_ARMED] > 0.5
+    r = rows("actuator_motors")
+    r["control"] = np.nan
+    r["control"][:, :4] = np.where(armed[:, None], rot, np.nan)
+    out.append(r)
+    r = rows("actuator_outputs")
+    r["noutputs"] = 4
+    r["output"][:, :4] = 1000.0 + 1000.0 * rot  # PWM microseconds, PX4's SITL convention
+    out.append(r)
+
+    nav = R[:, R_NAV].astype(int)
+    emerg = R[:, R_EMERG] > 0.5
+    spinning = R[:, R_RL] != rotor_loss.NORMAL
+    r = rows("vehicle_status")
+    r["arming_state"] = np.where(armed, ARMING_ARMED, ARMING_DISARMED)
+    r["nav_state"] = np.where(emerg, NAV_TERMINATION,
+                              [NAV_STATE[MODE_OF_VALUE[v]] for v in nav])
+    r["armed_time"] = round(armed_t * 1e6)
+    r["vehicle_type"] = 1  # VEHICLE_TYPE_ROTARY_WING
+    r["system_type"] = M.MAV_TYPE_QUADROTOR
+    r["system_id"], r["component_id"] = 1, 1
+    r["failsafe"] = emerg | spinning
+    out.append(r)
+
+    imu = R[:, R_IMU:R_EKF]
+    if not np.all(np.isnan(imu[:, 0])):
+        r = rows("sensor_combined")
+        r["accelerometer_m_s2"] = imu[:, 0:3]
+        r["gyro_rad"] = imu[:, 3:6]
+        out.append(r)
+        ekf = R[:, R_EKF:ROW_N]
+        r = rows("estimator_status")
+        flags = (ekf[:, 0] > 0.5) * 0b11 + (ekf[:, 1] > 0.5) * (1 << 2) + (ekf[:, 2] > 0.5) * (1 << 12)
+        r["control_mode_flags"] = flags.astype(np.uint64)
+        r["vel_test_ratio"], r["pos_test_ratio"] = ekf[:, 3], ekf[:, 4]
+        r["hgt_test_ratio"], r["hdg_test_ratio"] = ekf[:, 5], ekf[:, 6]
+        r["pos_horiz_accuracy"], r["pos_vert_accuracy"] = ekf[:, 7], ekf[:, 8]
+        out.append(r)
+
+    tilt_fail = (np.abs(phi) > FD_TILT_RAD, np.abs(th) > FD_TILT_RAD)
+    r = rows("failure_detector_status")
+    r["fd_roll"], r["fd_pitch"] = tilt_fail
+    r["fd_motor"] = spinning
+    rotor = R[:, R_RL + 1].astype(int)
+    r["motor_failure_mask"] = np.where(spinning & (rotor > 0), 1 << np.maximum(rotor - 1, 0), 0)
+    out.append(r)
+
+    for i, c in enumerate(CHANNELS):
+        r = rows(f"ftc_channel_{c}")
+        s = st[:, i]
+        r["s"], r["e"], r["e_dot"], r["u"] = s[:, S_S], s[:, S_E], s[:, S_ED], s[:, S_U]
+        r["f_hat"], r["g_hat"], r["eta_hat"] = s[:, S_FHAT], s[:, S_GHAT], s[:, S_ETA_HAT]
+        r["blend"], r["saturated"] = s[:, S_BLEND], s[:, S_SAT] > 0.5
+        out.append(r)
+    r = rows("ftc_allocation")
+    r["wrench_cmd"] = cas[:, A_WRENCH:A_WRENCH + 4]
+    r["wrench_achieved"] = cas[:, A_ACH:A_ACH + 4]
+    r["rotor_cmd"] = cas[:, A_ROTOR:A_ROTOR + 4]
+    r["thrust_eff"] = cas[:, A_EFF]
+    r["saturated"] = cas[:, A_SAT:A_SAT + 4] > 0.5
+    out.append(r)
+    r = rows("ftc_predictor")
+    r["delay_ticks"] = R[:, R_DELAY]
+    r["delay_s"] = R[:, R_DELAY] * np.diff(R[:, R_T], prepend=R[0, R_T]).clip(0.0)
+    r["compensating"] = R[:, R_COMP] > 0.5
+    out.append(r)
+    r = rows("ftc_rotor_loss")
+    r["mode"], r["rotor"] = R[:, R_RL], R[:, R_RL + 1]
+    r["lost_share"] = R[:, R_RL + 2:R_RL + 6]
+    out.append(r)
+    return [Topic.pack(a) for a in out]
+
+
+def _gps(G: np.ndarray) -> bytes:
+    r = TOPIC["vehicle_gps_position"].rows(len(G))
+    r["timestamp"] = np.round(G[:, 0] * 1e6).astype(np.uint64)
+    r["timestamp_sample"] = np.round(G[:, 1] * 1e6).astype(np.uint64)
+    r["latitude_deg"], r["longitude_deg"], r["altitude_msl_m"] = G[:, 2], G[:, 3], G[:, 4]
+    r["altitude_ellipsoid_m"] = G[:, 4]
+    r["eph"], r["epv"], r["vel_m_s"] = G[:, 5], G[:, 6], G[:, 7]
+    r["vel_n_m_s"], r["vel_e_m_s"], r["vel_d_m_s"] = G[:, 8], G[:, 9], G[:, 10]
+    r["cog_rad"] = np.radians(G[:, 11])
+    r["fix_type"], r["satellites_used"] = G[:, 12], G[:, 13]
+    r["vel_ned_valid"] = 1
+    return Topic.pack(r)
