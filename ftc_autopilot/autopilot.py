@@ -64,7 +64,7 @@ class Autopilot:
         self.missions = MissionService(self.core.mission)
         self.signing = SigningService(self.gcs_codec, opts.signing_key, opts.signing_key_file)
         self.failsafes = Failsafes(self.core)
-        self.logger = FlightLogger(opts.log_dir, params, log_infos(params), table,
+        self.logger = FlightLogger(opts.log_dir, params, log_infos(params), self.params,
                                    lambda: self.o.home, time.time)
         self.logs = LogService(opts.log_dir, self.logger)
         self._hil_handlers: dict[str, Callable[[mavlink.MAVLink_message], object]] = {  # once

@@ -152,6 +152,26 @@ def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
     return 1 if failed else 0
 
 
+def _plot_ulog(args: argparse.Namespace) -> int:
+    from ftc_sitl.plot import plot_flight
+    from ftc_sitl.ulog_flight import UlogReadError, read_flight, tracking_error_m
+
+    try:
+        fl = read_flight(args.ulog)
+    except UlogReadError as exc:
+        print(f"ftc-sitl: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path(args.ulog).with_suffix(".png")
+    plot_flight({fl.controller: fl.log}, out,
+                f"{Path(args.ulog).name} ({fl.controller}, {fl.vehicle}; the autopilot's "
+                "estimate against its setpoint)", fl.onset_s)
+    rms, worst = tracking_error_m(fl.log)
+    onset = "none" if fl.onset_s is None else f"{fl.onset_s:.2f} s"
+    print(f"{args.ulog}: {fl.duration_s:.1f} s armed, |estimate - setpoint| RMS {rms:.3f} m, "
+          f"max {worst:.3f} m, fault onset {onset}; plot: {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-sitl", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -203,6 +223,10 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--plant", choices=("paper", "rigid", "both"), default="both",
                     help="the paper's Eq. 29 (its claims are scored on it), the rigid body, or "
                          "both side by side")
+    pl = sub.add_parser("plot", help="the flight figure from a flight log alone (a ULog the "
+                        "autopilot wrote, or downloaded with ftc-gcs logs / QGroundControl)")
+    pl.add_argument("ulog", help="a .ulg file (ftc-sitl run writes OUT/flight.ulg)")
+    pl.add_argument("--out", default=None, help="the PNG (default: beside the log, .png)")
     from ftc_sitl.campaign import add_campaign_parser
 
     add_campaign_parser(sub)
@@ -210,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.cmd == "reproduce":
             return _reproduce(args, argv)
+        if args.cmd == "plot":
+            return _plot_ulog(args)
         if args.cmd == "campaign":
             from ftc_sitl.campaign import run_campaign_cli
 

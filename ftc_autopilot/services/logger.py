@@ -30,7 +30,7 @@ from ftc_autopilot.control.cascade import (A_ACH, A_ATT, A_EFF, A_FILT, A_RL, A_
                                            A_WRENCH, CHANNELS)
 from ftc_autopilot.control.channel import (S_BLEND, S_E, S_ED, S_ETA_HAT, S_FHAT, S_GHAT, S_S,
                                            S_SAT, S_U)
-from ftc_autopilot.params import ParamTable
+from ftc_autopilot.services.params import ParamService
 from ftc_autopilot.services.log_files import LogService, log_path
 from ftc_core import frames as fr
 from ftc_core import ulog
@@ -167,10 +167,11 @@ class FlightLogger:
     seconds, only to name a log (PX4 names it by its GPS/UTC time)."""
 
     def __init__(self, log_dir: Path | None, p: VehicleParams, infos: dict[str, str | int | float],
-                 table: ParamTable, home: Callable[[], tuple],
+                 params: ParamService, home: Callable[[], tuple],
                  utc_now: Callable[[], float]) -> None:
-        self.log_dir, self.p, self.infos, self.table = log_dir, p, infos, table
-        self._home, self._utc = home, utc_now
+        self.log_dir, self.p, self.infos = log_dir, p, infos
+        self._params, self._home, self._utc = params.snapshot, home, utc_now
+        params.on_change = self.param
         self.rows = np.zeros((CAP, ROW_N))
         self.n = 0
         self.path: Path | None = None  # the log being written
@@ -179,7 +180,7 @@ class FlightLogger:
         self._flush_t = 0.0
         self._gps: list[tuple[float, ...]] = []
         self._texts: list[tuple[int, int, str]] = []
-        self._last_params: dict[str, tuple[float, bool]] = {}
+        self._changed: list[tuple[int, str, float, bool]] = []  # (row index, name, value, int)
         self._armed_t = 0.0
         self._errors: queue.SimpleQueue[str] = queue.SimpleQueue()
         self._jobs: queue.SimpleQueue[tuple | None] = queue.SimpleQueue()
@@ -235,24 +236,24 @@ class FlightLogger:
             self._thread.join(timeout_s)
             self._thread = None
 
-    # -- inside --------------------------------------------------------------------------------
-    def _params(self) -> dict[str, tuple[float, bool]]:
-        t = self.table
-        return {k: (t.values[k], t.defs[k].is_int) for k in t.order}
+    def param(self, name: str, value: float, is_int: bool) -> None:
+        """A parameter taken: logged as a change between the rows it came between."""
+        if self.path is not None:
+            self._changed.append((self.n, name, value, is_int))
 
+    # -- inside --------------------------------------------------------------------------------
     def _start(self, t_s: float) -> None:
         assert self.log_dir is not None
         path = log_path(self.log_dir, self._utc())
         self.path, self.n, self._armed_t = path, 0, t_s
         self.busy.add(path)
         self._next_t, self._flush_t = -math.inf, t_s
-        self._last_params = self._params()
-        self._gps, self._texts = [], []
+        self._gps, self._texts, self._changed = [], [], []
         if self._thread is None:
             self._thread = threading.Thread(target=self._writer, name="ulog", daemon=True)
             self._thread.start()
         infos = {**self.infos, "time_ref_utc": 0}
-        self._jobs.put(("open", path, round(t_s * 1e6), infos, dict(self._last_params)))
+        self._jobs.put(("open", path, round(t_s * 1e6), infos, self._params()))
 
     def _stop(self) -> None:
         if self.path is None:
@@ -262,16 +263,10 @@ class FlightLogger:
         self.path = None
 
     def _hand_over(self) -> None:
-        changed = {}
-        now = self._params()
-        for k, v in now.items():
-            if self._last_params.get(k) != v:
-                changed[k] = v
-        self._last_params = now
-        if self.n or self._gps or self._texts or changed:
-            self._jobs.put(("data", self.rows[:self.n].copy(), self._gps, self._texts, changed,
-                            self._home(), self._armed_t))
-        self.n, self._gps, self._texts = 0, [], []
+        if self.n or self._gps or self._texts or self._changed:
+            self._jobs.put(("data", self.rows[:self.n].copy(), self._gps, self._texts,
+                            self._changed, self._home(), self._armed_t))
+        self.n, self._gps, self._texts, self._changed = 0, [], [], []
 
     def _writer(self) -> None:
         f: BinaryIO | None = None
@@ -342,17 +337,22 @@ def _ned(e: np.ndarray, n: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
     return n, e, -u
 
 
-def pack(rows: np.ndarray, gps: list, texts: list, changed: dict, p: VehicleParams,
+def pack(rows: np.ndarray, gps: list, texts: list, changed: list, p: VehicleParams,
          home: tuple, armed_t: float) -> bytes:
-    """The data messages of rows (N, ROW_N), gps fixes, STATUSTEXTs and changed parameters."""
+    """The data messages of rows (N, ROW_N), gps fixes, STATUSTEXTs and the parameters
+    changed (row index, name, value, is_int): each change written between the rows it came
+    between (a reader stamps it with the data before it)."""
     parts: list[bytes] = []
-    n = len(rows)
-    if n:
-        parts += _topics(rows, p, home, armed_t)
+    start = 0
+    for k, name, value, is_int in [*changed, (len(rows), "", 0.0, False)]:
+        if k > start:
+            parts += _topics(rows[start:k], p, home, armed_t)
+            start = k
+        if name:
+            parts.append(ulog.parameter(name, value, is_int))
     if gps:
         parts.append(_gps(np.array(gps, dtype=float)))
     parts += [ulog.logged(level, t_us, text) for level, t_us, text in texts]
-    parts += [ulog.parameter(k, v, i) for k, (v, i) in changed.items()]
     parts.append(ulog.sync())
     return b"".join(parts)
 

@@ -23,6 +23,16 @@ class ParamService:
     def __init__(self, core: FlightCore, hil: HilLink, now: Callable[[], float]) -> None:
         self.core, self.hil, self.now = core, hil, now
         self.table = core.params
+        # told every value taken (name, value, is_integer): the flight log's parameter changes
+        self.on_change: Callable[[str, float, bool], None] | None = None
+
+    def snapshot(self) -> dict[str, tuple[float, bool]]:
+        """Every parameter now, the simulator's as it last confirmed them: (value, is_int)."""
+        t = self.table
+        out = {k: (t.values[k], t.defs[k].is_int) for k in t.order}
+        out.update({k: (v, simparams.BY_NAME[k].is_int) for k, v in self.hil.values.items()
+                    if k in simparams.BY_NAME})
+        return out
 
     def names(self) -> list[str]:
         return self.table.order + list(simparams.BY_NAME)
@@ -71,6 +81,8 @@ class ParamService:
                 self.core.build_controller()
                 out.append(Notice(f"refused: {exc}"[:50], WARN))
         self.core.nav.cfg.update(self.core.nav_cfg())
+        if self.on_change is not None and self.table.values[name] != old:
+            self.on_change(name, self.table.values[name], self.table.defs[name].is_int)
         return out + [Reply(self.value_msg(name), addr)]
 
     def _set_sim(self, name: str, value: float, ptype: int, addr: Addr) -> list[Out]:
@@ -86,7 +98,11 @@ class ParamService:
 
     def on_sim_value(self, msg: mavlink.MAVLink_message) -> list[Out]:
         """The simulator's PARAM_VALUE: to the ground station that set it, if one did."""
+        name = msg.param_id.rstrip("\x00")
+        old = self.hil.values.get(name)
         got = self.hil.on_param_value(msg)
+        if self.on_change is not None and name in simparams.BY_NAME and self.hil.values[name] != old:
+            self.on_change(name, self.hil.values[name], simparams.BY_NAME[name].is_int)
         return [] if got is None else [Reply(self.value_msg(got[0]), got[1])]
 
     def on_timer(self, now: float) -> list[Out]:

@@ -220,3 +220,59 @@ def test_gcs_loss_while_flying_holds_then_lands(tmp_path):
         assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     finally:
         stop_vehicle(v)
+
+
+def test_the_flight_ulog_equals_the_truth_log_to_float32(degraded_flight):
+    """flight.ulg beside flight.tlog: flown on ODOMETRY (the ideal preset), the logged state
+    is the simulator's truth at the same ticks to float32. pyulog's own add_roll_pitch_yaw
+    gives the truth's NED Euler angles (a wrong quaternion convention fails here), the body
+    rates and the local position match, actuator_motors is what the simulator applied, and
+    the fault written over MAVLink is a parameter change at its onset."""
+    from pyulog import ULog
+    from pyulog.px4 import PX4ULog
+
+    from ftc_core import frames as fr
+
+    sc, log, work = degraded_flight
+    ulog = ULog(str(work / "flight.ulg"))
+    assert not ulog.file_corruption
+    PX4ULog(ulog).add_roll_pitch_yaw()
+    att = ulog.get_dataset("vehicle_attitude").data
+    with np.load(work / "truth.npz") as z:
+        t_us = np.round(z["t_s"] * 1e6).astype(np.int64)
+        truth_x, controls = z["x"], z["controls"]
+    k = np.searchsorted(t_us, att["timestamp"].astype(np.int64))
+    assert (t_us[k] == att["timestamp"]).all(), "logged ticks that are not simulator ticks"
+    x = truth_x[k]
+    euler = np.array([fr.euler_ned_of_enu(v[6], v[8], v[10]) for v in x])
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        err = np.angle(np.exp(1j * (att[name] - euler[:, i])))
+        assert np.abs(err).max() < 2e-6, name
+    av = ulog.get_dataset("vehicle_angular_velocity").data
+    rates = np.array([fr.flu_to_frd(fr.body_rates_flu(v[6], v[8], v[7], v[9], v[11])) for v in x])
+    for i in range(3):
+        np.testing.assert_allclose(av[f"xyz[{i}]"], rates[:, i], atol=2e-6)
+    lp = ulog.get_dataset("vehicle_local_position").data
+    np.testing.assert_allclose(np.column_stack([lp["y"], lp["x"], -lp["z"]]), x[:, [0, 2, 4]],
+                               atol=2e-5)
+    motors = ulog.get_dataset("actuator_motors").data  # NaN disarmed, as PX4's
+    armed = np.isfinite(motors["control[0]"])
+    assert armed[:-1].all() and not armed[-1]  # from the arm to the disarm
+    for i in range(4):
+        np.testing.assert_allclose(motors[f"control[{i}]"][armed], controls[k[armed], i], atol=1e-6)
+    with np.load(work / "truth.npz") as z:
+        (applied,) = [t for t, txt in zip(z["event_t"], z["event_text"]) if "SIM_MOT_EFF1" in str(txt)]
+    (logged,) = [t * 1e-6 for t, name, v in ulog.changed_parameters if name == "SIM_MOT_EFF1"]
+    assert abs(logged - applied) < 0.05  # confirmed by the simulator, stamped by the next row
+
+
+def test_ftc_sitl_plot_draws_the_flight_from_its_ulog_alone(degraded_flight, tmp_path, capsys):
+    _, _, work = degraded_flight
+    only = tmp_path / "flight.ulg"
+    only.write_bytes((work / "flight.ulg").read_bytes())  # nothing else beside it
+    assert sitl_main(["plot", str(only)]) == 0
+    out = capsys.readouterr().out
+    assert (tmp_path / "flight.png").stat().st_size > 10_000
+    assert "armed" in out and "fault onset" in out and "none" not in out.split("fault onset")[1]
+    assert sitl_main(["plot", str(work / "truth.npz")]) == 2  # not a ULog: one line, no trace
+    assert "not a readable ULog" in capsys.readouterr().err
