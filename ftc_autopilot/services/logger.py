@@ -6,19 +6,22 @@ Topics carry PX4's names, fields and types where PX4 has them, so Flight Review,
 and pyulog read them as they read PX4's (docs/logging.md lists them and what each holds);
 the controller's own insides go in topics of this autopilot's (``ftc_*``).
 
-Off the control tick: a tick copies the values it logs into one row of floats (``Row``), at
-FTC_LOG_HZ; once a simulated second (and at disarm) the rows are handed to a writer thread,
-which turns them into PX4's frames and units (vectorised, a topic at a time) and writes the
-file. A failed write (a full disk, an unwritable folder) ends that flight's log and is said
-once (`take_error`); the control loop never waits on the disk.
+Off the control tick: a tick copies the values it logs into one row of floats (`fill_row`),
+at FTC_LOG_HZ, in memory shared with a writer process; once a simulated second (and at
+disarm) the rows are handed over, and the writer turns them into PX4's frames and units
+(vectorised, a topic at a time) and writes the file. A failed write (a full disk, an
+unwritable folder) ends that flight's log and is said once (`take_error`); the control
+loop never waits on the disk, nor on the writer.
 """
 
 from __future__ import annotations
 
 import math
-import queue
+import mmap
+import multiprocessing as mp
+import signal
 import subprocess
-import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
@@ -49,7 +52,7 @@ ARMING_DISARMED, ARMING_ARMED = 1, 2
 FD_TILT_RAD = math.radians(60.0)  # PX4's FD_FAIL_R / FD_FAIL_P
 # 'L' levels of the MAVLink severities (both are syslog's: 0 emergency .. 7 debug)
 FLUSH_S = 1.0  # rows handed to the writer this often (simulated seconds)
-CAP = 2048  # rows held at most between hand-overs
+RING = 4096  # rows the writer may lag behind (41 s at 100 Hz)
 
 # -- the row: what one logged tick copies (float64) --------------------------------------------
 R_T = 0
@@ -113,58 +116,60 @@ TOPICS = [_t(s) for s in (
     " float thrust_eff; bool[4] saturated",
     "ftc_predictor: float delay_s; uint16_t delay_ticks; bool compensating",
     "ftc_rotor_loss: float[4] lost_share; uint8_t mode; uint8_t rotor",
+    # the log's own cost so far (PX4 logs its logger_status): control ticks, ns of them the
+    # log took on the control loop, CPU ns of its writer thread (to the previous block)
+    "ftc_logger: uint64_t ticks; uint64_t loop_ns; uint64_t writer_ns; uint32_t rows;"
+    " uint32_t dropped",
 )]
 TOPIC = {t.name: t for t in TOPICS}
 __all__ = ["FlightLogger", "LogService", "TOPICS", "fill_row", "log_infos", "pack"]
 
 
 def fill_row(row: np.ndarray, t_s: float, core, est, comp: bool) -> None:  # noqa: ANN001
-    """Copy one tick's values into row (ROW_N,): the hot path's whole cost."""
+    """Copy one tick's values into row (ROW_N,): the hot path's whole cost (a few slices
+    and one tuple of scalars; the frames and units are the writer's work)."""
     row[R_T] = t_s
     row[R_X:R_X + 12] = core.x
     ctl = core.ctl
     row[R_SP:R_SP + 12] = ctl._sp
-    cas = ctl.cas
-    row[R_CAS:R_ST] = cas[:A_RL]
-    row[R_ST:R_RL] = ctl.st[:, :ST_N].ravel()
+    row[R_CAS:R_ST] = ctl.cas[:A_RL]
+    row[R_ST:R_RL].reshape(6, ST_N)[...] = ctl.st[:, :ST_N]
     rl = ctl.rl
-    row[R_RL] = rl[rotor_loss.L_MODE]
-    row[R_RL + 1] = rl[rotor_loss.L_ROTOR]
     row[R_RL + 2:R_RL + 6] = rl[rotor_loss.L_DELTA:rotor_loss.L_DELTA + 4]
     row[R_ROT:R_ROT + 4] = core.rotor
-    row[R_ARMED] = core.armed
-    row[R_NAV] = core.nav.mode.value
-    row[R_EMERG] = core.emergency
-    row[R_DELAY] = core.pred.ticks
-    row[R_LAND] = core.land.state
-    row[R_COMP] = comp
     if est is None:
-        row[R_IMU:R_EKF] = math.nan
-        row[R_EKF:ROW_N] = math.nan
-        return
-    row[R_IMU:R_EKF] = est.imu_frd
-    e = est.est
-    src = e.src
-    row[R_EKF] = e.aligned
-    row[R_EKF + 1] = e.has_gps
-    row[R_EKF + 2] = e.has_ev
-    row[R_EKF + 3] = max(src["gps_vel"].ratio, src["ev_vel"].ratio)
-    row[R_EKF + 4] = max(src["gps_pos"].ratio, src["ev_pos"].ratio)
-    row[R_EKF + 5] = src["baro"].ratio
-    row[R_EKF + 6] = src["mag"].ratio
-    sig = e.ekf.sigmas()
-    row[R_EKF + 7] = math.hypot(sig[3], sig[4])
-    row[R_EKF + 8] = sig[5]
+        row[R_ARMED:R_IMU] = (core.armed, core.nav.mode.value, core.emergency,
+                              core.pred.ticks, comp, core.land.state)
+        row[R_IMU:ROW_N] = math.nan
+    else:
+        row[R_IMU:R_EKF] = est.imu_frd
+        e = est.est
+        src = e.src
+        d = e.ekf.P.diagonal()
+        row[R_ARMED:R_IMU] = (core.armed, core.nav.mode.value, core.emergency,
+                              core.pred.ticks, comp, core.land.state)
+        row[R_EKF:ROW_N] = (
+            e.aligned, e.has_gps, e.has_ev, max(src["gps_vel"].ratio, src["ev_vel"].ratio),
+            max(src["gps_pos"].ratio, src["ev_pos"].ratio), src["baro"].ratio,
+            src["mag"].ratio, math.sqrt(max(d[3], 0.0) + max(d[4], 0.0)),
+            math.sqrt(max(d[5], 0.0)))
+    row[R_RL] = rl[rotor_loss.L_MODE]
+    row[R_RL + 1] = rl[rotor_loss.L_ROTOR]
 
 
 class FlightLogger:
     """One ULog per armed flight; the autopilot calls `on_tick` every control tick, `text`
     for each STATUSTEXT, `gps` for each HIL_GPS, and `close` at exit.
 
-    log_dir None: no logs. infos: the ULog info keys (sys_name, ver_sw, ...). params(): the
-    parameter table (every parameter is logged at the start, and each change as it is
-    seen, once a second). utc_now(): the wall clock's UTC
-    seconds, only to name a log (PX4 names it by its GPS/UTC time)."""
+    log_dir None: no logs. infos: the ULog info keys (sys_name, ver_sw, ...). params: the
+    parameter service (every parameter is logged at the start, each change as it is taken).
+    utc_now(): the wall clock's UTC seconds, only to name a log (PX4 names it by its UTC).
+
+    The writer is a child process, forked here (before the autopilot opens a socket, so it
+    holds none): a thread would take the interpreter's lock from the control loop for the
+    milliseconds each second's packing takes. The rows live in memory both share (a ring of
+    RING rows); a hand-over sends only where they are. A writer that falls a whole ring
+    behind (a stalled disk) costs rows, not ticks: they are dropped and counted."""
 
     def __init__(self, log_dir: Path | None, p: VehicleParams, infos: dict[str, str | int | float],
                  params: ParamService, home: Callable[[], tuple],
@@ -172,22 +177,34 @@ class FlightLogger:
         self.log_dir, self.p, self.infos = log_dir, p, infos
         self._params, self._home, self._utc = params.snapshot, home, utc_now
         params.on_change = self.param
-        self.rows = np.zeros((CAP, ROW_N))
-        self.n = 0
+        self._shm = mmap.mmap(-1, RING * ROW_N * 8)  # anonymous, shared with the child
+        self.rows = np.frombuffer(self._shm, dtype=np.float64).reshape(RING, ROW_N)
+        self.w = 0  # rows written since the logger began (the ring index is w % RING)
+        self._block = 0  # the first row not yet handed over
+        self.acked = 0  # rows the writer has packed (their slots free again)
+        self.dropped = 0
         self.path: Path | None = None  # the log being written
         self.rate_hz = 100.0
         self._next_t = -math.inf
         self._flush_t = 0.0
         self._gps: list[tuple[float, ...]] = []
         self._texts: list[tuple[int, int, str]] = []
-        self._changed: list[tuple[int, str, float, bool]] = []  # (row index, name, value, int)
+        self._changed: list[tuple[int, str, float, bool]] = []  # (row in block, name, value, int)
         self._armed_t = 0.0
-        self._errors: queue.SimpleQueue[str] = queue.SimpleQueue()
-        self._jobs: queue.SimpleQueue[tuple | None] = queue.SimpleQueue()
-        self._thread: threading.Thread | None = None
+        self._errors: list[str] = []
         self.written: list[Path] = []  # the logs finished (the writer closed them)
         # the logs begun and not yet closed by the writer: not served (their size changes)
         self.busy: set[Path] = set()
+        self._ticks = 0  # the flight's control ticks, and the ns the log took of them
+        self._loop_ns = 0
+        self._conn, self._child = None, None
+        if log_dir is not None:
+            ctx = mp.get_context("fork")
+            self._conn, theirs = ctx.Pipe()
+            self._child = ctx.Process(target=_writer_main, args=(theirs, self.rows, p),
+                                      name="ftc-autopilot-log", daemon=True)
+            self._child.start()
+            theirs.close()
 
     # -- the autopilot's calls ------------------------------------------------------------------
     def on_tick(self, t_s: float, core, est, comp: bool) -> None:  # noqa: ANN001
@@ -195,22 +212,30 @@ class FlightLogger:
         armed = core.armed
         if self.path is None:
             v = core.params.values
-            if armed and v["SDLOG_MODE"] >= 0 and self.log_dir is not None and core.x is not None:
+            if armed and v["SDLOG_MODE"] >= 0 and self._conn is not None and core.x is not None:
                 self.rate_hz = v["FTC_LOG_HZ"]
                 self._start(t_s)
             else:
                 return
-        if t_s >= self._next_t:
+        t0 = time.perf_counter_ns()  # the log's own cost, logged (ftc_logger)
+        self._ticks += 1
+        if t_s >= self._next_t - 1e-7:  # (ticks' times carry float error)
             self._next_t = max(self._next_t + 1.0 / self.rate_hz, t_s + 0.5 / self.rate_hz)
-            if self.n == CAP:
-                self._hand_over()
-            fill_row(self.rows[self.n], t_s, core, est, comp)
-            self.n += 1
+            if self.w - self.acked >= RING:
+                self._poll()
+            if self.w - self.acked < RING:
+                fill_row(self.rows[self.w % RING], t_s, core, est, comp)
+                self.w += 1
+            else:
+                self.dropped += 1
         if not armed:
+            self._loop_ns += time.perf_counter_ns() - t0
             self._stop()
-        elif t_s - self._flush_t >= FLUSH_S:
+            return
+        if t_s - self._flush_t >= FLUSH_S:
             self._hand_over()
             self._flush_t = t_s
+        self._loop_ns += time.perf_counter_ns() - t0
 
     def text(self, t_s: float, severity: int, text: str) -> None:
         if self.path is not None and text:
@@ -222,91 +247,141 @@ class FlightLogger:
                               m.eph * 0.01, m.epv * 0.01, m.vel * 0.01, m.vn * 0.01, m.ve * 0.01,
                               m.vd * 0.01, m.cog * 0.01, m.fix_type, m.satellites_visible))
 
-    def take_error(self) -> str | None:
-        try:
-            return self._errors.get_nowait()
-        except queue.Empty:
-            return None
-
-    def close(self, timeout_s: float = 5.0) -> None:
-        """Finish the log being written (an armed exit) and the writer."""
-        self._stop()
-        if self._thread is not None:
-            self._jobs.put(None)
-            self._thread.join(timeout_s)
-            self._thread = None
-
     def param(self, name: str, value: float, is_int: bool) -> None:
         """A parameter taken: logged as a change between the rows it came between."""
         if self.path is not None:
-            self._changed.append((self.n, name, value, is_int))
+            self._changed.append((self.w - self._block, name, value, is_int))
+
+    def take_error(self) -> str | None:
+        """What the writer could not do, once (the flight goes on unlogged)."""
+        self._poll()
+        return self._errors.pop(0) if self._errors else None
+
+    def close(self, timeout_s: float = 10.0) -> None:
+        """Finish the log being written (an armed exit) and the writer."""
+        self._stop()
+        conn, child = self._conn, self._child
+        if child is not None:
+            if conn is not None:
+                try:
+                    conn.send(None)
+                except OSError:
+                    pass
+            child.join(timeout_s)
+            if child.is_alive():
+                child.kill()
+                child.join(1.0)
+            self._poll()
+            if conn is not None:
+                conn.close()
+            self._child = self._conn = None
 
     # -- inside --------------------------------------------------------------------------------
+    def _send(self, job: tuple) -> None:
+        try:
+            self._conn.send(job)  # type: ignore[union-attr]
+        except OSError as exc:  # the writer died: say so once, log nothing more
+            self._errors.append(f"Logging stopped: writer gone ({exc.strerror or exc})")
+            self._conn = None
+
+    def _poll(self) -> None:
+        """The writer's news: rows packed, logs closed, errors."""
+        conn = self._conn
+        try:
+            while conn is not None and conn.poll():
+                kind, value = conn.recv()
+                if kind == "acked":
+                    self.acked = max(self.acked, value)
+                elif kind == "closed":
+                    self.busy.discard(value[0])
+                    if value[1]:
+                        self.written.append(value[0])
+                elif kind == "error":
+                    self._errors.append(value)
+        except (OSError, EOFError):
+            self._conn = None
+
     def _start(self, t_s: float) -> None:
         assert self.log_dir is not None
         path = log_path(self.log_dir, self._utc())
-        self.path, self.n, self._armed_t = path, 0, t_s
+        self.path, self._armed_t = path, t_s
+        self._block = self.w
+        self._ticks = self._loop_ns = self.dropped = 0
         self.busy.add(path)
         self._next_t, self._flush_t = -math.inf, t_s
         self._gps, self._texts, self._changed = [], [], []
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._writer, name="ulog", daemon=True)
-            self._thread.start()
         infos = {**self.infos, "time_ref_utc": 0}
-        self._jobs.put(("open", path, round(t_s * 1e6), infos, self._params()))
+        self._send(("open", path, round(t_s * 1e6), infos, self._params()))
 
     def _stop(self) -> None:
         if self.path is None:
             return
         self._hand_over()
-        self._jobs.put(("close", self.path))
+        self._send(("close", self.path))
         self.path = None
 
     def _hand_over(self) -> None:
-        if self.n or self._gps or self._texts or self._changed:
-            self._jobs.put(("data", self.rows[:self.n].copy(), self._gps, self._texts,
-                            self._changed, self._home(), self._armed_t))
-        self.n, self._gps, self._texts, self._changed = 0, [], [], []
+        self._poll()
+        if self._conn is not None and (self.w > self._block or self._gps or self._texts
+                                       or self._changed):
+            self._send(("data", self._block, self.w, self._gps, self._texts, self._changed,
+                        self._home(), self._armed_t, (self._ticks, self._loop_ns, self.dropped)))
+        self._block = self.w
+        self._gps, self._texts, self._changed = [], [], []
 
-    def _writer(self) -> None:
-        f: BinaryIO | None = None
-        failed = False
-        writer: ulog.Writer | None = None
-        while True:
-            job = self._jobs.get()
-            if job is None:
+
+def _writer_main(conn, ring: np.ndarray, p: VehicleParams) -> None:  # noqa: ANN001
+    """The writer process: jobs in, the file written, news back (see FlightLogger)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the autopilot ends it (None, or EOF)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    f: BinaryIO | None = None
+    failed = False
+    path: Path | None = None
+    cpu_ns = 0  # this process's CPU for the log being written
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            job = None
+        if job is None:
+            if f is not None:
+                f.close()
+            return
+        try:
+            if job[0] == "open":
+                _, path, t_us, infos, params = job
+                failed, cpu_ns = False, 0
+                path.parent.mkdir(parents=True, exist_ok=True)
+                f = open(path, "wb")  # noqa: SIM115
+                ulog.Writer(f).begin(t_us, TOPICS, infos, params)
+            elif job[0] == "data":
+                _, start, stop, gps, texts, changed, home, armed_t, (ticks, loop_ns, drop) = job
+                rows = ring[np.arange(start, stop) % len(ring)]
+                conn.send(("acked", stop))
+                if f is not None and not failed:
+                    c0 = time.process_time_ns()
+                    data = pack(rows, gps, texts, changed, p, home, armed_t)
+                    if len(rows):
+                        data += _cost(rows[-1, R_T], ticks, loop_ns, drop, cpu_ns, len(rows))
+                    f.write(data)
+                    cpu_ns += time.process_time_ns() - c0
+            elif job[0] == "close":
                 if f is not None:
                     f.close()
-                return
-            try:
-                if job[0] == "open":
-                    _, path, t_us, infos, params = job
-                    failed = False
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    f = open(path, "wb")  # noqa: SIM115
-                    writer = ulog.Writer(f)
-                    writer.begin(t_us, TOPICS, infos, params)
-                elif job[0] == "data" and f is not None and not failed:
-                    _, rows, gps, texts, changed, home, armed_t = job
-                    f.write(pack(rows, gps, texts, changed, self.p, home, armed_t))
-                elif job[0] == "close":
-                    if f is not None:
-                        f.close()
-                        if not failed:
-                            self.written.append(job[1])
-                    f = writer = None
-                    self.busy.discard(job[1])
-            except (OSError, ulog.UlogError) as exc:
-                failed = True
-                self._errors.put(f"Logging stopped: {exc.strerror or exc}"
-                                 if isinstance(exc, OSError) else f"Logging stopped: {exc}")
-                if f is not None:
-                    try:
-                        f.close()
-                    except OSError:
-                        pass
+                conn.send(("closed", (job[1], f is not None and not failed)))
                 f = None
-        del writer
+        except (OSError, ulog.UlogError) as exc:
+            failed = True
+            conn.send(("error", f"Logging stopped: {exc.strerror or exc}"
+                       if isinstance(exc, OSError) else f"Logging stopped: {exc}"))
+            if f is not None:
+                try:
+                    f.close()
+                except OSError:
+                    pass
+            f = None
+            if job[0] == "close":
+                conn.send(("closed", (job[1], False)))
 
 
 def log_infos(p: VehicleParams) -> dict[str, str | int | float]:
@@ -501,6 +576,15 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     r["lost_share"] = R[:, R_RL + 2:R_RL + 6]
     out.append(r)
     return [Topic.pack(a) for a in out]
+
+
+def _cost(t_s: float, ticks: int, loop_ns: int, dropped: int, writer_ns: int, rows: int
+          ) -> bytes:
+    r = TOPIC["ftc_logger"].rows(1)
+    r["timestamp"] = round(t_s * 1e6)
+    r["ticks"], r["loop_ns"], r["writer_ns"], r["rows"] = ticks, loop_ns, writer_ns, rows
+    r["dropped"] = dropped
+    return Topic.pack(r)
 
 
 def _gps(G: np.ndarray) -> bytes:
