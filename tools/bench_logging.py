@@ -7,13 +7,13 @@
    with the log off (SDLOG_MODE -1) and on (SDLOG_MODE 0, FTC_LOG_HZ as set, default
    100 Hz); the median wall time of an armed tick (the simulator's truth log: both children
    share one CPU, so a tick is the simulator's step plus everything the autopilot does for
-   it, the writer thread included) and the ratio of the medians.
-   Beside it, what the log measured of itself (its `ftc_logger` topic: the time it took on
-   the control loop and its writer thread's CPU), against the autopilot's own tick (the
+   it) and the ratio of the medians.
+   Beside it, what the log measured of itself (its `ftc_logger` topic: the CPU it took on
+   the control loop and its writer process's), against the autopilot's own tick (the
    state -> actuator round trip, median, log off).
 2. In-process, the two halves of the cost: copying a tick into the log's row (`fill_row`,
    on the control loop) and turning a second of rows into ULog messages (`pack`, in the
-   writer thread), per logged row, medians of repeated timings.
+   writer process), per logged row, medians of repeated timings.
 Prints the figures; asserts nothing. --write replaces the section between the markers
 ``<!-- bench_logging -->`` in that file with them.
 """
@@ -37,7 +37,7 @@ MARK = "<!-- bench_logging -->"
 def _flight(sc, sdlog: int, log_hz: float) -> dict[str, float]:  # noqa: ANN001
     """One flight's figures: the median armed tick (wall, us), the median state -> actuator
     round trip (the autopilot's own tick, us), and with the log on what it says it cost
-    (its `ftc_logger` topic: us per tick on the control loop and in the writer thread) and
+    (its `ftc_logger` topic: CPU us per tick on the control loop and in the writer) and
     its bytes per simulated second."""
     from pyulog import ULog
 
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         f"| {med(on, 'rtt'):.0f} us |",
         "",
         f"- What the log says it cost (`ftc_logger`, median of the flights): {loop_us:.1f} us "
-        f"per tick on the control loop and {writer_us:.1f} us in the writer thread, "
+        f"per tick of CPU on the control loop and {writer_us:.1f} us in the writer process, "
         f"{loop_us + writer_us:.1f} us together: "
         f"**{100 * (loop_us + writer_us) / ap_tick:.1f} % of the autopilot's tick** "
         f"(the target: at most 5 %).",

@@ -53,6 +53,8 @@ FD_TILT_RAD = math.radians(60.0)  # PX4's FD_FAIL_R / FD_FAIL_P
 # 'L' levels of the MAVLink severities (both are syslog's: 0 emergency .. 7 debug)
 FLUSH_S = 1.0  # rows handed to the writer this often (simulated seconds)
 RING = 4096  # rows the writer may lag behind (41 s at 100 Hz)
+SAMPLE = 16  # the log's own cost is timed on one tick in this many
+EST_EVERY = 10  # estimator_status on every this many rows (10 Hz at 100 Hz; PX4's is 5 Hz)
 
 # -- the row: what one logged tick copies (float64) --------------------------------------------
 R_T = 0
@@ -116,8 +118,8 @@ TOPICS = [_t(s) for s in (
     " float thrust_eff; bool[4] saturated",
     "ftc_predictor: float delay_s; uint16_t delay_ticks; bool compensating",
     "ftc_rotor_loss: float[4] lost_share; uint8_t mode; uint8_t rotor",
-    # the log's own cost so far (PX4 logs its logger_status): control ticks, ns of them the
-    # log took on the control loop, CPU ns of its writer thread (to the previous block)
+    # the log's own cost so far (PX4 logs its logger_status): control ticks, CPU ns of them
+    # the log took on the control loop, CPU ns of its writer process (to the previous block)
     "ftc_logger: uint64_t ticks; uint64_t loop_ns; uint64_t writer_ns; uint32_t rows;"
     " uint32_t dropped",
 )]
@@ -197,6 +199,7 @@ class FlightLogger:
         self.busy: set[Path] = set()
         self._ticks = 0  # the flight's control ticks, and the ns the log took of them
         self._loop_ns = 0
+        self._est_rows = 0
         self._conn, self._child = None, None
         if log_dir is not None:
             ctx = mp.get_context("fork")
@@ -217,25 +220,32 @@ class FlightLogger:
                 self._start(t_s)
             else:
                 return
-        t0 = time.perf_counter_ns()  # the log's own cost, logged (ftc_logger)
+        # the log's own cost, logged (ftc_logger): this thread's CPU (not the wall clock: in
+        # lockstep the simulator runs on the same CPU meanwhile), timed on one tick in
+        # SAMPLE (the clock costs 1.5 us a read) and scaled up
         self._ticks += 1
+        timed = self._ticks % SAMPLE == 0
+        t0 = time.thread_time_ns() if timed else 0
         if t_s >= self._next_t - 1e-7:  # (ticks' times carry float error)
             self._next_t = max(self._next_t + 1.0 / self.rate_hz, t_s + 0.5 / self.rate_hz)
             if self.w - self.acked >= RING:
                 self._poll()
             if self.w - self.acked < RING:
-                fill_row(self.rows[self.w % RING], t_s, core, est, comp)
+                self._est_rows += 1  # the estimator's figures at EST_EVERY-th rows only
+                fill_row(self.rows[self.w % RING], t_s, core,
+                         est if self._est_rows % EST_EVERY == 1 else None, comp)
+                if est is not None and self._est_rows % EST_EVERY != 1:
+                    self.rows[self.w % RING, R_IMU:R_EKF] = est.imu_frd
                 self.w += 1
             else:
                 self.dropped += 1
-        if not armed:
-            self._loop_ns += time.perf_counter_ns() - t0
-            self._stop()
-            return
-        if t_s - self._flush_t >= FLUSH_S:
+        if armed and t_s - self._flush_t >= FLUSH_S:
             self._hand_over()
             self._flush_t = t_s
-        self._loop_ns += time.perf_counter_ns() - t0
+        if timed:
+            self._loop_ns += SAMPLE * (time.thread_time_ns() - t0)
+        if not armed:
+            self._stop()
 
     def text(self, t_s: float, severity: int, text: str) -> None:
         if self.path is not None and text:
@@ -442,11 +452,12 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     st = R[:, R_ST:R_RL].reshape(n, 6, ST_N)
     out = []
 
-    def rows(name: str) -> np.ndarray:
-        r = TOPIC[name].rows(n)
-        r["timestamp"] = t_us
+    def rows(name: str, sel: np.ndarray | None = None) -> np.ndarray:
+        stamps = t_us if sel is None else t_us[sel]
+        r = TOPIC[name].rows(len(stamps))
+        r["timestamp"] = stamps
         if "timestamp_sample" in (r.dtype.names or ()):
-            r["timestamp_sample"] = t_us
+            r["timestamp_sample"] = stamps
         return r
 
     r = rows("vehicle_attitude")
@@ -484,8 +495,8 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     r["heading"] = np.arctan2(np.cos(psi), np.sin(psi))  # fr.yaw_enu_to_ned
     r["ref_lat"], r["ref_lon"], r["ref_alt"] = home
     r["ref_timestamp"] = t_us[0]
-    r["eph"] = np.where(np.isnan(R[:, R_EKF + 7]), 0.0, R[:, R_EKF + 7])
-    r["epv"] = np.where(np.isnan(R[:, R_EKF + 8]), 0.0, R[:, R_EKF + 8])
+    for k, col in (("eph", R_EKF + 7), ("epv", R_EKF + 8)):  # held between estimator rows
+        r[k] = _held(R[:, col])
     for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "xy_global", "z_global",
               "heading_good_for_control"):
         r[k] = 1
@@ -529,14 +540,17 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     r["failsafe"] = emerg | spinning
     out.append(r)
 
-    imu = R[:, R_IMU:R_EKF]
-    if not np.all(np.isnan(imu[:, 0])):
-        r = rows("sensor_combined")
+    has_imu = ~np.isnan(R[:, R_IMU])
+    if has_imu.any():
+        imu = R[has_imu, R_IMU:R_EKF]
+        r = rows("sensor_combined", has_imu)
         r["accelerometer_m_s2"] = imu[:, 0:3]
         r["gyro_rad"] = imu[:, 3:6]
         out.append(r)
-        ekf = R[:, R_EKF:ROW_N]
-        r = rows("estimator_status")
+    has_ekf = ~np.isnan(R[:, R_EKF])
+    if has_ekf.any():
+        ekf = R[has_ekf, R_EKF:ROW_N]
+        r = rows("estimator_status", has_ekf)
         flags = (ekf[:, 0] > 0.5) * 0b11 + (ekf[:, 1] > 0.5) * (1 << 2) + (ekf[:, 2] > 0.5) * (1 << 12)
         r["control_mode_flags"] = flags.astype(np.uint64)
         r["vel_test_ratio"], r["pos_test_ratio"] = ekf[:, 3], ekf[:, 4]
@@ -585,6 +599,14 @@ def _cost(t_s: float, ticks: int, loop_ns: int, dropped: int, writer_ns: int, ro
     r["ticks"], r["loop_ns"], r["writer_ns"], r["rows"] = ticks, loop_ns, writer_ns, rows
     r["dropped"] = dropped
     return Topic.pack(r)
+
+
+def _held(v: np.ndarray) -> np.ndarray:
+    """v with each NaN replaced by the last value before it (0 before the first)."""
+    ok = ~np.isnan(v)
+    idx = np.where(ok, np.arange(len(v)), -1)
+    np.maximum.accumulate(idx, out=idx)
+    return np.where(idx >= 0, v[np.maximum(idx, 0)], 0.0)
 
 
 def _gps(G: np.ndarray) -> bytes:
