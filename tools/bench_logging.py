@@ -147,8 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         f"{loop_us + writer_us:.1f} us together: "
         f"**{100 * (loop_us + writer_us) / ap_tick:.1f} % of the autopilot's tick** "
         f"(the target: at most 5 %).",
-        f"- In-process, per logged row: `fill_row` {fill_us:.1f} us, `pack` {pack_us:.1f} us; "
-        f"at {args.log_hz:g} Hz of 250 Hz ticks {per_tick:.1f} us per tick.",
+        f"- In a hot loop (one process, caches warm), per logged row: `fill_row` {fill_us:.1f} "
+        f"us, `pack` {pack_us:.1f} us; at {args.log_hz:g} Hz of 250 Hz ticks {per_tick:.1f} us "
+        f"per tick. In the autopilot, between the simulator's steps on the same CPU, the "
+        f"control loop's share costs {loop_us / max(fill_us * args.log_hz / 250.0, 1e-9):.1f} "
+        "times its hot-loop figure: the figure measured in place (above) is the one that "
+        "counts.",
         f"- Wall tick on / off, median of the pairs' ratios: {ratio:.3f} (flight to flight the "
         "medians vary by about 10 % on this shared machine: this ratio cannot resolve a "
         "few per cent; the two figures above do).",
