@@ -12,6 +12,7 @@ from ftc_autopilot.autopilot import Autopilot
 from ftc_autopilot.options import AutopilotOptions
 from ftc_autopilot.control.cascade import CONTROLLERS
 from ftc_autopilot.links.gcs import PortInUse
+from ftc_core import lifetime
 from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.mavlink.endpoints import (API_BIND_PORT, API_REMOTE_PORT, GCS_BIND_PORT,
@@ -22,6 +23,7 @@ from ftc_core.vehicle import ProfileError, load_profile
 
 
 def main(argv: list[str] | None = None) -> int:
+    lifetime.die_with_parent()  # started by ftc-sitl or a test: end with it (FTC_PARENT_PID)
     ap = argparse.ArgumentParser(prog="ftc-autopilot", description=__doc__,
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--sim", default=f"tcp:127.0.0.1:{HIL_TCP_PORT}", help="simulator (HIL) endpoint")

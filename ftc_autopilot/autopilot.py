@@ -159,7 +159,7 @@ class Autopilot:
         self.send_gcs(M.MAVLink_statustext_message(msg.severity, msg.text.encode()[:50]))
 
     def _home_from_gps(self, msg: mavlink.MAVLink_message) -> None:
-        self.logger.gps(msg.time_usec * 1e-6, msg)
+        self.logger.gps(self.core.t_s, msg)
         if self.ekf is not None:  # the local origin, as EKF2 sets it at the first fix
             home = self.ekf.on_gps(msg)
         else:

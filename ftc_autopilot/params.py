@@ -91,11 +91,13 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_EKF_NOAID", 1.0, 0.2, 30.0,
                  doc="no position fused (GPS and vision lost or rejected) this long while "
                      "flying: land on dead-reckoning, s (PX4's COM_POS_FS_DELAY)"),
-        ParamDef("SDLOG_MODE", 0, -1, 0, True, False,
-                 doc="flight logs (PX4's): 0 a ULog from arm to disarm, -1 none"),
-        ParamDef("FTC_LOG_HZ", 100.0, 1.0, 1000.0, False, False,
-                 doc="the flight log's rate, Hz (every control tick at or above the tick's)"),
-        ParamDef("MAV_TYPE", 2, 2, 2, True, False, doc="vehicle type: 2 quadrotor (fixed)"),
+        ParamDef("SDLOG_MODE", 0, -1, 0, True,
+                 doc="flight logs (PX4's): 0 a ULog from arm to disarm, -1 none (from the next "
+                     "arm)"),
+        ParamDef("FTC_LOG_HZ", 100.0, 1.0, 1000.0,
+                 doc="the flight log's rate, Hz, from the next arm (every control tick at or "
+                     "above the tick's rate)"),
+        ParamDef("MAV_TYPE", 2, 2, 2, True, doc="vehicle type: 2 quadrotor (fixed)"),
     ]
     for ch in CHANNELS:
         for field, tag in GAIN_TAG.items():

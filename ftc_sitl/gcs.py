@@ -19,6 +19,7 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from ftc_autopilot.services.log_files import CHUNK  # noqa: E402 (LOG_DATA's payload)
 from ftc_core.defaults import HOME_GEO  # noqa: E402
 from ftc_core.faults import MOTOR_FAILURE, MOTOR_UNIT, FaultCommand, InjectFailure  # noqa: E402
 from ftc_core.mavlink.mission_items import GLOBAL_FRAMES, MissionItem, read_wpl, write_wpl  # noqa: E402,F401
@@ -398,37 +399,40 @@ class Gcs:
                 ask = (gap, gap)
         raise GcsError(f"log list: {len(entries)} of {n if n is not None else '?'} entries came")
 
-    def log_download(self, log_id: int, size: int, out: BinaryIO, timeout: float = 60.0,
-                     chunk: int = 128 * 90) -> int:
+    def log_download(self, log_id: int, size: int, out: BinaryIO, stall_s: float = 10.0,
+                     chunk: int = 128 * CHUNK) -> int:
         """Log log_id (size bytes, from log_list) into out: LOG_REQUEST_DATA a chunk at a
-        time, each gap of a chunk asked for again after retry_s without progress; then
-        LOG_REQUEST_END. Returns the bytes written."""
+        time, each gap of a chunk asked for again after retry_s without progress; given up
+        after stall_s with none; then LOG_REQUEST_END. Returns the bytes written."""
         got = bytearray(size)
-        have = [False] * ((size + 89) // 90)
-        end = time.monotonic() + timeout
+        have = [False] * ((size + CHUNK - 1) // CHUNK)
+        end = time.monotonic() + stall_s
         ofs = 0
         while ofs < size:
             if time.monotonic() > end:
-                raise GcsError(f"log download: {sum(have) * 90} of {size} bytes in {timeout:g} s")
-            first = ofs // 90
-            last = min(len(have), (ofs + chunk + 89) // 90)
+                raise GcsError(f"log download: {sum(have) * CHUNK} of {size} bytes, then "
+                               f"nothing for {stall_s:g} s")
+            first = ofs // CHUNK
+            last = min(len(have), (ofs + chunk + CHUNK - 1) // CHUNK)
             gap = next((k for k in range(first, last) if not have[k]), None)
             if gap is None:
-                ofs = last * 90
+                ofs = last * CHUNK
                 continue
-            span = min(size, last * 90) - gap * 90
-            self.conn.mav.log_request_data_send(*self.target, log_id, gap * 90, span)
+            span = min(size, last * CHUNK) - gap * CHUNK
+            self.conn.mav.log_request_data_send(*self.target, log_id, gap * CHUNK, span)
             deadline = time.monotonic() + self.retry_s
             while time.monotonic() < deadline:
                 m = self.recv("LOG_DATA", max(0.0, deadline - time.monotonic()),
                               lambda x: x.id == log_id)
                 if m is None:
                     break
-                k = m.ofs // 90
-                if m.ofs % 90 or k >= len(have) or m.count == 0:
+                k = m.ofs // CHUNK
+                if m.ofs % CHUNK or k >= len(have) or m.count == 0:
                     continue
                 got[m.ofs:m.ofs + m.count] = bytes(m.data[:m.count])
-                have[k] = True
+                if not have[k]:
+                    have[k] = True
+                    end = time.monotonic() + stall_s  # progress
                 deadline = time.monotonic() + self.retry_s
                 if all(have[first:last]):
                     break

@@ -19,6 +19,7 @@ import select
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_core.mavlink.modes import Mode
+from ftc_core import lifetime
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import Gcs, GcsError, helix_mission
 from ftc_sitl.offline import FLY_AWAY_M
@@ -73,7 +75,9 @@ class Processes:
     # sim port -> port the autopilot connects to (a proxy in between); None: direct
     hil_via: Callable[[int], int] | None = None
     _own_affinity: set[int] | None = None
-    ap_preexec: Callable[[], None] | None = None  # run in the autopilot's child before exec
+    # each child's output in workdir/sim-vehicle.log and ftc-autopilot.log (else inherited)
+    log_files: bool = False
+    _copiers: list[threading.Thread] = field(default_factory=list)
 
     @property
     def truth_path(self) -> Path:
@@ -90,7 +94,8 @@ class Processes:
 
     def start(self, gcs_port: int) -> None:
         self.workdir.mkdir(parents=True, exist_ok=True)
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # each child ends with this process, however it ends (ftc_core.lifetime)
+        env = dict(os.environ, PYTHONUNBUFFERED="1", **{lifetime.ENV: str(os.getpid())})
         sim_cmd = [sys.executable, "-m", "sim_vehicle", "--port", "0", "--profile", self.vehicle,
                    "--seed", str(self.seed), "--truth-log", str(self.truth_path),
                    "--exit-on-disconnect", *self.extra_sim_args]
@@ -102,8 +107,15 @@ class Processes:
             sim_cmd.append("--fast")  # lockstep, as fast as it goes
         if self.verbose:
             sim_cmd.append("--verbose")
-        self.sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, stderr=None, env=env, text=True)
+        err = self._log("sim-vehicle")
+        try:
+            self.sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, env=env, text=True,
+                                        stderr=err)
+        finally:
+            if err is not None:
+                err.close()  # the child has its own
         self.sim_port = self._read_port(self.sim)
+        self._copy_rest(self.sim, "sim-vehicle")
         hil_port = self.hil_via(self.sim_port) if self.hil_via is not None else self.sim_port
         ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{hil_port}",
                   "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--profile", self.vehicle,
@@ -113,11 +125,39 @@ class Processes:
                   "--api-bind", "127.0.0.1:0", "--log-dir", str(self.log_dir),
                   *self.extra_ap_args]
         ap_cmd.append("--verbose" if self.verbose else "--quiet")
-        self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True,
-                                   preexec_fn=self.ap_preexec)
+        err = self._log("ftc-autopilot")
+        try:
+            self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True,
+                                       stderr=err)
+        finally:
+            if err is not None:
+                err.close()
         self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
+        self._copy_rest(self.ap, "ftc-autopilot")
         if self.pin and not self.realtime:  # lockstep only: free-running, the two overlap
             self._pin()
+
+    def _log(self, name: str):  # noqa: ANN202
+        """The child's stderr: its log file (log_files), else this process's."""
+        if not self.log_files:
+            return None
+        return open(self.workdir / f"{name}.log", "a")  # noqa: SIM115 (the child holds it)
+
+    def _copy_rest(self, proc: subprocess.Popen, name: str) -> None:
+        """After the port line, a child's stdout is read on (a pipe nobody reads fills and
+        stops the child): into its log file, or dropped."""
+        path = self.workdir / f"{name}.log" if self.log_files else None
+
+        def copy() -> None:
+            assert proc.stdout is not None
+            with open(path, "a") if path else open(os.devnull, "w") as out:
+                for line in proc.stdout:
+                    out.write(line)
+                    out.flush()
+
+        t = threading.Thread(target=copy, name=f"{name}-stdout", daemon=True)
+        t.start()
+        self._copiers.append(t)
 
     def _pin(self) -> None:
         """Put both lockstep children on one CPU and this ground station on the others.
@@ -188,6 +228,9 @@ class Processes:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=5)
+        for t in self._copiers:
+            t.join(2.0)
+        self._copiers.clear()
         for proc in (self.sim, self.ap):
             if proc is not None and proc.stdout is not None:
                 proc.stdout.close()

@@ -4,7 +4,8 @@ pyulog from the topics the autopilot logs (ftc_autopilot.services.logger).
 A flight log holds what the autopilot knew: the state is its estimate (truth only when it
 flew on truth, the `ideal` preset's ODOMETRY), the reference its setpoint, U1..U4 what the
 cascade asked (`ftc_allocation`). The fault onset is the first simulator parameter changed
-in flight (SIM_*, a fault written over MAVLink), else the spinning mode's engagement.
+in flight (SIM_*, a fault written over MAVLink), else the first logged "Rotor N lost" (the
+spinning mode's engagement).
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ftc_core import frames as fr
+from ftc_core.defaults import CONTROLLERS
 from ftc_sitl.flightlog import FlightLog
 
-CONTROLLER_OF = {0: "smc", 1: "asmc", 2: "mpso_rbf"}
 
 
 class UlogReadError(ValueError):
@@ -79,7 +80,8 @@ def read_flight(path: str | Path) -> UlogFlight:
         log.rotor_frac = np.nan_to_num(np.column_stack([motors[f"control[{i}]"][:n]
                                                         for i in range(4)]))
     params = ulog.initial_parameters
-    controller = CONTROLLER_OF.get(int(params.get("FTC_CTRL", 2)), "?")
+    k = int(params.get("FTC_CTRL", 2))
+    controller = CONTROLLERS[k] if 0 <= k < len(CONTROLLERS) else "?"
     vehicle = str(ulog.msg_info_dict.get("sys_vehicle", "?"))
     log.meta = {"scenario": path.stem, "controller": controller, "vehicle": vehicle,
                 "source": "ulog"}

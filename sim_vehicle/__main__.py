@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from ftc_core import lifetime
 from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
@@ -16,6 +17,7 @@ from sim_vehicle.simulator import InitialState
 
 
 def main(argv: list[str] | None = None) -> int:
+    lifetime.die_with_parent()  # started by ftc-sitl or a test: end with it (FTC_PARENT_PID)
     ap = argparse.ArgumentParser(prog="sim-vehicle", description=__doc__,
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--profile", default="quad_tw5", help="vehicle profile name or YAML path")
@@ -42,6 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--home", default=HOME_ARG, help="lat,lon,alt_amsl")
     ap.add_argument("--start", default="0,0,0,0", help="start x,y,z (ENU m), yaw (rad)")
     ap.add_argument("--truth-log", default=None, help="write every tick's truth here (npz)")
+    ap.add_argument("--truth-udp", default=None, metavar="HOST:PORT",
+                    help="also send the truth (ODOMETRY, 50 Hz) to this UDP address")
     ap.add_argument("--max-sim-s", type=float, default=None, help="stop after this long")
     ap.add_argument("--exit-on-disconnect", action="store_true",
                     help="exit when the autopilot disconnects (otherwise: serve the next one)")
@@ -56,6 +60,10 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--home needs lat,lon,alt")
         if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 1000.0):
             raise ValueError(f"--speed {args.speed:g}: give a factor in [0.01, 1000]")
+        truth_udp = None
+        if args.truth_udp:
+            thost, _, tport = args.truth_udp.rpartition(":")
+            truth_udp = (thost or "127.0.0.1", int(tport))
         if args.fast and args.realtime:
             raise ValueError("--fast is lockstep, --realtime is not: choose one")
     except (ProfileError, ValueError) as exc:
@@ -70,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         truth_log=Path(args.truth_log) if args.truth_log else None,
         init=InitialState((sx, sy, sz), syaw, airborne=sz > 0.0), max_sim_s=args.max_sim_s,
         exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose,
-        sensors=args.sensors)
+        sensors=args.sensors, truth_udp=truth_udp)
     server = SimServer(params, opts)
 
     prepare_process(server)

@@ -30,7 +30,7 @@ from ftc_core.faults import (FAILURE_TYPE_NAME, MOTOR_FAILURE_NAME, SENSOR_UNIT_
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
 
 from ftc_core.mavlink.codec import Codec, mavlink
-from ftc_core.mavlink.hil import STATE_STREAMS
+from ftc_core.mavlink.hil import STATE_STREAMS, due, state_messages
 from ftc_core.vehicle import VehicleParams
 from sim_vehicle.sensors import Sensors
 from sim_vehicle.simulator import InitialState, Simulator
@@ -40,6 +40,11 @@ LINK_LOST_S = 0.5
 IDLE_MAX = 0.15  # rotor command at or below which an armed vehicle on the ground is idling
 SEND_STALL_S = 5.0  # an autopilot that takes no bytes for this long is taken as gone
 RESEND_S = 0.25  # lockstep: wall time before a tick's state is sent again
+
+
+TRUTH_HZ = 50.0
+TRUTH_OFF = frozenset({mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_HIL_GPS,
+                       mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION})
 
 
 @dataclass
@@ -61,6 +66,9 @@ class ServerOptions:
     exit_on_disconnect: bool = False
     verbose: bool = False
     sensors: str = "ideal"  # sensors.PRESETS
+    # also send the truth, as ODOMETRY at TRUTH_HZ, to this UDP address (a test's observer:
+    # ftc_sitl.vehicle); None: the truth only in the log
+    truth_udp: tuple[str, int] | None = None
 
 
 class TruthLog:
@@ -128,6 +136,8 @@ class SimServer:
         self._playout: list[tuple[int, list[float]]] = []  # (due time_usec, rotor command)
         self.reset_pending = False  # the last autopilot left the vehicle in the air
         self.resets = 0
+        self._truth_sock = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                            if opts.truth_udp is not None else None)
 
     # -- faults ---------------------------------------------------------------------------
     def _refresh_faults(self, why: str) -> None:
@@ -273,6 +283,21 @@ class SimServer:
                 mavlink.MAV_SEVERITY_EMERGENCY, f"SIM CRASH: {sim.crash}"[:50].encode()))
         self._last_bundle = data
         self._send(conn, data)
+        if self._truth_sock is not None and due(self.tick, self.o.ctrl_hz, TRUTH_HZ):
+            self._send_truth(acc, t_us)
+
+    def _send_truth(self, acc: tuple[float, float, float], t_us: int) -> None:
+        """The truth as ODOMETRY (LOCAL_NED, body FRD twist), and a crash once said."""
+        odo = state_messages(self.sim.x[:12].tolist(), acc, t_us, self.o.home, self.tick,
+                             self.o.ctrl_hz, False, TRUTH_OFF)
+        data = b"".join(self.codec.pack(m) for m in odo)
+        if self.sim.crash is not None:
+            data += self.codec.pack(mavlink.MAVLink_statustext_message(
+                mavlink.MAV_SEVERITY_EMERGENCY, f"SIM CRASH: {self.sim.crash}"[:50].encode()))
+        try:
+            self._truth_sock.sendto(data, self.o.truth_udp)  # type: ignore[union-attr,arg-type]
+        except OSError:
+            pass  # nobody listening: the flight is not the observer's
 
     @staticmethod
     def _send(conn: socket.socket, data: bytes) -> None:

@@ -96,6 +96,7 @@ class LogService:
     def _list(self, start: int, end: int, addr: Addr) -> list[Out]:
         if start == 0 or not self.entries:
             self._stop()  # PX4 ends a download on a new list
+            self._close()  # the ids may mean other files now
             self.entries = scan(self.log_dir, self.writing)
         n = len(self.entries)
         if n == 0:
@@ -134,9 +135,13 @@ class LogService:
                 gone += 1
             except OSError:
                 pass
-        for d in (self.log_dir.glob("*") if self.log_dir and self.log_dir.is_dir() else ()):
-            if d.is_dir() and not any(d.iterdir()):
-                d.rmdir()
+        busy_dirs = {p.parent for p in self.writing}
+        try:
+            for d in (self.log_dir.glob("*") if self.log_dir and self.log_dir.is_dir() else ()):
+                if d.is_dir() and d not in busy_dirs and not any(d.iterdir()):
+                    d.rmdir()
+        except OSError:
+            pass  # a folder we cannot read or that a new flight's log is going into
         self.entries = []
         return [Notice(f"Logs erased: {gone}")]
 
@@ -181,14 +186,16 @@ class LogService:
         self._close()
 
 
-def log_path(log_dir: Path, t_utc: float) -> Path:
+def log_path(log_dir: Path, t_utc: float, taken: set[Path] | frozenset[Path] = frozenset()
+             ) -> Path:
     """Where a log started at t_utc (seconds since 1970) goes: PX4 SITL's
-    log/YYYY-MM-DD/HH_MM_SS.ulg, with _2, _3 ... for a second log in the same second."""
+    log/YYYY-MM-DD/HH_MM_SS.ulg, with _2, _3 ... for a second log in the same second (one on
+    disk, or in taken: begun, its file not made yet)."""
     st = time.gmtime(t_utc)
     day = log_dir / time.strftime("%Y-%m-%d", st)
     base = time.strftime("%H_%M_%S", st)
     p, k = day / f"{base}.ulg", 2
-    while p.exists():
+    while p.exists() or p in taken:
         p, k = day / f"{base}_{k}.ulg", k + 1
     return p
 

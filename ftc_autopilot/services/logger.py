@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import mmap
 import multiprocessing as mp
+import os
 import signal
 import subprocess
 import time
@@ -36,6 +37,7 @@ from ftc_autopilot.control.channel import (S_BLEND, S_E, S_ED, S_ETA_HAT, S_FHAT
 from ftc_autopilot.services.params import ParamService
 from ftc_autopilot.services.log_files import LogService, log_path
 from ftc_core import frames as fr
+from ftc_core import lifetime
 from ftc_core import ulog
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode
@@ -52,7 +54,8 @@ ARMING_DISARMED, ARMING_ARMED = 1, 2
 FD_TILT_RAD = math.radians(60.0)  # PX4's FD_FAIL_R / FD_FAIL_P
 # 'L' levels of the MAVLink severities (both are syslog's: 0 emergency .. 7 debug)
 FLUSH_S = 1.0  # rows handed to the writer this often (simulated seconds)
-RING = 4096  # rows the writer may lag behind (41 s at 100 Hz)
+RING = 4096  # rows the writer may lag behind (41 s at FTC_LOG_HZ 100)
+MAX_BEHIND = 16  # hand-overs the writer may not have taken yet; past it, a second is dropped
 SAMPLE = 16  # the log's own cost is timed on one tick in this many
 EST_EVERY = 10  # estimator_status on every this many rows (10 Hz at 100 Hz; PX4's is 5 Hz)
 
@@ -68,7 +71,8 @@ R_ROT = R_RL + 6  # the rotor commands sent
 R_ARMED, R_NAV, R_EMERG, R_DELAY, R_COMP, R_LAND = range(R_ROT + 4, R_ROT + 10)
 R_IMU = R_ROT + 10  # the IMU sample: acc xyz, gyro xyz (FRD, as HIL_SENSOR), NaN: none
 R_EKF = R_IMU + 6  # aligned, gps, vision, vel/pos/hgt/mag test ratios, pos h/v sigma
-ROW_N = R_EKF + 9
+R_PDT = R_EKF + 9  # the predictor's tick (s)
+ROW_N = R_PDT + 1
 
 
 def _t(spec: str) -> Topic:
@@ -142,7 +146,7 @@ def fill_row(row: np.ndarray, t_s: float, core, est, comp: bool) -> None:  # noq
     if est is None:
         row[R_ARMED:R_IMU] = (core.armed, core.nav.mode.value, core.emergency,
                               core.pred.ticks, comp, core.land.state)
-        row[R_IMU:ROW_N] = math.nan
+        row[R_IMU:R_PDT] = math.nan
     else:
         row[R_IMU:R_EKF] = est.imu_frd
         e = est.est
@@ -150,13 +154,14 @@ def fill_row(row: np.ndarray, t_s: float, core, est, comp: bool) -> None:  # noq
         d = e.ekf.P.diagonal()
         row[R_ARMED:R_IMU] = (core.armed, core.nav.mode.value, core.emergency,
                               core.pred.ticks, comp, core.land.state)
-        row[R_EKF:ROW_N] = (
+        row[R_EKF:R_PDT] = (
             e.aligned, e.has_gps, e.has_ev, max(src["gps_vel"].ratio, src["ev_vel"].ratio),
             max(src["gps_pos"].ratio, src["ev_pos"].ratio), src["baro"].ratio,
             src["mag"].ratio, math.sqrt(max(d[3], 0.0) + max(d[4], 0.0)),
             math.sqrt(max(d[5], 0.0)))
     row[R_RL] = rl[rotor_loss.L_MODE]
     row[R_RL + 1] = rl[rotor_loss.L_ROTOR]
+    row[R_PDT] = core.pred.dt
 
 
 class FlightLogger:
@@ -199,12 +204,14 @@ class FlightLogger:
         self.busy: set[Path] = set()
         self._ticks = 0  # the flight's control ticks, and the ns the log took of them
         self._loop_ns = 0
+        self._jobs_sent = self._jobs_acked = 0  # data hand-overs, and those the writer took
         self._est_rows = 0
         self._conn, self._child = None, None
         if log_dir is not None:
             ctx = mp.get_context("fork")
             self._conn, theirs = ctx.Pipe()
-            self._child = ctx.Process(target=_writer_main, args=(theirs, self.rows, p),
+            self._child = ctx.Process(target=_writer_main,
+                                      args=(theirs, self._conn, self.rows, p, os.getpid()),
                                       name="ftc-autopilot-log", daemon=True)
             self._child.start()
             theirs.close()
@@ -253,9 +260,11 @@ class FlightLogger:
 
     def gps(self, t_s: float, m) -> None:  # noqa: ANN001
         if self.path is not None:
+            cog = math.nan if m.cog == 65535 else math.remainder(math.radians(m.cog * 0.01),
+                                                                   math.tau)
             self._gps.append((t_s, m.time_usec * 1e-6, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
                               m.eph * 0.01, m.epv * 0.01, m.vel * 0.01, m.vn * 0.01, m.ve * 0.01,
-                              m.vd * 0.01, m.cog * 0.01, m.fix_type, m.satellites_visible))
+                              m.vd * 0.01, cog, m.fix_type, m.satellites_visible))
 
     def param(self, name: str, value: float, is_int: bool) -> None:
         """A parameter taken: logged as a change between the rows it came between."""
@@ -287,12 +296,20 @@ class FlightLogger:
             self._child = self._conn = None
 
     # -- inside --------------------------------------------------------------------------------
-    def _send(self, job: tuple) -> None:
+    def _send(self, job: tuple) -> bool:
+        if self._conn is None:
+            return False
         try:
-            self._conn.send(job)  # type: ignore[union-attr]
-        except OSError as exc:  # the writer died: say so once, log nothing more
-            self._errors.append(f"Logging stopped: writer gone ({exc.strerror or exc})")
-            self._conn = None
+            self._conn.send(job)
+            return True
+        except (OSError, ValueError) as exc:  # the writer died: say so once, log nothing more
+            self._errors.append(f"Logging stopped: writer gone ({exc})")
+            self._writer_gone()
+            return False
+
+    def _writer_gone(self) -> None:
+        self._conn = None
+        self.busy.clear()  # nothing is being written any more
 
     def _poll(self) -> None:
         """The writer's news: rows packed, logs closed, errors."""
@@ -302,6 +319,7 @@ class FlightLogger:
                 kind, value = conn.recv()
                 if kind == "acked":
                     self.acked = max(self.acked, value)
+                    self._jobs_acked += 1
                 elif kind == "closed":
                     self.busy.discard(value[0])
                     if value[1]:
@@ -309,11 +327,11 @@ class FlightLogger:
                 elif kind == "error":
                     self._errors.append(value)
         except (OSError, EOFError):
-            self._conn = None
+            self._writer_gone()
 
     def _start(self, t_s: float) -> None:
         assert self.log_dir is not None
-        path = log_path(self.log_dir, self._utc())
+        path = log_path(self.log_dir, self._utc(), self.busy)
         self.path, self._armed_t = path, t_s
         self._block = self.w
         self._ticks = self._loop_ns = self.dropped = 0
@@ -332,18 +350,28 @@ class FlightLogger:
 
     def _hand_over(self) -> None:
         self._poll()
-        if self._conn is not None and (self.w > self._block or self._gps or self._texts
-                                       or self._changed):
-            self._send(("data", self._block, self.w, self._gps, self._texts, self._changed,
-                        self._home(), self._armed_t, (self._ticks, self._loop_ns, self.dropped)))
+        if self._jobs_sent - self._jobs_acked >= MAX_BEHIND:  # a stalled writer: the pipe
+            self.dropped += self.w - self._block  # would fill and block the control loop
+        elif self._conn is not None and (self.w > self._block or self._gps or self._texts
+                                         or self._changed):
+            if self._send(("data", self._block, self.w, self._gps, self._texts, self._changed,
+                           self._home(), self._armed_t,
+                           (self._ticks, self._loop_ns, self.dropped))):
+                self._jobs_sent += 1
         self._block = self.w
         self._gps, self._texts, self._changed = [], [], []
 
 
-def _writer_main(conn, ring: np.ndarray, p: VehicleParams) -> None:  # noqa: ANN001
-    """The writer process: jobs in, the file written, news back (see FlightLogger)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the autopilot ends it (None, or EOF)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+def _writer_main(conn, theirs, ring: np.ndarray, p: VehicleParams,  # noqa: ANN001
+                 parent: int) -> None:
+    """The writer process: jobs in, the file written, news back (see FlightLogger). It ends
+    at None, at the pipe's end, or with the autopilot (SIGTERM at its death, however it
+    dies); a terminal's Ctrl-C is the autopilot's to handle."""
+    theirs.close()  # the autopilot's end: held here, it would never read as closed
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    lifetime.die_with_parent(parent)
+    held = [0.0, 0.0]  # eph, epv between the estimator's rows, carried across blocks
     f: BinaryIO | None = None
     failed = False
     path: Path | None = None
@@ -370,7 +398,7 @@ def _writer_main(conn, ring: np.ndarray, p: VehicleParams) -> None:  # noqa: ANN
                 conn.send(("acked", stop))
                 if f is not None and not failed:
                     c0 = time.process_time_ns()
-                    data = pack(rows, gps, texts, changed, p, home, armed_t)
+                    data = pack(rows, gps, texts, changed, p, home, armed_t, held)
                     if len(rows):
                         data += _cost(rows[-1, R_T], ticks, loop_ns, drop, cpu_ns, len(rows))
                     f.write(data)
@@ -380,10 +408,10 @@ def _writer_main(conn, ring: np.ndarray, p: VehicleParams) -> None:  # noqa: ANN
                     f.close()
                 conn.send(("closed", (job[1], f is not None and not failed)))
                 f = None
-        except (OSError, ulog.UlogError) as exc:
+        except Exception as exc:  # noqa: BLE001 (whatever it is, the log ends, the flight not)
             failed = True
-            conn.send(("error", f"Logging stopped: {exc.strerror or exc}"
-                       if isinstance(exc, OSError) else f"Logging stopped: {exc}"))
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            conn.send(("error", f"Logging stopped: {why}"))
             if f is not None:
                 try:
                     f.close()
@@ -423,15 +451,17 @@ def _ned(e: np.ndarray, n: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def pack(rows: np.ndarray, gps: list, texts: list, changed: list, p: VehicleParams,
-         home: tuple, armed_t: float) -> bytes:
+         home: tuple, armed_t: float, held: list[float] | None = None) -> bytes:
     """The data messages of rows (N, ROW_N), gps fixes, STATUSTEXTs and the parameters
     changed (row index, name, value, is_int): each change written between the rows it came
-    between (a reader stamps it with the data before it)."""
+    between (a reader stamps it with the data before it). held: the estimator's eph, epv
+    as the rows before these left them (updated)."""
+    held = [0.0, 0.0] if held is None else held
     parts: list[bytes] = []
     start = 0
     for k, name, value, is_int in [*changed, (len(rows), "", 0.0, False)]:
         if k > start:
-            parts += _topics(rows[start:k], p, home, armed_t)
+            parts += _topics(rows[start:k], p, home, armed_t, held)
             start = k
         if name:
             parts.append(ulog.parameter(name, value, is_int))
@@ -442,7 +472,8 @@ def pack(rows: np.ndarray, gps: list, texts: list, changed: list, p: VehiclePara
     return b"".join(parts)
 
 
-def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> list[bytes]:
+def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float,
+            held: list[float]) -> list[bytes]:
     n = len(R)
     t_us = np.round(R[:, R_T] * 1e6).astype(np.uint64)
     x = R[:, R_X:R_X + 12]
@@ -494,9 +525,10 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     r["ax"] = r["ay"] = r["az"] = np.nan
     r["heading"] = np.arctan2(np.cos(psi), np.sin(psi))  # fr.yaw_enu_to_ned
     r["ref_lat"], r["ref_lon"], r["ref_alt"] = home
-    r["ref_timestamp"] = t_us[0]
-    for k, col in (("eph", R_EKF + 7), ("epv", R_EKF + 8)):  # held between estimator rows
-        r[k] = _held(R[:, col])
+    r["ref_timestamp"] = round(armed_t * 1e6)  # the origin's time: home, set before the arm
+    for i, (k, col) in enumerate((("eph", R_EKF + 7), ("epv", R_EKF + 8))):
+        r[k] = v = _held(R[:, col], held[i])  # held between the estimator's rows
+        held[i] = float(v[-1])
     for k in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "xy_global", "z_global",
               "heading_good_for_control"):
         r[k] = 1
@@ -528,7 +560,8 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
 
     nav = R[:, R_NAV].astype(int)
     emerg = R[:, R_EMERG] > 0.5
-    spinning = R[:, R_RL] != rotor_loss.NORMAL
+    lost = R[:, R_RL] != rotor_loss.NORMAL  # a rotor given up (flying on three, or down)
+    spinning = lost & (R[:, R_RL] != rotor_loss.LANDED)
     r = rows("vehicle_status")
     r["arming_state"] = np.where(armed, ARMING_ARMED, ARMING_DISARMED)
     r["nav_state"] = np.where(emerg, NAV_TERMINATION,
@@ -549,7 +582,7 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
         out.append(r)
     has_ekf = ~np.isnan(R[:, R_EKF])
     if has_ekf.any():
-        ekf = R[has_ekf, R_EKF:ROW_N]
+        ekf = R[has_ekf, R_EKF:R_PDT]
         r = rows("estimator_status", has_ekf)
         flags = (ekf[:, 0] > 0.5) * 0b11 + (ekf[:, 1] > 0.5) * (1 << 2) + (ekf[:, 2] > 0.5) * (1 << 12)
         r["control_mode_flags"] = flags.astype(np.uint64)
@@ -561,9 +594,9 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     tilt_fail = (np.abs(phi) > FD_TILT_RAD, np.abs(th) > FD_TILT_RAD)
     r = rows("failure_detector_status")
     r["fd_roll"], r["fd_pitch"] = tilt_fail
-    r["fd_motor"] = spinning
+    r["fd_motor"] = lost
     rotor = R[:, R_RL + 1].astype(int)
-    r["motor_failure_mask"] = np.where(spinning & (rotor > 0), 1 << np.maximum(rotor - 1, 0), 0)
+    r["motor_failure_mask"] = np.where(lost & (rotor > 0), 1 << np.maximum(rotor - 1, 0), 0)
     out.append(r)
 
     for i, c in enumerate(CHANNELS):
@@ -582,7 +615,7 @@ def _topics(R: np.ndarray, p: VehicleParams, home: tuple, armed_t: float) -> lis
     out.append(r)
     r = rows("ftc_predictor")
     r["delay_ticks"] = R[:, R_DELAY]
-    r["delay_s"] = R[:, R_DELAY] * np.diff(R[:, R_T], prepend=R[0, R_T]).clip(0.0)
+    r["delay_s"] = R[:, R_DELAY] * R[:, R_PDT]
     r["compensating"] = R[:, R_COMP] > 0.5
     out.append(r)
     r = rows("ftc_rotor_loss")
@@ -601,12 +634,12 @@ def _cost(t_s: float, ticks: int, loop_ns: int, dropped: int, writer_ns: int, ro
     return Topic.pack(r)
 
 
-def _held(v: np.ndarray) -> np.ndarray:
-    """v with each NaN replaced by the last value before it (0 before the first)."""
+def _held(v: np.ndarray, before: float) -> np.ndarray:
+    """v with each NaN replaced by the last value before it (`before` before the first)."""
     ok = ~np.isnan(v)
     idx = np.where(ok, np.arange(len(v)), -1)
     np.maximum.accumulate(idx, out=idx)
-    return np.where(idx >= 0, v[np.maximum(idx, 0)], 0.0)
+    return np.where(idx >= 0, v[np.maximum(idx, 0)], before)
 
 
 def _gps(G: np.ndarray) -> bytes:
@@ -617,7 +650,7 @@ def _gps(G: np.ndarray) -> bytes:
     r["altitude_ellipsoid_m"] = G[:, 4]
     r["eph"], r["epv"], r["vel_m_s"] = G[:, 5], G[:, 6], G[:, 7]
     r["vel_n_m_s"], r["vel_e_m_s"], r["vel_d_m_s"] = G[:, 8], G[:, 9], G[:, 10]
-    r["cog_rad"] = np.radians(G[:, 11])
+    r["cog_rad"] = G[:, 11]  # (-pi, pi], NaN unknown, as PX4's
     r["fix_type"], r["satellites_used"] = G[:, 12], G[:, 13]
     r["vel_ned_valid"] = 1
     return Topic.pack(r)

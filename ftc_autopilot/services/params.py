@@ -27,7 +27,8 @@ class ParamService:
         self.on_change: Callable[[str, float, bool], None] | None = None
 
     def snapshot(self) -> dict[str, tuple[float, bool]]:
-        """Every parameter now, the simulator's as it last confirmed them: (value, is_int)."""
+        """Every parameter now, (value, is_int); the simulator's as last confirmed, or their
+        defaults until it has."""
         t = self.table
         out = {k: (t.values[k], t.defs[k].is_int) for k in t.order}
         out.update({k: (v, simparams.BY_NAME[k].is_int) for k, v in self.hil.values.items()

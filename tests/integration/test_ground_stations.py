@@ -92,7 +92,9 @@ def mavsdk_round_trip(mis, plan: list) -> None:  # noqa: ANN001
         assert abs(a.speed_m_s - b.speed_m_s) < 1e-3
 
 
-def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(tmp_path):
+def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(ftc_vehicle):
+    """On the public fixture (ftc_sitl.pytest_plugin), as a user's MAVSDK test is: MAVSDK
+    connects to the vehicle's mavsdk_url, from its own port."""
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.mission import Mission, MissionItem
@@ -106,12 +108,9 @@ def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(tmp_path):
         plan.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=p[2],
                                 speed_m_s=sc.helix.speed_m_s, is_fly_through=True,
                                 yaw_deg=yaw_deg))
-    port = _free_udp_port()
-    procs = Processes(tmp_path, "quad_tw5", "mpso_rbf")
-    procs.start(port)
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        sdk.add_any_connection(ftc_vehicle.mavsdk_url)
         system = sdk.first_autopilot(20.0)
         assert system is not None, "MAVSDK did not discover the autopilot"
         assert system.get_system_id() == 1
@@ -156,7 +155,8 @@ def test_mavsdk_uploads_downloads_and_flies_a_helix_mission(tmp_path):
         assert tel.flight_mode() == FlightMode.READY
     finally:
         sdk.destroy()
-        procs.stop()
+        procs = ftc_vehicle.procs
+        ftc_vehicle.stop(keep=True)  # the simulator writes its truth log as it ends
     _assert_flew_the_helix(procs, sc.helix)
 
 

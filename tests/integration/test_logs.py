@@ -91,8 +91,8 @@ def logged(tmp_path_factory):
         gcs.arm()
         gcs.wait_sim_time(gcs.t_sim + 1.0)
         gcs.arm(False)
-        assert _until(lambda: len(procs.ulogs()) == 2 and all(
-            p.stat().st_size > 0 for p in procs.ulogs()), 10.0), procs.ulogs()
+        # both closed by the writer: the log service lists only finished logs
+        assert _until(lambda: len(gcs.log_list()) == 2, 20.0), procs.ulogs()
         yield procs, gcs, port
     finally:
         if gcs is not None:
@@ -140,7 +140,7 @@ def test_each_armed_flight_is_one_ulog_pyulog_reads_whole(logged):
     assert not hop.file_corruption
     info = hop.msg_info_dict
     assert info["sys_name"] == "ftc-autopilot" and info["ver_hw"] == "SITL"
-    assert info["ver_data_format"] == 2 and re.fullmatch(r"[0-9a-f]{40}|[\w.]+", info["ver_sw"])
+    assert info["ver_data_format"] == 2 and re.fullmatch(r"[0-9a-f]{40}", info["ver_sw"])  # git
     assert hop.initial_parameters["MAV_TYPE"] == 2
     assert {"FTC_CTRL", "SDLOG_MODE", "FTC_Z_C", "EKF2_GPS_DELAY"} <= set(hop.initial_parameters)
     status = hop.get_dataset("vehicle_status").data
@@ -262,42 +262,44 @@ def test_ftc_gcs_lists_downloads_and_erases_the_logs(logged, tmp_path):
 
 def _flies_on(procs: Processes, needle: str) -> list[str]:
     """Arm and take off: the STATUSTEXTs of the flight, once 3 s were held at 1.5 m."""
-    gcs = _peer(procs)
+    gcs = Gcs.open(f"udpout:127.0.0.1:{procs.ap_gcs_port}")
+    gcs.heartbeat()
+    gcs.wait_heartbeat(30.0)
     try:
         gcs.arm(retry_s=20.0)
         gcs.expect(*TAKEOFF, 1.5)
-        mark = len(gcs.texts)
         assert gcs.text_since(0, needle, timeout=20.0), gcs.texts
         gcs.wait_sim_time(gcs.t_sim + 5.0)
         pos = gcs.recv("LOCAL_POSITION_NED", 5.0)
         assert pos is not None and abs(-pos.z - 1.5) < 0.3, pos  # flying on, at the altitude
         assert procs.ap is not None and procs.ap.poll() is None
-        return gcs.texts[mark:]
+        return list(gcs.texts)  # from the first: the log's error comes at the arm
     finally:
         gcs.close()
 
 
-def test_an_unwritable_log_folder_costs_the_log_not_the_flight(tmp_path):
+def test_an_unwritable_log_folder_costs_the_log_not_the_flight(tmp_path, ftc_vehicle_factory):
+    """(On the public fixture, as a user's test would be.)"""
     blocker = tmp_path / "not_a_dir"
     blocker.write_text("a file where the log folder should be")
-    procs = Processes(tmp_path / "v", "quad_tw5", "mpso_rbf",
-                      extra_ap_args=["--log-dir", str(blocker / "log")])
-    procs.start(_free_udp_port())
-    try:
-        _flies_on(procs, "Logging stopped")
-    finally:
-        procs.stop()
+    v = ftc_vehicle_factory(extra_ap_args=["--log-dir", str(blocker / "log")])
+    assert v.procs is not None
+    texts = _flies_on(v.procs, "Logging stopped")
+    assert sum("Logging stopped" in t for t in texts) == 1
 
 
 def test_a_full_disk_mid_flight_ends_the_log_and_the_flight_goes_on(tmp_path):
     """The autopilot's files limited to 200 kB (RLIMIT_FSIZE: writes past it fail as on a
     full disk): the log stops with one STATUSTEXT, the vehicle flies on, and what was written
     is still a log pyulog reads."""
-    def limit() -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
-
-    procs = Processes(tmp_path / "v", "quad_tw5", "mpso_rbf", ap_preexec=limit)
+    procs = Processes(tmp_path / "v", "quad_tw5", "mpso_rbf")
     procs.start(_free_udp_port())
+    assert procs.ap is not None  # (set from here, not in a preexec_fn: this process has threads)
+    pid = procs.ap.pid  # the autopilot and its log writer (a child it forked at start)
+    kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    assert kids, "the log writer process"
+    for p in [pid, *map(int, kids)]:
+        resource.prlimit(p, resource.RLIMIT_FSIZE, (200_000, 200_000))
     try:
         texts = _flies_on(procs, "Logging stopped")
         assert sum("Logging stopped" in t for t in texts) <= 1  # said once
