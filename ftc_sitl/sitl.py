@@ -107,13 +107,7 @@ class Processes:
             sim_cmd.append("--fast")  # lockstep, as fast as it goes
         if self.verbose:
             sim_cmd.append("--verbose")
-        err = self._log("sim-vehicle")
-        try:
-            self.sim = subprocess.Popen(sim_cmd, stdout=subprocess.PIPE, env=env, text=True,
-                                        stderr=err)
-        finally:
-            if err is not None:
-                err.close()  # the child has its own
+        self.sim = self._spawn(sim_cmd, env, "sim-vehicle")
         self.sim_port = self._read_port(self.sim)
         self._copy_rest(self.sim, "sim-vehicle")
         hil_port = self.hil_via(self.sim_port) if self.hil_via is not None else self.sim_port
@@ -125,23 +119,21 @@ class Processes:
                   "--api-bind", "127.0.0.1:0", "--log-dir", str(self.log_dir),
                   *self.extra_ap_args]
         ap_cmd.append("--verbose" if self.verbose else "--quiet")
-        err = self._log("ftc-autopilot")
-        try:
-            self.ap = subprocess.Popen(ap_cmd, stdout=subprocess.PIPE, env=env, text=True,
-                                       stderr=err)
-        finally:
-            if err is not None:
-                err.close()
+        self.ap = self._spawn(ap_cmd, env, "ftc-autopilot")
         self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
         self._copy_rest(self.ap, "ftc-autopilot")
         if self.pin and not self.realtime:  # lockstep only: free-running, the two overlap
             self._pin()
 
-    def _log(self, name: str):  # noqa: ANN202
-        """The child's stderr: its log file (log_files), else this process's."""
-        if not self.log_files:
-            return None
-        return open(self.workdir / f"{name}.log", "a")  # noqa: SIM115 (the child holds it)
+    def _spawn(self, cmd: list[str], env: dict[str, str], name: str) -> subprocess.Popen:
+        """A child, its stdout piped (its port line is read from it), its stderr into its log
+        file (log_files) or this process's."""
+        err = open(self.workdir / f"{name}.log", "a") if self.log_files else None  # noqa: SIM115
+        try:
+            return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, env=env, text=True)
+        finally:
+            if err is not None:
+                err.close()  # the child has its own
 
     def _copy_rest(self, proc: subprocess.Popen, name: str) -> None:
         """After the port line, a child's stdout is read on (a pipe nobody reads fills and
