@@ -199,6 +199,7 @@ class FlightCore:
             self.ctl.reset()
             self.alloc = None
         else:
+            self._hold_detection()
             self.alloc = self.ctl.update(x, sp)
             rotors = tuple(self.alloc.rotor_frac)
             self._rotor_loss(t_s)
@@ -212,6 +213,18 @@ class FlightCore:
         self._landed_disarm(t_s)
         self._preflight_disarm(t_s)
         return rotors
+
+    def _hold_detection(self) -> None:
+        """No rotor-loss decision while the link plays the commands out later (a real-time
+        link's playout, pred.ticks > 1): the residual sets the body's motion against the
+        commands of the same tick (rotor_loss.detect), which the simulator then applies
+        that many ticks on; in a turn the mismatch reads as a lost rotor (seen: 'Rotor 2
+        lost (<=7 %)' at 10 % loss and 20 ms of delay, then a crash). The residual's filters
+        run on; a rotor lost on such a link is not found (README, Known limits)."""
+        rl = self.ctl.rl
+        if rl[rotor_loss.L_MODE] == rotor_loss.NORMAL:
+            on = self.params.values["FTC_RL_EN"] >= 0.5 and self.pred.ticks <= 1
+            rl[rotor_loss.L_EN] = 1.0 if on else 0.0
 
     def _contact_rotors(self, t_s: float) -> tuple[float, ...]:
         """In ground contact: every rotor alike (the ground holds the attitude: torques

@@ -371,55 +371,69 @@ def _writer_main(conn, theirs, ring: np.ndarray, p: VehicleParams,  # noqa: ANN0
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     lifetime.die_with_parent(parent)
-    held = [0.0, 0.0]  # eph, epv between the estimator's rows, carried across blocks
-    f: BinaryIO | None = None
-    failed = False
-    path: Path | None = None
-    cpu_ns = 0  # this process's CPU for the log being written
+    w = _LogWriter(conn, ring, p)
     while True:
         try:
             job = conn.recv()
         except (EOFError, OSError):
             job = None
         if job is None:
-            if f is not None:
-                f.close()
+            w.close_file()
             return
         try:
-            if job[0] == "open":
-                _, path, t_us, infos, params = job
-                failed, cpu_ns = False, 0
-                path.parent.mkdir(parents=True, exist_ok=True)
-                f = open(path, "wb")  # noqa: SIM115
-                ulog.Writer(f).begin(t_us, TOPICS, infos, params)
-            elif job[0] == "data":
-                _, start, stop, gps, texts, changed, home, armed_t, (ticks, loop_ns, drop) = job
-                rows = ring[np.arange(start, stop) % len(ring)]
-                conn.send(("acked", stop))
-                if f is not None and not failed:
-                    c0 = time.process_time_ns()
-                    data = pack(rows, gps, texts, changed, p, home, armed_t, held)
-                    if len(rows):
-                        data += _cost(rows[-1, R_T], ticks, loop_ns, drop, cpu_ns, len(rows))
-                    f.write(data)
-                    cpu_ns += time.process_time_ns() - c0
-            elif job[0] == "close":
-                if f is not None:
-                    f.close()
-                conn.send(("closed", (job[1], f is not None and not failed)))
-                f = None
+            w.do(job)
         except Exception as exc:  # noqa: BLE001 (whatever it is, the log ends, the flight not)
-            failed = True
-            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
-            conn.send(("error", f"Logging stopped: {why}"))
-            if f is not None:
-                try:
-                    f.close()
-                except OSError:
-                    pass
-            f = None
-            if job[0] == "close":
-                conn.send(("closed", (job[1], False)))
+            w.failed(job, exc)
+
+
+class _LogWriter:
+    """The writer process's state: the file being written and what the next block needs."""
+
+    def __init__(self, conn, ring: np.ndarray, p: VehicleParams) -> None:  # noqa: ANN001
+        self.conn, self.ring, self.p = conn, ring, p
+        self.f: BinaryIO | None = None
+        self.ok = False
+        self.cpu_ns = 0  # this process's CPU for the log being written
+        self.held = [0.0, 0.0]  # eph, epv between the estimator's rows, across blocks
+
+    def do(self, job: tuple) -> None:
+        if job[0] == "open":
+            _, path, t_us, infos, params = job
+            self.ok, self.cpu_ns = True, 0
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self.f = open(path, "wb")  # noqa: SIM115
+            ulog.Writer(self.f).begin(t_us, TOPICS, infos, params)
+        elif job[0] == "data":
+            _, start, stop, gps, texts, changed, home, armed_t, (ticks, loop_ns, drop) = job
+            rows = self.ring[np.arange(start, stop) % len(self.ring)]
+            self.conn.send(("acked", stop))
+            if self.f is not None and self.ok:
+                c0 = time.process_time_ns()
+                data = pack(rows, gps, texts, changed, self.p, home, armed_t, self.held)
+                if len(rows):
+                    data += _cost(rows[-1, R_T], ticks, loop_ns, drop, self.cpu_ns, len(rows))
+                self.f.write(data)
+                self.cpu_ns += time.process_time_ns() - c0
+        elif job[0] == "close":
+            done = self.f is not None and self.ok
+            self.close_file()
+            self.conn.send(("closed", (job[1], done)))
+
+    def failed(self, job: tuple, exc: Exception) -> None:
+        self.ok = False
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        self.conn.send(("error", f"Logging stopped: {why}"))
+        self.close_file()
+        if job[0] == "close":
+            self.conn.send(("closed", (job[1], False)))
+
+    def close_file(self) -> None:
+        if self.f is not None:
+            try:
+                self.f.close()
+            except OSError:
+                pass
+        self.f = None
 
 
 def log_infos(p: VehicleParams) -> dict[str, str | int | float]:
