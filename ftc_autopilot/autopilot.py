@@ -142,6 +142,8 @@ class Autopilot:
     def _on_state(self, msg: mavlink.MAVLink_message) -> None:
         """The state message (a truth source) or HIL_SENSOR (the estimator's tick)."""
         imu = self.ekf is not None and msg.get_type() == "HIL_SENSOR"
+        if imu and msg.id:  # a further IMU instance of the tick id 0 opened
+            return self.ekf.on_instance(msg)  # type: ignore[union-attr, return-value]
         x, verdict = ((None, self.hil.accept_time(msg.time_usec)) if imu
                       else self.hil.accept_state(msg, self.state_type, self.o.home))
         if verdict == "resend":  # the simulator asks again: it is alive, same tick, same answer
@@ -218,12 +220,10 @@ class Autopilot:
                 back = self.failsafes.gcs_heartbeat(time.monotonic())
                 self.send(back + ([self.telemetry.heartbeat()] if back else []))
             return
-        if getattr(msg, "target_system", 0) not in (0, self.o.sysid):
-            self.counters.bump("other_system")
-            return
-        if getattr(msg, "target_component", 0) not in (0, self.o.compid):
-            self.counters.bump("other_component")
-            return
+        for key, own in (("target_system", self.o.sysid), ("target_component", self.o.compid)):
+            if getattr(msg, key, 0) not in (0, own):
+                self.counters.bump(f"other_{key[7:]}")  # other_system, other_component
+                return
         try:
             self.send(self._dispatch(t, msg, addr))
         except GCS_ERRORS as exc:
@@ -273,7 +273,7 @@ class Autopilot:
                 self.counters.bump(f"hil_error:{m.get_type()}")
         if self._tick_due is not None and self.ekf is not None:
             t, self._tick_due = self._tick_due, None
-            self.tick(t, self.ekf.est.state12())
+            self.tick(t, self.ekf.imu_tick())
         return True
 
     def run(self, max_wall_s: float | None = None) -> int:

@@ -20,8 +20,20 @@ class Failsafes:
         self.last_gcs_hb: float | None = None  # wall time of a ground station's heartbeat
         self.gcs_lost = False
         self.gcs_lost_t: float | None = None  # simulated time it was declared lost
-        self.estimator: HilEstimator | None = None  # flying on it: its failsafe too
+        self._estimator: HilEstimator | None = None  # flying on it: its failsafe too
         self.nav_lost = False
+
+    @property
+    def estimator(self) -> HilEstimator | None:
+        return self._estimator
+
+    @estimator.setter
+    def estimator(self, est: HilEstimator | None) -> None:
+        """Flying on it: its failsafe too, and the rotor-loss detector waits while its IMU
+        readings are in doubt (a garbage gyro reads as a lost rotor within a tick)."""
+        self._estimator = est
+        self.core.imu_suspect = est.imu_suspect if est is not None else (lambda: False)
+        self.core.imu_fresh = (lambda: est.fresh) if est is not None else (lambda: True)
 
     def gcs_heartbeat(self, now: float) -> list[Out]:
         self.last_gcs_hb = now
@@ -36,15 +48,20 @@ class Failsafes:
     def _estimate(self, t_s: float) -> list[Out]:
         """What the estimator noticed, said; no position aiding for FTC_EKF_NOAID s while
         flying (GPS and vision lost or rejected): land where dead-reckoning says it is."""
-        est = self.estimator
+        est = self._estimator
         if est is None:
             return []
         out: list[Out] = [Notice(text, CRIT if bad else M.MAV_SEVERITY_NOTICE)
-                          for bad, text in est.est.health_events(t_s)]
+                          for bad, text in est.sensor_events()
+                          + ([] if est.imu_lost else est.est.health_events(t_s))]
         core = self.core
+        if est.imu_lost and core.armed and core.blind is None:
+            core.start_blind(t_s, f"no healthy {est.imu_lost}",
+                             lambda: (est.rates_flu(), est.est.last_fix, est.est.last_baro),
+                             est.trusted())
         lost = est.est.no_position_s(t_s) > core.params.values["FTC_EKF_NOAID"]
         if lost and not self.nav_lost and core.armed and core.nav.flying \
-                and core.nav.mode != Mode.LAND:
+                and core.nav.mode != Mode.LAND and core.blind is None:
             core.nav.land(t_s, core.pos, core.yaw)
             out.append(Notice("Failsafe: no position aiding, landing", CRIT))
         self.nav_lost = lost

@@ -12,10 +12,12 @@ from __future__ import annotations
 import collections
 import math
 import statistics
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.allocation import Allocation
+from ftc_autopilot.control.descent import BlindAid, BlindDescent
 from ftc_autopilot.control import rotor_loss
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeConfig, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
@@ -25,6 +27,7 @@ from ftc_autopilot.params import ParamTable
 from ftc_autopilot.reference import Setpoint, Trajectory
 from ftc_autopilot.services.mission import MissionStore
 from ftc_autopilot.services.out import Notice, Out, Reply
+from ftc_core import frames as fr
 from ftc_core.defaults import CONTROL_HZ
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode
@@ -82,6 +85,10 @@ class FlightCore:
         self.land = LandDetector()
         self.landed_s: float | None = None  # when the land detector said landed, armed
         self.outbox: list[Out] = []
+        self.blind: BlindDescent | None = None  # no healthy IMU: the descent flying
+        self.imu_suspect: Callable[[], bool] = lambda: False  # the IMU readings in doubt
+        self.imu_fresh: Callable[[], bool] = lambda: True  # this tick's IMU reading was taken
+        self._blind_aid: Callable[[], BlindAid] = lambda: (None, None, None)
 
     # -- configuration ------------------------------------------------------------------------
     def _config(self) -> CascadeConfig:
@@ -180,6 +187,8 @@ class FlightCore:
         if 0.0 < t_s - self.t_s < 0.1:
             self._dts.append(t_s - self.t_s)
         self.t_s, self.x = t_s, x
+        if self.blind is not None or (self.armed and self.nav.flying and not self.imu_fresh()):
+            return self._fly_blind(t_s)
         t_c = t_s
         if predict and self.nav.flying and self.armed and self.pred.ticks:
             x, t_c = self.pred.predict(x, t_s), t_s + self.pred.ticks * self.pred.dt
@@ -214,6 +223,56 @@ class FlightCore:
         self._preflight_disarm(t_s)
         return rotors
 
+    def start_blind(self, t_s: float, why: str, aid: Callable[[], BlindAid],
+                    trusted: tuple[float, Vec] | None) -> None:
+        """No healthy IMU left (why): in the air, the blind descent (control.descent) from
+        the next tick, aid giving it what is left each tick (rates, GPS fix, baro); on the
+        ground, disarm. trusted: the last estimate made on believable readings (its time,
+        the 12-state; None: the latest): its rates and attitude are carried to now under
+        the commands sent since."""
+        if self.blind is not None or not self.armed:
+            return
+        if not self.nav.flying:
+            self.armed = False
+            self.text(f"{why}: disarmed", M.MAV_SEVERITY_CRITICAL)
+            return
+        since_s, x = trusted if trusted is not None else (t_s, self.x or [0.0] * 12)
+        self.blind = BlindDescent(self.p, self.params.values["FTC_IMU_LAND"], t_s, self.pos[2],
+                                  (x[6], x[8], x[10]),
+                                  fr.body_rates_flu(x[6], x[8], x[7], x[9], x[11]))
+        pr = self.pred
+        lead = since_s - 6 * max(self.p.tau_m, pr.dt)  # the motor lag's state settles
+        self.blind.carry([(t, c) for t, c in zip(pr.times, pr.cmds) if t >= lead], since_s,
+                         pr.dt)
+        self._blind_aid = aid
+        self.emergency = True
+        self.text(f"EMERGENCY: {why}: blind descent", M.MAV_SEVERITY_EMERGENCY)
+
+    def _fly_blind(self, t_s: float) -> tuple[float, ...]:
+        """The blind descent's tick; before it, a tick with no fresh IMU reading (the voter
+        held or had none: the estimate stands still) coasts: every rotor alike at the
+        collective last asked, no torque (the cascade would hold the torque it last asked
+        for against an estimate that does not move: seen spinning a hovering vehicle up to
+        3 rad/s in the 40 ms before a garbage IMU was rejected)."""
+        if self.blind is None:
+            p = self.p
+            u1 = min(max(self.ctl.wrench_cmd[0], 0.5 * p.mass_kg * p.g), 1.5 * p.mass_kg * p.g)
+            frac = min(1.0, math.sqrt(u1 / (4.0 * p.b)) / p.w_max)
+            self.rotor = (frac,) * 4
+            self.pred.record(t_s, self.rotor)
+            return self.rotor
+        rotors = self.blind.step(t_s, *self._blind_aid())
+        if self.blind.stopped:
+            self.text(self.blind.end_text(), M.MAV_SEVERITY_CRITICAL)
+            self.blind = None
+            self.armed = False
+            self.nav = Navigator(self.nav.home)
+            self.nav.cfg.update(self.nav_cfg())
+        self.alloc = None
+        self.rotor = rotors
+        self.pred.record(t_s, rotors)
+        return rotors
+
     def _hold_detection(self) -> None:
         """No rotor-loss decision while the link plays the commands out later (a real-time
         link's playout, pred.ticks > 1): the residual sets the body's motion against the
@@ -223,7 +282,8 @@ class FlightCore:
         run on; a rotor lost on such a link is not found (README, Known limits)."""
         rl = self.ctl.rl
         if rl[rotor_loss.L_MODE] == rotor_loss.NORMAL:
-            on = self.params.values["FTC_RL_EN"] >= 0.5 and self.pred.ticks <= 1
+            on = (self.params.values["FTC_RL_EN"] >= 0.5 and self.pred.ticks <= 1
+                  and not self.imu_suspect())
             rl[rotor_loss.L_EN] = 1.0 if on else 0.0
 
     def _contact_rotors(self, t_s: float) -> tuple[float, ...]:
@@ -332,6 +392,7 @@ class FlightCore:
         self.emergency = self.armed
         if self.armed:
             self.text(f"EMERGENCY: {why}: motors cut", M.MAV_SEVERITY_EMERGENCY)
+        self.blind = None
         self.armed = False
         self.nav = Navigator(self.nav.home)
         self.nav.cfg.update(self.nav_cfg())

@@ -91,6 +91,13 @@ def definitions(gains: dict[str, ChannelGains]) -> list[ParamDef]:
         ParamDef("FTC_EKF_NOAID", 1.0, 0.2, 30.0,
                  doc="no position fused (GPS and vision lost or rejected) this long while "
                      "flying: land on dead-reckoning, s (PX4's COM_POS_FS_DELAY)"),
+        ParamDef("FTC_IMU_VOTE", 1, 0, 1, True,
+                 doc="sensor voting: 1 the IMU instances (HIL_SENSOR id) and GPS receivers "
+                     "(HIL_GPS id) checked and voted, a failed one replaced; 0 IMU 0 and GPS 0 "
+                     "taken as they come"),
+        ParamDef("FTC_IMU_LAND", 1.0, 0.2, 3.0,
+                 doc="no healthy IMU left: the blind descent's speed, m/s (motors stopped at "
+                     "0.3 m above the take-off point)"),
         ParamDef("SDLOG_MODE", 0, -1, 0, True,
                  doc="flight logs (PX4's): 0 a ULog from arm to disarm, -1 none (from the next "
                      "arm)"),

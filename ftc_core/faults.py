@@ -101,7 +101,7 @@ class Event:
     """One scheduled change, as a mission's event list writes it (t_s in simulated seconds)."""
 
     t_s: float
-    kind: str  # motor | channel | mass | gust
+    kind: str  # motor | channel | mass | gust | sensor
     rotor: int = 0
     channel: int = 0
     state: str = "degraded"
@@ -109,6 +109,9 @@ class Event:
     bias: float | None = None
     bias_fraction: float | None = None
     enabled: bool = True
+    unit: str = ""  # sensor: gyro | accel | mag | baro | gps (state: ok, off, stuck, ...)
+    instance: int = 0  # sensor: 1-based, 0 all (INJECT_FAILURE's param3)
+    offset_m: float | None = None  # sensor gps wrong: how far east (SIM_GPS_OFS)
 
     def apply(self, fs: FaultState, p: VehicleParams) -> FaultState:
         if self.kind == "motor":
@@ -120,7 +123,25 @@ class Event:
             return set_mass(fs, self.value)
         if self.kind == "gust":
             return replace(fs, gust=self.enabled)
+        if self.kind == "sensor":  # the plant is untouched: what it is measured by fails
+            self._sensor()
+            return fs
         raise FaultError(f"unknown event kind {self.kind!r}")
+
+    def _sensor(self) -> tuple[int, int]:
+        """(FAILURE_UNIT, FAILURE_TYPE) of a sensor event, checked."""
+        unit = SENSOR_UNIT_BY_NAME.get(self.unit)
+        ftype = SENSOR_TYPE_BY_NAME.get(self.state)
+        if unit is None or ftype is None:
+            raise FaultError(f"sensor event: unit {self.unit!r} (one of "
+                             f"{', '.join(SENSOR_UNIT_BY_NAME)}), state {self.state!r} (one of "
+                             f"{', '.join(SENSOR_TYPE_BY_NAME)})")
+        refused = inject_refusal(unit, ftype, self.instance)
+        if refused is not None:
+            raise FaultError(f"sensor event: {refused[1]}")
+        if self.offset_m is not None and not (unit == 4 and 0.0 <= self.offset_m <= 1000.0):
+            raise FaultError("sensor event: offset_m is a GPS WRONG's, in [0, 1000] m")
+        return unit, ftype
 
     def channel_bias(self, p: VehicleParams | None) -> float | None:
         """The additive channel fault in N or N m (None: an effectiveness event)."""
@@ -151,6 +172,12 @@ class Event:
             return [ParamWrite("SIM_MASS_MUL", self.value)]
         if self.kind == "gust":
             return [ParamWrite("SIM_GUST_ENA", 1.0 if self.enabled else 0.0)]
+        if self.kind == "sensor":
+            unit, ftype = self._sensor()
+            out: list[FaultCommand] = []
+            if self.offset_m is not None:
+                out.append(ParamWrite("SIM_GPS_OFS", self.offset_m))
+            return out + [InjectFailure(self.instance, ftype, unit)]
         raise FaultError(f"unknown event kind {self.kind!r}")
 
 
@@ -160,28 +187,50 @@ MOTOR_FAILURE_NAME = {v: k for k, v in MOTOR_FAILURE.items()}
 MOTOR_UNIT = 101  # FAILURE_UNIT_SYSTEM_MOTOR
 
 
-# FAILURE_UNIT -> the SIM_* parameter holding that sensor's FAILURE_TYPE (0 OK)
+# FAILURE_UNIT -> the SIM_* parameter holding that sensor's FAILURE_TYPE (0 OK), instance 1's
 SENSOR_UNITS = {0: "SIM_GYRO_FAIL", 1: "SIM_ACC_FAIL", 2: "SIM_MAG_FAIL", 3: "SIM_BARO_FAIL",
                 4: "SIM_GPS_FAIL"}
 SENSOR_UNIT_NAME = {0: "gyro", 1: "accel", 2: "mag", 3: "baro", 4: "GPS"}
+# the most instances the simulator can fly of each unit (IMUs: gyro and accel together)
+SENSOR_INSTANCES = {0: 3, 1: 3, 2: 1, 3: 1, 4: 2}
 # FAILURE_TYPE: OK, OFF, STUCK, GARBAGE, WRONG, (SLOW), DELAYED
 FAILURE_TYPE_NAME = {0: "OK", 1: "OFF", 2: "STUCK", 3: "GARBAGE", 4: "WRONG", 6: "DELAYED"}
-# what each sensor can be made to do (an IMU that is OFF or DELAYED is no flight to simulate:
-# the lockstep tick is the IMU sample)
-SENSOR_TYPES = {0: (0, 2, 3, 4), 1: (0, 2, 3, 4), 2: (0, 1, 2, 3, 4), 3: (0, 1, 2, 3, 4),
+# by PX4's `failure` command's names (a mission's sensor events, ftc-gcs sensor)
+SENSOR_UNIT_BY_NAME = {"gyro": 0, "accel": 1, "mag": 2, "baro": 3, "gps": 4}
+SENSOR_TYPE_BY_NAME = {n.lower(): t for t, n in FAILURE_TYPE_NAME.items()}
+# what each sensor can be made to do (an IMU is not DELAYED: the lockstep tick is its sample)
+SENSOR_TYPES = {0: (0, 1, 2, 3, 4), 1: (0, 1, 2, 3, 4), 2: (0, 1, 2, 3, 4), 3: (0, 1, 2, 3, 4),
                 4: (0, 1, 2, 3, 4, 6)}
 
 
-def inject_refusal(unit: float, ftype: float, instance: float) -> tuple[bool, str] | None:
+def sensor_param(unit: int, index: int) -> str:
+    """The SIM_* parameter of a sensor instance (0-based index): SIM_GYRO_FAIL for the
+    first, SIM_GYRO2_FAIL for the second, as ArduPilot numbers its second sensors."""
+    base = SENSOR_UNITS[unit]
+    return base if index == 0 else base.replace("_FAIL", f"{index + 1}_FAIL")
+
+
+def sensor_indices(unit: int, instance: int) -> range:
+    """INJECT_FAILURE's instance (1-based, 0 all, as PX4's) as 0-based indices."""
+    return range(SENSOR_INSTANCES[unit]) if instance == 0 else range(instance - 1, instance)
+
+
+def inject_refusal(unit: float, ftype: float, instance: float,
+                   counts: dict[int, int] | None = None) -> tuple[bool, str] | None:
     """Why an INJECT_FAILURE cannot be simulated, or None: (unsupported, reason), where
     unsupported is MAV_RESULT_UNSUPPORTED (a unit or type not simulated) and otherwise
-    MAV_RESULT_DENIED (a rotor that does not exist). Both processes check with this."""
+    MAV_RESULT_DENIED (a rotor or sensor instance that does not exist). Both processes
+    check with this; counts (unit -> instances flown) is the simulator's, which alone knows
+    how many sensors it flies (the autopilot checks against the most it can)."""
     if unit in SENSOR_UNITS:
-        if ftype not in SENSOR_TYPES[int(unit)]:
-            kinds = ", ".join(f"{t} {FAILURE_TYPE_NAME[t]}" for t in SENSOR_TYPES[int(unit)])
-            return True, f"{SENSOR_UNIT_NAME[int(unit)]} failure {ftype:g} not simulated ({kinds})"
-        if instance not in (0, 1):
-            return False, f"{SENSOR_UNIT_NAME[int(unit)]} instance {instance:g}: one sensor (0/1)"
+        u = int(unit)
+        if ftype not in SENSOR_TYPES[u]:
+            kinds = ", ".join(f"{t} {FAILURE_TYPE_NAME[t]}" for t in SENSOR_TYPES[u])
+            return True, f"{SENSOR_UNIT_NAME[u]} failure {ftype:g} not simulated ({kinds})"
+        n = SENSOR_INSTANCES[u] if counts is None else counts.get(u, 1)
+        if instance != int(instance) or not 0 <= instance <= n:
+            return False, (f"{SENSOR_UNIT_NAME[u]} instance {instance:g} does not exist "
+                           f"(1..{n}, 0 all)")
         return None
     if unit != MOTOR_UNIT:
         return True, (f"failure unit {unit:g} not simulated (motors {MOTOR_UNIT}, sensors "
@@ -201,10 +250,12 @@ class ParamWrite:
 
 @dataclass(frozen=True, slots=True)
 class InjectFailure:
-    """MAV_CMD_INJECT_FAILURE for motors: instance 1..4 (0 all), ftype a MOTOR_FAILURE value."""
+    """MAV_CMD_INJECT_FAILURE: instance (1-based, 0 all), ftype a FAILURE_TYPE, on the motors
+    or a sensor unit."""
 
     instance: int
     ftype: int
+    unit: int = MOTOR_UNIT
 
 
 FaultCommand = ParamWrite | InjectFailure
@@ -223,7 +274,7 @@ def parse_event(raw: dict[str, Any]) -> Event:
     except (KeyError, TypeError, ValueError) as exc:
         raise FaultError(f"event {raw!r}: needs 'kind' and numeric 't_s'") from exc
     known = {"t_s", "kind", "rotor", "channel", "state", "effectiveness", "scale", "bias",
-             "bias_fraction", "enabled"}
+             "bias_fraction", "enabled", "unit", "instance", "offset_m"}
     extra = set(raw) - known
     if extra:
         raise FaultError(f"event {raw!r}: unknown keys {sorted(extra)}")
@@ -233,7 +284,9 @@ def parse_event(raw: dict[str, Any]) -> Event:
         state=_state(raw.get("state", "degraded")), value=value,
         bias=None if raw.get("bias") is None else float(raw["bias"]),
         bias_fraction=None if raw.get("bias_fraction") is None else float(raw["bias_fraction"]),
-        enabled=bool(raw.get("enabled", True)),
+        enabled=bool(raw.get("enabled", True)), unit=str(raw.get("unit", "")),
+        instance=int(raw.get("instance", 0)),
+        offset_m=None if raw.get("offset_m") is None else float(raw["offset_m"]),
     )
     ev.apply(FaultState(), _PROBE)  # validate now, not at onset
     return ev

@@ -19,8 +19,12 @@ SIM_LOCKSTEP     read-only: 1 lockstep, 0 real time (the autopilot compensates l
 SIM_GPS_FAIL, SIM_MAG_FAIL, SIM_BARO_FAIL, SIM_GYRO_FAIL, SIM_ACC_FAIL
                  the sensor's MAVLink FAILURE_TYPE in force: 0 OK, 1 OFF, 2 STUCK (the last
                  reading repeated), 3 GARBAGE (random), 4 WRONG (plausible but wrong: GPS
-                 20 m east, mag turned 90 deg, baro 10 m high, gyro and accel biased), 6
-                 DELAYED (GPS 0.5 s later); INJECT_FAILURE on a sensor unit sets it
+                 SIM_GPS_OFS m east, mag turned 90 deg, baro 10 m high, gyro and accel
+                 biased), 6 DELAYED (GPS 0.5 s later); INJECT_FAILURE on a sensor unit sets
+                 it. These are the first instance's; SIM_GYRO2_FAIL, SIM_GYRO3_FAIL,
+                 SIM_ACC2_FAIL, SIM_ACC3_FAIL and SIM_GPS2_FAIL the other instances'
+                 (`sim-vehicle --imus 3 --gpss 2`; no effect on an instance not flown)
+SIM_GPS_OFS      m: how far east a WRONG GPS puts the vehicle (default 20)
 SIM_EV_DLY       the mocap preset's ODOMETRY latency, ms (its default: 10)
 """
 
@@ -29,8 +33,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ftc_core.faults import (MOTOR_FAILURE, SENSOR_UNITS, FaultError, FaultState,
-                             motor_indices)
+from ftc_core.faults import (MOTOR_FAILURE, SENSOR_INSTANCES, SENSOR_UNITS, FaultError,
+                             FaultState, motor_indices, sensor_indices, sensor_param)
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,7 +59,9 @@ SIM_PARAMS: tuple[SimParam, ...] = (
     SimParam("SIM_GUST_ENA", 0, 1, True, 0),
     SimParam("SIM_ACT_DLY", 0, 50, True, 0),
     SimParam("SIM_LOCKSTEP", 0, 1, True, 1, readonly=True),
-    *(SimParam(name, 0, 6, True, 0) for name in SENSOR_UNITS.values()),
+    *(SimParam(sensor_param(u, i), 0, 6, True, 0) for u in SENSOR_UNITS
+      for i in range(SENSOR_INSTANCES[u])),
+    SimParam("SIM_GPS_OFS", 0.0, 1000.0, False, 20.0),
     SimParam("SIM_EV_DLY", 0.0, 200.0, False, 10.0),
 )
 BY_NAME = {p.name: p for p in SIM_PARAMS}
@@ -101,15 +107,22 @@ def fault_state(values: dict[str, float]) -> FaultState:
         mass_scale=values["SIM_MASS_MUL"], gust=values["SIM_GUST_ENA"] >= 0.5)
 
 
-def sensor_failures(values: dict[str, float]) -> dict[int, int]:
-    """FAILURE_UNIT -> FAILURE_TYPE of every sensor not OK."""
-    return {u: int(values[n]) for u, n in SENSOR_UNITS.items() if int(values[n])}
+def sensor_failures(values: dict[str, float]) -> dict[tuple[int, int], int]:
+    """(FAILURE_UNIT, 0-based instance) -> FAILURE_TYPE of every sensor instance not OK."""
+    out = {}
+    for u in SENSOR_UNITS:
+        for i in range(SENSOR_INSTANCES[u]):
+            if ft := int(values[sensor_param(u, i)]):
+                out[(u, i)] = ft
+    return out
 
 
-def inject_sensor(values: dict[str, float], unit: int, ftype: int) -> dict[str, float]:
-    """INJECT_FAILURE on a sensor unit as its SIM_*_FAIL value."""
+def inject_sensor(values: dict[str, float], unit: int, instance: int, ftype: int
+                  ) -> dict[str, float]:
+    """INJECT_FAILURE on a sensor unit's instance (1-based, 0 all) as SIM_*_FAIL values."""
     out = dict(values)
-    out[SENSOR_UNITS[unit]] = float(ftype)
+    for i in sensor_indices(unit, instance):
+        out[sensor_param(unit, i)] = float(ftype)
     return out
 
 

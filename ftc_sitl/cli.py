@@ -29,6 +29,7 @@ from ftc_sitl.metrics import Metrics, format_table, score
 from ftc_sitl.scenario import (SENSOR_PRESETS, Scenario, ScenarioError, check_criteria,
                                load_scenario)
 from ftc_sitl.sitl import SitlError
+from sim_vehicle.sensors import check_instances
 from sim_vehicle.simulator import InitialState
 
 
@@ -65,6 +66,18 @@ def _report(rows: list[Metrics], scs: list[Scenario], json_path: Path) -> int:
     return status
 
 
+def _sensor_overrides(args: argparse.Namespace, sc: Scenario) -> Scenario:
+    """--sensors, --imus, --gpss over the mission's, checked together."""
+    sc = replace(sc, sensors=args.sensors or sc.sensors,
+                 imus=getattr(args, "imus", None) or sc.imus,
+                 gpss=getattr(args, "gpss", None) or sc.gpss)
+    try:
+        check_instances(sc.sensors, sc.imus, sc.gpss)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    return sc
+
+
 def _run(args: argparse.Namespace, controllers: list[str]) -> int:
     sc = load_scenario(args.mission)
     if args.duration is not None:
@@ -73,8 +86,7 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
         # the flight and its scoring both: SITL flies the helix the mission items describe
         sc = replace(sc, duration_s=args.duration,
                      helix=replace(sc.helix, duration_s=args.duration))
-    if args.sensors is not None:
-        sc = replace(sc, sensors=args.sensors)
+    sc = _sensor_overrides(args, sc)
     if args.plant is not None:
         sc = replace(sc, plant=args.plant)
     if sc.sensors != "ideal" and args.offline:
@@ -201,6 +213,11 @@ def main(argv: list[str] | None = None) -> int:
                             "(unset: as fast as it goes)")
         p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
                        help="SITL: what the simulator sends (default: the mission's, ideal)")
+        p.add_argument("--imus", type=int, choices=(1, 2, 3), default=None,
+                       help="SITL: redundant IMUs, voted by the autopilot (default: the "
+                            "mission's, 1)")
+        p.add_argument("--gpss", type=int, choices=(1, 2), default=None,
+                       help="SITL: GPS receivers, px4_gazebo (default: the mission's, 1)")
         p.add_argument("--plant", choices=tuple(PLANTS), default=None,
                        help="the simulator's plant: rigid (the full rigid body) or paper (the "
                             "paper's Eq. 29); default: the mission's, rigid")

@@ -21,7 +21,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from ftc_autopilot.services.log_files import CHUNK  # noqa: E402 (LOG_DATA's payload)
 from ftc_core.defaults import HOME_GEO  # noqa: E402
-from ftc_core.faults import MOTOR_FAILURE, MOTOR_UNIT, FaultCommand, InjectFailure  # noqa: E402
+from ftc_core.faults import MOTOR_FAILURE, FaultCommand, InjectFailure  # noqa: E402
 from ftc_core.mavlink.mission_items import GLOBAL_FRAMES, MissionItem, read_wpl, write_wpl  # noqa: E402,F401
 from ftc_core.mavlink.modes import PX4_MAIN_AUTO, Mode  # noqa: E402
 from ftc_autopilot.reference import helix_waypoints  # noqa: E402
@@ -218,7 +218,7 @@ class Gcs:
         for c in commands:
             mark = len(self.texts)
             if isinstance(c, InjectFailure):
-                res = self.command(M.MAV_CMD_INJECT_FAILURE, float(MOTOR_UNIT), float(c.ftype),
+                res = self.command(M.MAV_CMD_INJECT_FAILURE, float(c.unit), float(c.ftype),
                                    float(c.instance))
                 if res == M.MAV_RESULT_ACCEPTED:
                     continue

@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from ftc_core.faults import Event, ParamWrite
+from ftc_core.faults import SENSOR_TYPE_BY_NAME, SENSOR_UNIT_BY_NAME, Event, ParamWrite
 from ftc_core.mavlink.signing import read_key
 from ftc_core.mavlink.mission_items import MissionItem
 from ftc_core.mavlink.modes import Mode
@@ -121,6 +121,8 @@ def _parser() -> tuple[argparse.ArgumentParser, argparse.ArgumentParser]:
                         "(MAV_CMD_INJECT_FAILURE): e.g. `sensor gps off`, `sensor mag ok`")
     se.add_argument("unit", choices=tuple(SENSOR_UNIT))
     se.add_argument("type", choices=tuple(SENSOR_TYPE))
+    se.add_argument("-i", "--instance", type=int, default=0,
+                    help="the sensor instance, 1-based, 0 all (PX4's `failure -i`; default 0)")
     mo = sub.add_parser("monitor", help="one status line (5 Hz on a terminal, 1 Hz into a pipe)")
     mo.add_argument("--seconds", type=float, default=30.0)
     lg = sub.add_parser("logs", help="the vehicle's flight logs (ULog) over MAVLink's log "
@@ -311,7 +313,7 @@ def _run(gcs: Gcs, args: argparse.Namespace, prep: dict) -> int:  # noqa: C901
         return _fault(gcs, args)
     if c == "sensor":
         return _command(gcs, M.MAV_CMD_INJECT_FAILURE, SENSOR_UNIT[args.unit],
-                        SENSOR_TYPE[args.type], 0.0)
+                        SENSOR_TYPE[args.type], float(args.instance))
     return _watch(gcs, args)
 
 
@@ -365,8 +367,7 @@ def _param(gcs: Gcs, args: argparse.Namespace) -> int:
 
 
 # MAVLink FAILURE_UNIT / FAILURE_TYPE, by PX4's `failure` command's names
-SENSOR_UNIT = {"gyro": 0, "accel": 1, "mag": 2, "baro": 3, "gps": 4}
-SENSOR_TYPE = {"ok": 0, "off": 1, "stuck": 2, "garbage": 3, "wrong": 4, "delayed": 6}
+SENSOR_UNIT, SENSOR_TYPE = SENSOR_UNIT_BY_NAME, SENSOR_TYPE_BY_NAME
 
 
 def fault_event(f: argparse.Namespace) -> Event:

@@ -7,7 +7,8 @@ Fixtures:
   after the test.
 
 Markers set a test's vehicle:
-- `@pytest.mark.ftc_sensors("px4_gazebo")`;
+- `@pytest.mark.ftc_sensors("px4_gazebo")`, or `("px4_gazebo", imus=3, gpss=2)` for
+  redundant IMUs and GPS receivers;
 - `@pytest.mark.ftc_profile("quad_tw2")`;
 - `@pytest.mark.ftc_vehicle(seed=3, controller="asmc", speed=1.0, params={...})`: any
   `Vehicle` option.
@@ -44,7 +45,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    for line in ("ftc_sensors(preset): the sensor preset of the test's vehicles",
+    for line in ("ftc_sensors(preset, imus=1, gpss=1): the sensor preset of the test's "
+                 "vehicles, and its redundant IMUs and GPS receivers",
                  "ftc_profile(name): the vehicle profile of the test's vehicles",
                  "ftc_vehicle(**options): any ftc_sitl.Vehicle option for the test's vehicles"):
         config.addinivalue_line("markers", line)
@@ -56,6 +58,7 @@ def _options(node: pytest.Item) -> dict[str, Any]:
         opts.update(mark.kwargs)
     if (m := node.get_closest_marker("ftc_sensors")) is not None:
         opts["sensors"] = m.args[0]
+        opts.update(m.kwargs)  # imus=, gpss=
     if (m := node.get_closest_marker("ftc_profile")) is not None:
         opts["profile"] = m.args[0]
     return opts

@@ -16,6 +16,7 @@ from ftc_core.faults import Event, FaultError, parse_event
 from ftc_core.rigid import PLANTS
 from ftc_core.vehicle import ProfileError, load_profile
 from sim_vehicle.sensors import PRESETS as SENSOR_PRESETS
+from sim_vehicle.sensors import check_instances
 from sim_vehicle.simulator import InitialState
 
 if TYPE_CHECKING:
@@ -54,6 +55,8 @@ class Scenario:
     description: str = ""
     source: str = ""
     sensors: str = "ideal"  # what the simulator sends (sim_vehicle.sensors.PRESETS, SITL only)
+    imus: int = 1  # redundant IMUs and GPS receivers (sim-vehicle --imus, --gpss)
+    gpss: int = 1
     plant: str = "rigid"  # the simulator's plant (SPEC 2b): rigid, or paper (Eq. 29)
     rotor_loss: RotorLoss = RotorLoss()
 
@@ -95,7 +98,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 TOP_KEYS = ("name", "description", "vehicle", "controller", "trajectory", "duration_s",
             "initial", "events", "seed", "onset_s", "pass", "expect_crash", "sensors", "plant",
-            "rotor_loss")
+            "rotor_loss", "imus", "gpss")
 
 REQUIRED_KEYS = ("trajectory", "duration_s")
 ROTOR_LOSS_KEYS = ("law", "action", "hold_s", "switch_eff", "enabled")
@@ -173,7 +176,7 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
     except ProfileError as exc:
         raise ScenarioError(f"{path}: vehicle: {exc}") from None
     onset = raw.get("onset_s", events[0].t_s if events else None)
-    sensors = _choice(raw, "sensors", SENSOR_PRESETS, path)
+    sensors, imus, gpss = _sensors(raw, events, path)
     plant = _choice(raw, "plant", tuple(PLANTS), path)
     rl = _rotor_loss(raw.get("rotor_loss", {}), path)
     return Scenario(
@@ -183,8 +186,22 @@ def scenario_from_dict(raw: Any, path: str | Path = "<mission>") -> Scenario:
         onset_s=None if onset is None else float(onset), criteria=dict(raw.get("pass", {})),
         expect_crash=bool(raw.get("expect_crash", False)),
         description=str(raw.get("description", "")), source=str(path), sensors=sensors,
-        plant=plant, rotor_loss=rl,
+        imus=imus, gpss=gpss, plant=plant, rotor_loss=rl,
     )
+
+
+def _sensors(raw: dict, events: tuple[Event, ...], path: Path) -> tuple[str, int, int]:
+    """A mission's sensors: preset, IMU instances, GPS receivers, checked with its events."""
+    sensors = _choice(raw, "sensors", SENSOR_PRESETS, path)
+    try:
+        imus, gpss = int(raw.get("imus", 1)), int(raw.get("gpss", 1))
+        check_instances(sensors, imus, gpss)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+    if sensors == "ideal" and any(e.kind == "sensor" for e in events):
+        raise ScenarioError(f"{path}: sensor events need sensors (px4_gazebo or mocap): on "
+                            "ideal the autopilot flies on the truth")
+    return sensors, imus, gpss
 
 
 def _rotor_loss(rl_raw: dict, path: Path) -> RotorLoss:

@@ -290,7 +290,7 @@ class FlightRecord:
             self.texts.append((gcs.t_sim, m.text))
             if "CRASH" in m.text:
                 self.crash = m.text
-            if m.text.startswith("Landed"):
+            if m.text.startswith(("Landed", "IMU lost: motors stopped")):  # (a blind descent's)
                 self.landed = True
         elif t == "MISSION_ITEM_REACHED" and m.seq == HELIX_FIRST_SEQ and self.t0 is None:
             self.t0 = gcs.t_sim
@@ -404,7 +404,8 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
                       verbose=verbose, hil_via=hil_via, speed=speed,
                       extra_ap_args=["--state-source", source]
                       + ([] if shapes == "tuned" else ["--shapes", shapes]),
-                      extra_sim_args=["--sensors", sc.sensors, "--plant", sc.plant])
+                      extra_sim_args=["--sensors", sc.sensors, "--imus", str(sc.imus), "--gpss",
+                                      str(sc.gpss), "--plant", sc.plant])
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()

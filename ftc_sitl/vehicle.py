@@ -120,13 +120,15 @@ class Vehicle:
     """One simulated vehicle (see the module's docstring). Start with `start()` or `with`.
 
     profile, sensors (sim-vehicle's preset), controller, seed, plant as `ftc-sitl run` takes
-    them; speed None: lockstep as fast as it goes, else paced at that factor; workdir: where
+    them; imus, gpss: the redundant sensors (sim-vehicle --imus, --gpss); speed None: lockstep as fast as it goes, else paced at that factor; workdir: where
     its files go (a new temporary folder if None; removed at `stop` unless `keep` or the
     `with` block raised); params: FTC_*/SIM_*/EKF2_* set before the test gets the vehicle;
     tell_sensors: set the estimator's EKF2_* for the preset, as a lab does."""
 
     profile: str = "quad_tw5"
     sensors: str = "ideal"
+    imus: int = 1  # IMU instances (sim-vehicle --imus)
+    gpss: int = 1  # GPS receivers (sim-vehicle --gpss)
     controller: str = "mpso_rbf"
     seed: int = 0
     speed: float | None = None
@@ -167,7 +169,8 @@ class Vehicle:
             self.workdir, self.profile, self.controller, seed=self.seed, speed=self.speed,
             pin=False, log_files=True,
             extra_ap_args=["--state-source", source, *self.extra_ap_args],
-            extra_sim_args=["--sensors", self.sensors, "--plant", self.plant, "--truth-udp",
+            extra_sim_args=["--sensors", self.sensors, "--imus", str(self.imus), "--gpss",
+                            str(self.gpss), "--plant", self.plant, "--truth-udp",
                             f"127.0.0.1:{self._tsock.getsockname()[1]}", *self.extra_sim_args])
         _LIVE.add(self)
         try:

@@ -11,7 +11,7 @@ from ftc_core import lifetime
 from ftc_core.defaults import HOME_ARG
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
-from sim_vehicle.sensors import PRESETS
+from sim_vehicle.sensors import PRESETS, check_instances
 from sim_vehicle.server import ServerOptions, SimServer
 from sim_vehicle.simulator import InitialState
 
@@ -41,6 +41,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="what the autopilot receives (SPEC 8): ideal truth, mocap (noisy "
                          "IMU + motion-capture ODOMETRY, 10 ms old), px4_gazebo (noisy "
                          "HIL_SENSOR + HIL_GPS only)")
+    ap.add_argument("--imus", type=int, default=1, choices=(1, 2, 3),
+                    help="IMU instances (HIL_SENSOR id 0..N-1), each with its own noise and "
+                         "biases; a noisy preset only")
+    ap.add_argument("--gpss", type=int, default=1, choices=(1, 2),
+                    help="GPS receivers (HIL_GPS id 0..M-1); px4_gazebo only")
     ap.add_argument("--home", default=HOME_ARG, help="lat,lon,alt_amsl")
     ap.add_argument("--start", default="0,0,0,0", help="start x,y,z (ENU m), yaw (rad)")
     ap.add_argument("--truth-log", default=None, help="write every tick's truth here (npz)")
@@ -64,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.truth_udp:
             thost, _, tport = args.truth_udp.rpartition(":")
             truth_udp = (thost or "127.0.0.1", int(tport))
+        check_instances(args.sensors, args.imus, args.gpss)
         if args.fast and args.realtime:
             raise ValueError("--fast is lockstep, --realtime is not: choose one")
     except (ProfileError, ValueError) as exc:
@@ -78,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         truth_log=Path(args.truth_log) if args.truth_log else None,
         init=InitialState((sx, sy, sz), syaw, airborne=sz > 0.0), max_sim_s=args.max_sim_s,
         exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose,
-        sensors=args.sensors, truth_udp=truth_udp)
+        sensors=args.sensors, imus=args.imus, gpss=args.gpss, truth_udp=truth_udp)
     server = SimServer(params, opts)
 
     prepare_process(server)

@@ -3,9 +3,13 @@ simulator sends (SIM_GPS_FAIL, SIM_MAG_FAIL, SIM_BARO_FAIL, SIM_GYRO_FAIL, SIM_A
 
 OFF: the sensor's fields are not updated (HIL_SENSOR's `fields_updated` bits cleared; no
 HIL_GPS); STUCK: the last good reading again; GARBAGE: random values in the sensor's range;
-WRONG: plausible but wrong (GPS 20 m east, the mag's field turned 90 deg about the body z,
-the baro 10 m high, the gyro 0.05 rad/s and the accelerometer 0.5 m/s^2 biased on x);
+WRONG: plausible but wrong (GPS SIM_GPS_OFS m east, the mag's field turned 90 deg about the
+body z, the baro 10 m high, the gyro 0.05 rad/s and the accelerometer 0.5 m/s^2 biased on x);
 DELAYED (GPS): 0.5 s later than it is. Garbage draws come from the simulator's generator.
+
+Each instance has its own failure: (unit, 0-based instance) keys, the instance being the
+message's `id` (HIL_SENSOR for the IMU, HIL_GPS for the GPS; mag and baro ride on HIL_SENSOR
+id 0 only).
 """
 
 from __future__ import annotations
@@ -31,31 +35,35 @@ GPS_FIELDS = ("lat", "lon", "alt", "vel", "vn", "ve", "vd", "cog")
 class SensorFaults:
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
-        self.active: dict[int, int] = {}  # FAILURE_UNIT -> FAILURE_TYPE
-        self._last: dict[int, tuple] = {}  # the last good reading per unit, for STUCK
+        self.active: dict[tuple[int, int], int] = {}  # (FAILURE_UNIT, instance) -> FAILURE_TYPE
+        self._last: dict[tuple[int, int], tuple] = {}  # the last good reading, for STUCK
+        self.gps_offset_m = 20.0  # SIM_GPS_OFS: how far east a WRONG GPS is
 
     def apply(self, msgs: list[mavlink.MAVLink_message]) -> list[mavlink.MAVLink_message]:
-        sensor = msgs[0]
-        for unit, (names, bits, span, wrong) in SENSOR_FIELDS.items():
-            self._field_fault(sensor, unit, names, bits, span, wrong)
-        self._mag(sensor)
-        out = [msgs[0]]
-        for m in msgs[1:]:
-            if m.get_type() != "HIL_GPS" or self._gps(m):
+        out = []
+        for m in msgs:
+            kind = m.get_type()
+            if kind == "HIL_SENSOR":
+                for unit, (names, bits, span, wrong) in SENSOR_FIELDS.items():
+                    self._field_fault(m, (unit, m.id), names, bits, span, wrong)
+                self._mag(m)
+            if kind != "HIL_GPS" or self._gps(m):
                 out.append(m)
         return out
 
-    def _field_fault(self, sensor: mavlink.MAVLink_message, unit: int, names: tuple[str, ...],
-                     bits: int, span: float, wrong: tuple[float, ...]) -> None:
+    def _field_fault(self, sensor: mavlink.MAVLink_message, key: tuple[int, int],
+                     names: tuple[str, ...], bits: int, span: float,
+                     wrong: tuple[float, ...]) -> None:
         if sensor.fields_updated & bits != bits:
             return
-        ft = self.active.get(unit, 0)
+        ft = self.active.get(key, 0)
         if ft == 0:
-            self._last[unit] = tuple(getattr(sensor, n) for n in names)
+            self._last[key] = tuple(getattr(sensor, n) for n in names)
         elif ft == OFF:
             sensor.fields_updated &= ~bits
-        elif ft == STUCK and unit in self._last:
-            for n, v in zip(names, self._last[unit]):
+        elif ft == STUCK:  # (the reading of the moment it stuck, if none was kept before)
+            for n, v in zip(names, self._last.setdefault(key, tuple(getattr(sensor, n)
+                                                                  for n in names))):
                 setattr(sensor, n, v)
         elif ft == GARBAGE:
             for n in names:
@@ -67,14 +75,14 @@ class SensorFaults:
     def _mag(self, sensor: mavlink.MAVLink_message) -> None:
         if sensor.fields_updated & MAG_BITS != MAG_BITS:
             return
-        ft = self.active.get(2, 0)
+        ft = self.active.get((2, 0), 0)
         m = (sensor.xmag, sensor.ymag, sensor.zmag)
         if ft == 0:
-            self._last[2] = m
+            self._last[(2, 0)] = m
         elif ft == OFF:
             sensor.fields_updated &= ~MAG_BITS
-        elif ft == STUCK and 2 in self._last:
-            sensor.xmag, sensor.ymag, sensor.zmag = self._last[2]
+        elif ft == STUCK:
+            sensor.xmag, sensor.ymag, sensor.zmag = self._last.setdefault((2, 0), m)
         elif ft == GARBAGE:
             sensor.xmag, sensor.ymag, sensor.zmag = (float(v) for v in self.rng.uniform(-1, 1, 3))
         elif ft == WRONG:  # turned 90 deg about the body z
@@ -82,20 +90,22 @@ class SensorFaults:
 
     def _gps(self, m: mavlink.MAVLink_message) -> bool:
         """Apply the GPS's failure to its message; False: not sent (OFF)."""
-        ft = self.active.get(4, 0)
+        key = (4, m.id)
+        ft = self.active.get(key, 0)
         if ft == 0 or ft == DELAYED:  # (DELAYED is built late by the caller)
-            self._last[4] = tuple(getattr(m, n) for n in GPS_FIELDS)
+            self._last[key] = tuple(getattr(m, n) for n in GPS_FIELDS)
             return True
         if ft == OFF:
             return False
-        if ft == STUCK and 4 in self._last:
-            for n, v in zip(GPS_FIELDS, self._last[4]):
+        if ft == STUCK:
+            for n, v in zip(GPS_FIELDS, self._last.setdefault(key, tuple(getattr(m, n)
+                                                                     for n in GPS_FIELDS))):
                 setattr(m, n, v)
         elif ft == GARBAGE:
             m.lat += int(self.rng.integers(-100_000, 100_000))
             m.lon += int(self.rng.integers(-100_000, 100_000))
             m.alt += int(self.rng.integers(-100_000, 100_000))
-        elif ft == WRONG:  # 20 m east
-            m.lon += int(round(20.0 / (6378137.0 * math.cos(math.radians(m.lat * 1e-7)))
+        elif ft == WRONG:  # SIM_GPS_OFS m east
+            m.lon += int(round(self.gps_offset_m / (6378137.0 * math.cos(math.radians(m.lat * 1e-7)))
                                * 180.0 / math.pi * 1e7))
         return True

@@ -10,6 +10,14 @@
 
 Every draw comes from one `numpy.random.Generator` seeded per run; with `ideal` none is made,
 so ideal flights stay bit-identical to the sensorless simulator's.
+
+Redundant sensors (`imus`, `gpss`, the noisy presets): IMU k (HIL_SENSOR id k, accelerometer
+and gyro only: the mag and baro ride on id 0) and GPS receiver k (HIL_GPS id k) have their
+own noise, turn-on and drifting biases from their own generator, seeded (seed, 8, k) and
+(seed, 9, k); instance 0 draws from the run's generator exactly as a single sensor does, so
+a flight with one instance is the flight it always was. An instance's messages follow id
+0's in the bundle (HIL_SENSOR 0, 1, 2, then HIL_GPS 0, 1), as the autopilot ticks once the
+bundle is read.
 """
 
 from __future__ import annotations
@@ -23,7 +31,8 @@ import numpy as np
 
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
-from ftc_core.mavlink.hil import BARO_BITS, MAG_BITS, STATE_STREAMS, due, state_messages
+from ftc_core.mavlink.hil import (ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, STATE_STREAMS, due,
+                                  state_messages)
 from sim_vehicle.sensor_faults import DELAYED, GPS_EXTRA_DELAY_S, SensorFaults
 
 GPS_ID, SENSOR_ID = mavlink.MAVLINK_MSG_ID_HIL_GPS, mavlink.MAVLINK_MSG_ID_HIL_SENSOR
@@ -101,18 +110,45 @@ class GaussMarkov:
         return self.bias
 
 
+def check_instances(preset: str, imus: int, gpss: int) -> None:
+    """Raise ValueError (one line a person can act on) for instances a preset cannot fly."""
+    if not 1 <= imus <= 3 or not 1 <= gpss <= 2:
+        raise ValueError(f"--imus {imus} --gpss {gpss}: 1 to 3 IMUs, 1 or 2 GPS receivers")
+    if imus > 1 and preset == "ideal":
+        raise ValueError("--imus > 1 needs a noisy preset (mocap, px4_gazebo): ideal's "
+                         "instances would be one truth sent twice")
+    if gpss > 1 and preset != "px4_gazebo":
+        raise ValueError(f"--gpss {gpss}: only px4_gazebo flies a GPS of its own noise")
+
+
+class ImuInstance:
+    """A further IMU: its own generator, white noise and Gauss-Markov biases (turn-on drawn)."""
+
+    def __init__(self, rng: np.random.Generator, imu: ImuNoise, dt: float) -> None:
+        self.rng = rng
+        self.gyro_bias = GaussMarkov(rng, imu.gyro_walk, imu.gyro_tau_s, dt, imu.gyro_turn_on)
+        self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, dt, imu.acc_turn_on)
+
+
 class Sensors:
     """Builds one tick's messages from the truth for the preset in force."""
 
     def __init__(self, preset: str, rng: np.random.Generator, ctrl_hz: float,
-                 imu: ImuNoise = ImuNoise(), mocap: MocapNoise = MocapNoise()) -> None:
+                 imu: ImuNoise = ImuNoise(), mocap: MocapNoise = MocapNoise(), *,
+                 imus: int = 1, gpss: int = 1, seed: int = 0) -> None:
         if preset not in PRESETS:
             raise ValueError(f"sensors {preset!r}: one of {', '.join(PRESETS)}")
+        check_instances(preset, imus, gpss)
         self.preset, self.rng, self.dt = preset, rng, 1.0 / ctrl_hz
         self.ctrl_hz, self.imu, self.mocap = ctrl_hz, imu, mocap
+        # unit -> instances flown (INJECT_FAILURE's instance check): gyro, accel, mag, baro, GPS
+        self.counts = {0: imus, 1: imus, 2: 1, 3: 1, 4: gpss}
         if preset != "ideal":
             self.gyro_bias = GaussMarkov(rng, imu.gyro_walk, imu.gyro_tau_s, self.dt, imu.gyro_turn_on)
             self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, self.dt, imu.acc_turn_on)
+        self.more_imus = [ImuInstance(np.random.default_rng([seed, 8, k]), imu, self.dt)
+                          for k in range(1, imus)]
+        self.more_gps_rngs = [np.random.default_rng([seed, 9, k]) for k in range(1, gpss)]
         if preset == "px4_gazebo":
             mb = self.mag_baro = MagBaroNoise()
             self.mag_bias = GaussMarkov(rng, mb.mag_walk, mb.mag_tau_s, 0.01, 0.0)
@@ -131,12 +167,17 @@ class Sensors:
                 self.delay_ticks + GPS_EXTRA_DELAY_S * self.ctrl_hz)) + 2)
 
     @property
-    def failures(self) -> dict[int, int]:
+    def failures(self) -> dict[tuple[int, int], int]:
+        """(FAILURE_UNIT, 0-based instance) -> FAILURE_TYPE of every failed instance."""
         return self.faults.active
 
     @failures.setter
-    def failures(self, active: dict[int, int]) -> None:
+    def failures(self, active: dict[tuple[int, int], int]) -> None:
         self.faults.active = dict(active)
+
+    def _late(self, k: int) -> float:
+        """The extra delay (ticks) of GPS receiver k: DELAYED's."""
+        return GPS_EXTRA_DELAY_S * self.ctrl_hz if self.failures.get((4, k)) == DELAYED else 0.0
 
     def messages(self, x: Sequence[float], acc_flu: Sequence[float], t_us: int,
                  home: Sequence[float], tick: int, off: frozenset[int] = frozenset()
@@ -148,7 +189,7 @@ class Sensors:
         """
         with_gps = due(tick, self.ctrl_hz, 10.0)
         self.past.append((list(x), t_us))
-        late = GPS_EXTRA_DELAY_S * self.ctrl_hz if self.failures.get(4) == DELAYED else 0.0
+        late = self._late(0)
         if self.preset == "ideal" and not self.failures:  # truth, built only where wanted
             out = state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, False,
                                  off | {GPS_ID})
@@ -162,17 +203,26 @@ class Sensors:
                 out.insert(1, self._ideal_gps(acc_flu, t_us, home, tick, late))
             out = self.faults.apply(out)
             return [m for m in out if m.get_msgId() not in off] if off else out
-        acc_noisy, rates_noisy = self._imu(x, acc_flu)
+        acc_noisy, rates_noisy = self._imu(x, acc_flu, self.rng, self.gyro_bias, self.acc_bias)
         out = state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False,
                              STATE_STREAMS - {SENSOR_ID})
         sensor = out[0]
         sensor.xgyro, sensor.ygyro, sensor.zgyro = rates_noisy
         if self.preset == "px4_gazebo":
             self._mag_baro(sensor)
+        for k, inst in enumerate(self.more_imus, start=1):
+            acc_k, rates_k = self._imu(x, acc_flu, inst.rng, inst.gyro_bias, inst.acc_bias)
+            out.append(mavlink.MAVLink_hil_sensor_message(
+                t_us, *fr.flu_to_frd(acc_k), *rates_k, 0.0, 0.0, 0.0, sensor.abs_pressure,
+                0.0, sensor.pressure_alt, sensor.temperature, ACCEL_BITS | GYRO_BITS, k))
         if self.preset == "mocap":
             out.append(self._odometry(t_us, rates_noisy))
         elif with_gps:
-            out += self._gps(home, tick, t_us, late)
+            out += self._gps(home, tick, t_us, late, self.rng)
+            for k, rng in enumerate(self.more_gps_rngs, start=1):
+                gps = self._gps(home, tick, t_us, self._late(k), rng)[0]
+                gps.id = k
+                out.append(gps)
         if self.failures:
             out = self.faults.apply(out)
         return [m for m in out if m.get_msgId() not in off] if off else out
@@ -182,12 +232,13 @@ class Sensors:
         return state_messages(self._delayed(late), acc_flu, t_us, home, tick, self.ctrl_hz,
                               True, STATE_STREAMS - {GPS_ID})[0]
 
-    def _imu(self, x: Sequence[float], acc_flu: Sequence[float]
+    def _imu(self, x: Sequence[float], acc_flu: Sequence[float], rng: np.random.Generator,
+             gyro_bias: GaussMarkov, acc_bias: GaussMarkov
              ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         imu, dt = self.imu, self.dt
         gyro_frd = fr.flu_to_frd(fr.body_rates_flu(x[6], x[8], x[7], x[9], x[11]))
-        g_noise = self.rng.normal(0.0, imu.gyro_density / math.sqrt(dt), 3) + self.gyro_bias.step()
-        a_noise = self.rng.normal(0.0, imu.acc_density / math.sqrt(dt), 3) + self.acc_bias.step()
+        g_noise = rng.normal(0.0, imu.gyro_density / math.sqrt(dt), 3) + gyro_bias.step()
+        a_noise = rng.normal(0.0, imu.acc_density / math.sqrt(dt), 3) + acc_bias.step()
         # noise is drawn in FRD (the sensor's frame); FLU flips y and z
         acc = (acc_flu[0] + a_noise[0], acc_flu[1] - a_noise[1], acc_flu[2] - a_noise[2])
         lim = GYRO_RANGE_RAD_S
@@ -237,10 +288,9 @@ class Sensors:
             *fr.enu_to_ned(tuple(pos)), list(q), *vel_frd, *rates, nan21, nan21, 0,
             mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100)
 
-    def _gps(self, home: Sequence[float], tick: int, t_us: int, late: float = 0.0
-             ) -> list[mavlink.MAVLink_message]:
+    def _gps(self, home: Sequence[float], tick: int, t_us: int, late: float,
+             rng: np.random.Generator) -> list[mavlink.MAVLink_message]:
         x = self._delayed(late)
-        rng = self.rng
         pos = [x[0], x[2], x[4]] + rng.normal(0.0, (0.003, 0.003, 0.006))
         vel = [x[1], x[3], x[5]] + rng.normal(0.0, (0.013, 0.013, 0.025))
         x_noisy = [pos[0], vel[0], pos[1], vel[1], pos[2], vel[2], *x[6:12]]

@@ -66,6 +66,8 @@ class ServerOptions:
     exit_on_disconnect: bool = False
     verbose: bool = False
     sensors: str = "ideal"  # sensors.PRESETS
+    imus: int = 1  # IMU instances (HIL_SENSOR id 0..imus-1)
+    gpss: int = 1  # GPS receivers (HIL_GPS id 0..gpss-1)
     # also send the truth, as ODOMETRY at TRUTH_HZ, to this UDP address (a test's observer:
     # ftc_sitl.vehicle); None: the truth only in the log
     truth_udp: tuple[str, int] | None = None
@@ -116,7 +118,8 @@ class SimServer:
                              physics_hz=opts.physics_hz, plant=opts.plant)
         self.dt = 1.0 / opts.ctrl_hz
         # the sensors' own stream of the run's seed (the gust draws from the other)
-        self.sensors = Sensors(opts.sensors, np.random.default_rng([opts.seed, 8]), opts.ctrl_hz)
+        self.sensors = Sensors(opts.sensors, np.random.default_rng([opts.seed, 8]), opts.ctrl_hz,
+                               imus=opts.imus, gpss=opts.gpss, seed=opts.seed)
         self.tick = 0
         self.values = simparams.defaults()
         self.values["SIM_LOCKSTEP"] = 1.0 if opts.lockstep else 0.0
@@ -143,20 +146,21 @@ class SimServer:
     def _refresh_faults(self, why: str) -> None:
         self.sim.set_faults(simparams.fault_state(self.values))
         self.sensors.failures = simparams.sensor_failures(self.values)
+        self.sensors.faults.gps_offset_m = self.values["SIM_GPS_OFS"]
         self.sensors.set_mocap_latency(self.values["SIM_EV_DLY"] * 1e-3)
         self.log.events.append((self.sim.t_s, why))
         if self.o.verbose:
             print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
 
     def _inject(self, msg: mavlink.MAVLink_command_long_message) -> int:
-        refused = inject_refusal(msg.param1, msg.param2, msg.param3)
+        refused = inject_refusal(msg.param1, msg.param2, msg.param3, self.sensors.counts)
         if refused is not None:
             return mavlink.MAV_RESULT_UNSUPPORTED if refused[0] else mavlink.MAV_RESULT_DENIED
         ftype, inst = int(msg.param2), int(msg.param3)
         unit = int(msg.param1)
         if unit in SENSOR_UNITS:
-            self.values = simparams.inject_sensor(self.values, unit, ftype)
-            self._refresh_faults(f"INJECT_FAILURE {SENSOR_UNIT_NAME[unit]} "
+            self.values = simparams.inject_sensor(self.values, unit, inst, ftype)
+            self._refresh_faults(f"INJECT_FAILURE {SENSOR_UNIT_NAME[unit]} {inst or 'all'} "
                                  f"{FAILURE_TYPE_NAME[ftype]}")
             return mavlink.MAV_RESULT_ACCEPTED
         self.values = simparams.inject(self.values, inst, ftype)

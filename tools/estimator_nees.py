@@ -51,7 +51,7 @@ def run(seed: int, seconds: float = 20.0, preset: str = "px4_gazebo") -> np.ndar
         truth[t_us] = sim.x[:12].copy()
         for m in sensors.messages(sim.x[:12], sim.specific_force(), t_us, HOME_GEO, tick):
             handlers[m.get_type()](m)
-        x = est.est.state12()
+        x = est.imu_tick()  # the bundle read: the vote and the filter's step
         rotors: tuple[float, ...] = (0.0,) * 4
         if x is not None:
             if tick == 750:

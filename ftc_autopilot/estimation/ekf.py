@@ -151,12 +151,13 @@ class ErrorStateEkf:
         measurement variances r_var; rejected when a component is beyond gate sigmas."""
         return self.update_many([(y, H, r_var)], gate)[0]
 
-    def update_many(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate: float
-                    ) -> list[Fusion]:
+    def update_many(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate: float,
+                    test_only: bool = False) -> list[Fusion]:
         """Measurements of one instant (a GPS fix's position and velocity, a vision pose)
         fused in one update: each part gated on its own (EKF2's test ratio), the accepted
         ones stacked (one gain instead of one per part: the same result for independent
-        noises, a third of the cost)."""
+        noises, a third of the cost). test_only: the test ratios alone, nothing fused (a
+        spare GPS receiver's)."""
         H = np.vstack([h for _, h, _ in parts])
         r = np.concatenate([rv for _, _, rv in parts])
         PHt = self.P @ H.T
@@ -173,7 +174,7 @@ class ErrorStateEkf:
             if ok:
                 keep.extend(range(k, k + n))
             k += n
-        if not keep:
+        if not keep or test_only:
             return out
         y_all = np.concatenate([f.innovation for f in out if f.accepted])
         Hk, PHk, rk = H[keep], PHt[:, keep], r[keep]

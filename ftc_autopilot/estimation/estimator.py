@@ -30,6 +30,7 @@ import numpy as np
 from ftc_autopilot.estimation.ekf import (
     ATT, G_ENU, ErrorStateEkf, Fusion, euler_of, quat_conj, quat_exp, quat_mul,
     quat_of_euler, rot)
+from ftc_autopilot.estimation.voter import GpsVoter
 from ftc_core import frames as fr
 from ftc_core.state import State12
 
@@ -213,6 +214,11 @@ class Estimator:
         self.arrived: dict[str, float] = {}  # group -> the time its last measurement came
         self._said: dict[str, str] = {}  # group -> "lost" / "rejected" once said
         self._rejected: dict[str, list[np.ndarray]] = {}  # recent innovations while locked out
+        self.gps = GpsVoter()  # which receiver is fused, and which is believed
+        # the latest aiding, for a flight without an IMU (control.descent): GPS (the time
+        # it was valid, ENU position, velocity) and baro (t, height above the origin)
+        self.last_fix: tuple[float, np.ndarray, np.ndarray] | None = None
+        self.last_baro: tuple[float, float] | None = None
 
     @property
     def has_gps(self) -> bool:
@@ -234,10 +240,11 @@ class Estimator:
 
     def on_gps(self, t_s: float, lat_deg: float, lon_deg: float, alt_m: float,
                vel_enu: tuple[float, float, float], hacc_m: float = math.nan,
-               vacc_m: float = math.nan) -> tuple[float, float, float] | None:
-        """A 3D fix (stamped t_s on arrival) with the receiver's stated accuracies (NaN:
-        unknown). Returns the local origin when this fix set it."""
+               vacc_m: float = math.nan, receiver: int = 0) -> tuple[float, float, float] | None:
+        """A 3D fix (stamped t_s on arrival) of a receiver (HIL_GPS id) with its stated
+        accuracies (NaN: unknown). Returns the local origin when this fix set it."""
         self.arrived["GPS"] = t_s
+        self.gps.arrive(receiver, t_s)
         set_origin = None
         if self.origin is None:
             if not self.aligned:
@@ -247,12 +254,16 @@ class Estimator:
                                              (lat_deg, lon_deg, alt_m))
             set_origin = self.origin
         pos = fr.geodetic_to_enu(lat_deg, lon_deg, alt_m, self.origin)
+        self.last_fix = (t_s - self.cfg.gps_delay_s, np.array(pos), np.array(vel_enu))
         self._queue(t_s - self.cfg.gps_delay_s, "gps",
-                    (np.array(pos), np.array(vel_enu), *self.cfg.gps_sigmas(hacc_m, vacc_m)))
+                    (np.array(pos), np.array(vel_enu), *self.cfg.gps_sigmas(hacc_m, vacc_m),
+                     receiver))
         return set_origin
 
     def on_baro(self, t_s: float, alt_m: float) -> None:
         self.arrived["baro"] = t_s
+        if self.baro_ref_m is not None:
+            self.last_baro = (t_s, alt_m - self.baro_ref_m)
         if not self.aligned:
             self._align.baro.append(alt_m)
             return
@@ -360,12 +371,25 @@ class Estimator:
     def _fuse(self, m: _Measurement, t_h: float) -> None:
         c, e, src = self.cfg, self.ekf, self.src
         if m.kind == "gps":
-            pos, vel, sig, sig_v = m.data
-            fp, fv = e.update_many([e.position_part(pos, sig), e.velocity_part(vel, sig_v)],
-                                   c.gate)
+            pos, vel, sig, sig_v, rx = m.data
+            gv = self.gps
+            in_use = rx == gv.selected
+            parts = [e.position_part(pos, sig), e.velocity_part(vel, sig_v)]
+            stepped = not gv.trusted(rx)
+            if in_use and stepped:  # a step: its position neither fused nor reset onto; its
+                (fp,) = e.update_many(parts[:1], c.gate, test_only=True)  # velocity, gated on
+                (fv,) = e.update_many(parts[1:], c.gate)  # its own, still (as EKF2's)
+            else:
+                fp, fv = e.update_many(parts, c.gate, test_only=not in_use)
+            gv.observe(rx, fp.innovation, fp.accepted, float(np.max(sig)), t_h)
+            if not in_use:
+                return
+            if stepped:
+                fp.accepted = False  # (tested, not fused)
             src["gps_pos"].take(fp, t_h)
             src["gps_vel"].take(fv, t_h)
-            self._unlock("gps_pos", pos, sig, vel, t_h)
+            if gv.trusted(rx):
+                self._unlock("gps_pos", pos, sig, vel, t_h)
         elif m.kind == "baro":
             src["baro"].take(e.fuse_height(m.data[0], c.baro_noise, c.gate), t_h)
         elif m.kind == "mag":

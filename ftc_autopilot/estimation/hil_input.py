@@ -8,6 +8,7 @@ fills it. The EKF2_* parameters configure it.
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import replace
 
@@ -15,16 +16,20 @@ import numpy as np
 
 from ftc_autopilot.estimation.ekf import quat_of_euler
 from ftc_autopilot.estimation.estimator import Estimator, EstimatorConfig
+from ftc_autopilot.estimation.voter import ACCEL, GYRO, Voter
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.hil import (ACCEL_BITS, BARO_BITS, GYRO_BITS, MAG_BITS, StateError,
                                   x12_from_hil_state)
+from ftc_core.state import State12
 
 M = mavlink
 PRESSURE_ALT_BIT = 1 << 11
 GROUP_BITS = {"GPS": M.MAV_SYS_STATUS_SENSOR_GPS, "mag": M.MAV_SYS_STATUS_SENSOR_3D_MAG,
               "baro": M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
               "vision": M.MAV_SYS_STATUS_SENSOR_VISION_POSITION}
+IMU_BITS = {"gyro": (M.MAV_SYS_STATUS_SENSOR_3D_GYRO, M.MAV_SYS_STATUS_SENSOR_3D_GYRO2),
+            "accel": (M.MAV_SYS_STATUS_SENSOR_3D_ACCEL, M.MAV_SYS_STATUS_SENSOR_3D_ACCEL2)}
 SHORT = {"gps_pos": "inn_gps_p", "gps_vel": "inn_gps_v", "baro": "inn_baro", "mag": "inn_mag",
          "ev_pos": "inn_ev_p", "ev_att": "inn_ev_a", "ev_vel": "inn_ev_v"}
 
@@ -68,7 +73,11 @@ def _var(cov: list[float], idx: tuple[int, ...]) -> float:
 
 
 class HilEstimator:
-    """The estimator fed from HIL messages; `t_s` is the latest IMU time."""
+    """The estimator fed from HIL messages; `t_s` is the latest IMU time.
+
+    Every HIL_SENSOR id 0 is a tick (its time, whatever its fields say); the instances
+    (ids 1..) of the same time follow it in the bundle. Once the bundle is read, `imu_tick`
+    votes (voter.py) and steps the filter on the chosen gyro and accelerometer readings."""
 
     def __init__(self, cfg: EstimatorConfig = EstimatorConfig()) -> None:
         self.est = Estimator(cfg)
@@ -77,11 +86,26 @@ class HilEstimator:
         # the latest IMU sample as HIL_SENSOR gave it (FRD): acc xyz, gyro xyz (the log's)
         self.imu_frd: tuple[float, ...] = (math.nan,) * 6
         self._params_key: tuple[float, ...] = ()
+        self.gyro, self.accel = Voter(GYRO), Voter(ACCEL)
+        self._gyro: dict[int, np.ndarray | None] = {}  # this tick's samples by instance
+        self._acc: dict[int, np.ndarray | None] = {}
+        self.instances: set[int] = set()  # HIL_SENSOR ids seen
+        self.fresh = True  # this tick's gyro and accelerometer readings were taken
+        # (voter tick, time, estimate) of the last ticks the filter stepped on (0.5 s)
+        self.history: collections.deque[tuple[int, float, State12]] = collections.deque(maxlen=128)
 
     def reset(self) -> None:
         """A new simulator: align anew."""
+        enabled = self.gyro.enabled
         self.est = Estimator(self.est.cfg)
         self.t_s = None
+        self.gyro, self.accel = Voter(GYRO), Voter(ACCEL)
+        self.voting(enabled)
+
+    def voting(self, on: bool) -> None:
+        """FTC_IMU_VOTE: 0 takes IMU 0 and GPS 0 as they come (as before voting; to show
+        what voting is for)."""
+        self.gyro.enabled = self.accel.enabled = self.est.gps.enabled = on
 
     def configure(self, params: dict[str, float]) -> None:
         """The EKF2_* parameters in force."""
@@ -89,29 +113,93 @@ class HilEstimator:
         if key != self._params_key:
             self._params_key = key
             self.est.cfg = config_from_params(params, self.est.cfg)
+        on = params.get("FTC_IMU_VOTE", 1.0) >= 0.5
+        if on != self.gyro.enabled:
+            self.voting(on)
 
     # -- in -------------------------------------------------------------------------------------
+    def _imu_samples(self, m: mavlink.MAVLink_message) -> None:
+        k = int(m.id)
+        self.instances.add(k)
+        bits = int(m.fields_updated)
+        acc = np.array((m.xacc, m.yacc, m.zacc), dtype=float)
+        gyro = np.array((m.xgyro, m.ygyro, m.zgyro), dtype=float)
+        if not (np.all(np.isfinite(acc)) and np.all(np.isfinite(gyro))):
+            self.bad += 1
+        self._acc[k] = acc if bits & ACCEL_BITS == ACCEL_BITS else None
+        self._gyro[k] = gyro if bits & GYRO_BITS == GYRO_BITS else None
+
     def on_sensor(self, m: mavlink.MAVLink_message, params: dict[str, float]) -> bool:
-        """HIL_SENSOR: True when it carried an IMU sample the filter took (a tick)."""
+        """HIL_SENSOR id 0: its mag and baro taken; True when it is a new tick (imu_tick
+        follows once the bundle is read)."""
         self.configure(params)
         t = m.time_usec * 1e-6
         bits = int(m.fields_updated)
         est = self.est
+        if self.t_s is not None and t <= self.t_s:
+            return False
         if bits & MAG_BITS == MAG_BITS and _finite(m.xmag, m.ymag, m.zmag):
             est.on_mag(t, _flu(m.xmag, m.ymag, m.zmag))
         if bits & PRESSURE_ALT_BIT and bits & BARO_BITS and _finite(m.pressure_alt):
             est.on_baro(t, float(m.pressure_alt))
-        need = ACCEL_BITS | GYRO_BITS
-        vals = (m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro)
-        if bits & need != need or not _finite(*vals):
-            self.bad += 1
-            return False
-        if self.t_s is not None and t <= self.t_s:
-            return False
         self.t_s = t
-        self.imu_frd = vals
-        est.on_imu(t, _flu(m.xgyro, m.ygyro, m.zgyro), _flu(m.xacc, m.yacc, m.zacc))
+        self._gyro = dict.fromkeys(self.instances)
+        self._acc = dict.fromkeys(self.instances)
+        self._imu_samples(m)
         return True
+
+    def on_instance(self, m: mavlink.MAVLink_message) -> None:
+        """HIL_SENSOR id 1..: a further IMU's sample of the tick id 0 opened."""
+        if self.t_s is not None and abs(m.time_usec * 1e-6 - self.t_s) < 1e-7:
+            self._imu_samples(m)
+        else:
+            self.instances.add(int(m.id))  # (its tick's id 0 is still to come, or gone)
+
+    def imu_tick(self) -> State12 | None:
+        """The vote on this tick's samples and the filter's step on the chosen ones; the
+        estimate (None before alignment). With no healthy gyro or accelerometer left
+        (`imu_lost`) the filter is not stepped: control.descent flies on the aiding."""
+        at_rest = not self.est.aligned
+        g = self.gyro.vote(self._gyro, at_rest)
+        a = self.accel.vote(self._acc, at_rest)
+        fresh = not self.gyro.held and not self.accel.held  # (a held sample is not stepped)
+        self.fresh = not self.gyro.enabled or (g is not None and a is not None and fresh)
+        if self.fresh and g is not None and a is not None and self.t_s is not None:
+            self.imu_frd = (*a, *g)
+            self.est.on_imu(self.t_s, _flu(*g), _flu(*a))
+            x = self.est.state12()
+            if x is not None:
+                self.history.append((self.gyro.n, self.t_s, x))
+            return x
+        return self.est.state12()
+
+    def trusted(self) -> tuple[float, State12] | None:
+        """The estimate of the last tick both the gyro's and the accelerometer's readings
+        were believable (a stuck or garbage reading is flown on until it is rejected):
+        (its time, the 12-state), or None when the history does not reach back to it."""
+        n = min(self.gyro.trusted_tick(), self.accel.trusted_tick())
+        for k, t, x in reversed(self.history):
+            if k <= n:
+                return t, x
+        return None
+
+    def imu_suspect(self) -> bool:
+        """The IMU readings of this tick in doubt (the rotor-loss detector waits)."""
+        return self.gyro.suspect or self.accel.suspect
+
+    @property
+    def imu_lost(self) -> str:
+        """"" or what is lost ("gyro", "accel")."""
+        return "gyro" if self.gyro.lost else "accel" if self.accel.lost else ""
+
+    def rates_flu(self) -> tuple[float, ...] | None:
+        """The latest voted body rates less the filter's bias (None: no healthy gyro)."""
+        g = None if self.gyro.lost else self.gyro.last_good
+        return None if g is None else tuple((_flu(*g) - self.est.ekf.bg).tolist())
+
+    def sensor_events(self) -> list[tuple[bool, str]]:
+        """What the voters said since last asked: (bad, text)."""
+        return self.gyro.drain() + self.accel.drain() + self.est.gps.drain()
 
     def on_gps(self, m: mavlink.MAVLink_message) -> tuple[float, float, float] | None:
         """HIL_GPS: a 3D fix is fused; returns the local origin when this fix set it."""
@@ -120,7 +208,8 @@ class HilEstimator:
         t = m.time_usec * 1e-6
         vel = (m.ve * 0.01, m.vn * 0.01, -m.vd * 0.01)
         hacc, vacc = (math.nan if a == UNKNOWN_ACC else a * 0.01 for a in (m.eph, m.epv))
-        return self.est.on_gps(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, vel, hacc, vacc)
+        return self.est.on_gps(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, vel, hacc, vacc,
+                               int(m.id))
 
     def on_odometry(self, m: mavlink.MAVLink_message) -> None:
         """Vision ODOMETRY (LOCAL_NED pose; twist in BODY_FRD or LOCAL_NED)."""
@@ -155,13 +244,21 @@ class HilEstimator:
 
     # -- out ------------------------------------------------------------------------------------
     def unhealthy_mask(self) -> int:
-        """SYS_STATUS sensor bits of what the estimator says is lost or rejected."""
+        """SYS_STATUS sensor bits of what the estimator says is lost or rejected, and of
+        the IMU instances the voters rejected (MAVLink has bits for two of each)."""
         mask = 0
         for group in self.est.failing:
             mask |= GROUP_BITS[group]
+        for voter, bits in ((self.gyro, IMU_BITS["gyro"]), (self.accel, IMU_BITS["accel"])):
+            for k in voter.rejected():
+                mask |= bits[min(k, 1)] if not voter.lost else bits[0] | bits[1]
         return mask
 
     def not_ready(self) -> str:
+        for voter in (self.gyro, self.accel):
+            if voter.rejected():
+                ks = ", ".join(str(k + 1) for k in voter.rejected())
+                return f"IMU: {voter.cfg.name} {ks} rejected"
         return self.est.not_ready(self.t_s if self.t_s is not None else 0.0)
 
     def status_message(self, time_us: int) -> mavlink.MAVLink_message:

@@ -21,7 +21,7 @@ from ftc_autopilot.control.predictor import MIN_SAMPLES, DelayPredictor
 from ftc_autopilot.services.out import Addr
 from ftc_core import frames as fr
 from ftc_core import simparams
-from ftc_core.faults import SENSOR_UNITS, motor_indices
+from ftc_core.faults import SENSOR_UNITS, motor_indices, sensor_indices, sensor_param
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.hil import STATE_STREAMS, StateError, x12_from_hil_state, x12_from_odometry
 from ftc_core.model import Vec
@@ -249,8 +249,8 @@ class HilLink:
         SIM_MOT_* parameters when it has them (a rotor degraded by parameter is not OK),
         else from its ACKs."""
         if int(unit) in SENSOR_UNITS:
-            name = SENSOR_UNITS[int(unit)]
-            return name in self.confirmed and int(self.values[name]) == int(ftype)
+            names = [sensor_param(int(unit), i) for i in sensor_indices(int(unit), int(instance))]
+            return all(n in self.confirmed and int(self.values[n]) == int(ftype) for n in names)
         idx, ft = motor_indices(int(instance)), int(ftype)
         if "SIM_MOT_EFF1" not in self.confirmed:
             return all(self.motor_failure[i] == ft for i in idx)

@@ -130,22 +130,24 @@ def test_a_gyro_bias_step_is_learnt_again_not_flown_away_on(tmp_path):
 
 
 def test_imu_failures_that_cannot_be_flown_are_refused(tmp_path):
-    """An IMU that is OFF (the lockstep tick is its sample) is not simulated: UNSUPPORTED,
-    with the reason; a sensor instance that does not exist: DENIED. `ftc-gcs sensor`, as
-    typed, says the same: `sensor gps off` ACCEPTED (exit 0), `sensor gyro off` the reason
-    (exit 1)."""
+    """An IMU that is DELAYED (the lockstep tick is its sample) is not simulated:
+    UNSUPPORTED, with the reason; a sensor instance that does not exist (a second GPS of a
+    one-GPS simulator, a third of anyone's): DENIED. `ftc-gcs sensor`, as typed, says the
+    same: `sensor gps off` ACCEPTED (exit 0), `sensor gyro delayed` the reason (exit 1)."""
     gcs = Gcs.open("udpin:127.0.0.1:0")
     procs = Processes(tmp_path, "quad_tw5", "mpso_rbf", extra_sim_args=["--sensors", "px4_gazebo"])
     procs.start(gcs.local_port)
     try:
         gcs.wait_heartbeat(30)
         mark = len(gcs.texts)
-        assert inject(gcs, GYRO, OFF) == M.MAV_RESULT_UNSUPPORTED
+        assert inject(gcs, GYRO, DELAYED) == M.MAV_RESULT_UNSUPPORTED
         assert gcs.command(M.MAV_CMD_INJECT_FAILURE, GPS, OFF, 3) == M.MAV_RESULT_DENIED
-        assert gcs.text_since(mark, "gyro failure 1 not simulated", timeout=3) is not None
+        assert gcs.command(M.MAV_CMD_INJECT_FAILURE, GPS, OFF, 2) == M.MAV_RESULT_DENIED
+        assert gcs.text_since(mark, "gyro failure 6 not simulated", timeout=3) is not None
         for args, code, said in ((["sensor", "gps", "off"], 0, "ACCEPTED"),
                                  (["sensor", "gps", "ok"], 0, "ACCEPTED"),
-                                 (["sensor", "gyro", "off"], 1, "UNSUPPORTED: gyro failure 1 not")):
+                                 (["sensor", "gyro", "delayed"], 1,
+                                  "UNSUPPORTED: gyro failure 6 not")):
             run = subprocess.run([sys.executable, "-m", "ftc_sitl.gcs_cli", "--connect",
                                   f"udpout:127.0.0.1:{procs.ap_gcs_port}", *args],
                                  capture_output=True, text=True, timeout=60)
