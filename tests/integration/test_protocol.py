@@ -90,7 +90,8 @@ def test_streams_run_on_simulated_time_and_set_message_interval(vehicle):
     (M.MAV_CMD_DO_SET_MODE, (1, 7, 0), M.MAV_RESULT_DENIED),  # PX4 OFFBOARD: not flown here
     (M.MAV_CMD_DO_SET_MODE, (1, 4, 3), A),  # AUTO.LOITER on the ground: accepted
     (M.MAV_CMD_INJECT_FAILURE, (101, 5, 1), M.MAV_RESULT_UNSUPPORTED),  # SLOW: not simulated
-    (M.MAV_CMD_INJECT_FAILURE, (0, 1, 0), M.MAV_RESULT_UNSUPPORTED),  # gyro: not simulated
+    (M.MAV_CMD_INJECT_FAILURE, (0, 6, 0), M.MAV_RESULT_UNSUPPORTED),  # gyro DELAYED: not simulated
+    (M.MAV_CMD_INJECT_FAILURE, (0, 1, 4), M.MAV_RESULT_DENIED),  # gyro 4: no such instance
     (M.MAV_CMD_INJECT_FAILURE, (101, 1, 7), M.MAV_RESULT_DENIED),  # rotor 7 does not exist
     (M.MAV_CMD_COMPONENT_ARM_DISARM, (0.5,), M.MAV_RESULT_DENIED),
     (M.MAV_CMD_REQUEST_MESSAGE, (123456,), M.MAV_RESULT_DENIED),
