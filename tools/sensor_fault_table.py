@@ -79,9 +79,8 @@ def scenario(row: Row):  # noqa: ANN201
     raw = yaml.safe_load((ROOT / "missions" / "nominal.yaml").read_text())
     raw.update(name=row.name, sensors="px4_gazebo", imus=row.imus, gpss=row.gpss,
                trajectory=HOVER if row.phase == "hover" else HELIX,
-               duration_s=16.0 if row.phase == "hover" else 24.0, seed=3, pass_={})
-    raw.pop("pass_", None)
-    raw["pass"] = {}
+               duration_s=16.0 if row.phase == "hover" else 24.0, seed=3)
+    raw["pass"] = {}  # (the table judges; the nominal mission's criteria are not its)
     t_fault = 6.0 if row.phase == "hover" else 12.0
     raw["events"] = [] if row.event is None else [{"t_s": t_fault, **row.event}]
     return scenario_from_dict(raw, ROOT / "missions" / "nominal.yaml"), t_fault
