@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
                          "link; SETUP_SIGNING writes new keys there")
     ap.add_argument("--exit-on-sim-close", action="store_true",
                     help="exit when the simulator closes the link (otherwise: reconnect)")
+    ap.add_argument("--port-file", default=None, metavar="PATH",
+                    help="write the GCS link's UDP port here (with --gcs-bind ...:0: the one "
+                         "the kernel chose)")
     ap.add_argument("--log-dir", default="log",
                     help="flight logs: a ULog per armed flight in DIR/YYYY-MM-DD/HH_MM_SS.ulg "
                          "(PX4 SITL's layout; ground stations download them over MAVLink); "
@@ -101,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     except PortInUse as exc:
         print(f"ftc-autopilot: {exc}", file=sys.stderr)
         return 2
+    lifetime.write_port_file(args.port_file, ap_.links.links[0].port)  # the GCS instance's
 
     prepare_process(ap_)
     try:

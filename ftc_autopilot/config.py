@@ -10,6 +10,7 @@ from typing import Any
 
 import yaml
 
+from ftc_core.defaults import CONTROL_DT_S
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeConfig
 from ftc_autopilot.control.channel import ChannelGains, Robustness
 from ftc_autopilot.control.rbf import RbfShape
@@ -78,7 +79,7 @@ def grid_shapes(spans: dict[str, tuple[float, float]], m: int = 5) -> dict[str, 
 def build_config(controller: str, profile: str, *, shapes: str = "tuned",
                  gains_path: str | Path | None = None, prior: str = "nominal",
                  robust: Robustness = Robustness(), overrides: dict[str, dict[str, float]]
-                 | None = None, dt_s: float = 0.004) -> CascadeConfig:
+                 | None = None, dt_s: float = CONTROL_DT_S) -> CascadeConfig:
     """A controller configuration.
 
     shapes: 'tuned' (the shipped MPSO-tuned file for the profile; falls back to the grid when

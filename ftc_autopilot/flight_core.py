@@ -1,5 +1,6 @@
-"""One flight logic for the autopilot process and the offline runner: the mode machine, the
-navigator, the delay predictor and the cascade.
+"""The autopilot's flight logic: the mode machine, the navigator, the delay predictor and the
+cascade. (Offline runs, campaigns and tuning fly the compiled engine, ftc_sitl/engine.py: the
+same cascade_update on the raw reference, without this module's modes and navigator.)
 
 `FlightCore.step(t_s, x)` turns a state into rotor commands; the mode machine's methods
 (arm, takeoff, switch, start_mission, ...) return a MAVLink result and the reason a ground
@@ -13,7 +14,7 @@ import collections
 import math
 import statistics
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.allocation import Allocation
@@ -24,7 +25,7 @@ from ftc_autopilot.control.predictor import DelayPredictor
 from ftc_autopilot.land_detector import LandDetector, LandState
 from ftc_autopilot.navigator import Navigator
 from ftc_autopilot.params import ParamTable
-from ftc_autopilot.reference import Setpoint, Trajectory
+from ftc_autopilot.reference import Setpoint
 from ftc_autopilot.services.mission import MissionStore
 from ftc_autopilot.services.out import Notice, Out, Reply
 from ftc_core import frames as fr
@@ -43,34 +44,16 @@ Result = tuple[int, str]  # (MAV_RESULT, what the ground station is told; "" not
 OK: Result = (M.MAV_RESULT_ACCEPTED, "")
 
 
-@dataclass(frozen=True, slots=True)
-class Endless:
-    """A trajectory flown past its own end (the offline runner's scripted reference)."""
-
-    traj: Trajectory
-
-    @property
-    def duration_s(self) -> float:
-        return math.inf
-
-    def setpoint(self, t_s: float) -> Setpoint:
-        return self.traj.setpoint(t_s)
-
-
 class FlightCore:
-    """Modes, navigator, predictor and controller for one vehicle.
+    """Modes, navigator, predictor and controller for one vehicle; the controller built from
+    the parameter table (FTC_CTRL and the gain overrides)."""
 
-    cfg: a fixed controller configuration (the offline runner's, the tuner's); None: built
-    from the parameter table (FTC_CTRL and the gain overrides), as the autopilot does.
-    """
-
-    def __init__(self, p: VehicleParams, params: ParamTable, *, cfg: CascadeConfig | None = None,
-                 shapes: str = "tuned", home_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)
-                 ) -> None:
-        self.p, self.params, self.cfg, self.shapes = p, params, cfg, shapes
+    def __init__(self, p: VehicleParams, params: ParamTable, *, shapes: str = "tuned",
+                 home_geo: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.p, self.params, self.shapes = p, params, shapes
         self.home_geo = home_geo
         self._dts: collections.deque[float] = collections.deque(maxlen=64)  # state intervals
-        self.pred = DelayPredictor(p, (cfg or self._config()).dt_s)
+        self.pred = DelayPredictor(p, self._config().dt_s)
         self.nav = Navigator()
         self.mission = MissionStore()
         self.ctl = self.build_controller()
@@ -109,11 +92,11 @@ class FlightCore:
         return round(statistics.median(self._dts) * 1e6) * 1e-6
 
     def build_controller(self) -> CascadeController:
-        """A fresh controller (adaptive states zeroed) from cfg or the parameters."""
+        """A fresh controller (adaptive states zeroed) from the parameters."""
         v = self.params.values
         lead = float(v["FTC_YAW_LEAD"])
         self.ctl = CascadeController(
-            self.p, self.cfg or self._config(), None if lead < 0.0 else lead,
+            self.p, self._config(), None if lead < 0.0 else lead,
             rotor_loss_mode=bool(v["FTC_RL_EN"]), rl_law=("ndi", "indi")[int(v["FTC_RL_LAW"])],
             rl_action=("continue", "hold", "land")[int(v["FTC_RL_ACT"])],
             rl_hold_s=float(v["FTC_RL_HOLD"]), rl_switch_eff=float(v["FTC_RL_EFF"]))
@@ -171,10 +154,6 @@ class FlightCore:
     @property
     def yaw(self) -> float:
         return 0.0 if self.x is None else float(self.x[10])
-
-    @property
-    def flying(self) -> bool:
-        return self.nav.flying
 
     # -- the tick -----------------------------------------------------------------------------
     def step(self, t_s: float, x: Vec, *, predict: bool = False
@@ -255,10 +234,8 @@ class FlightCore:
         for against an estimate that does not move: seen spinning a hovering vehicle up to
         3 rad/s in the 40 ms before a garbage IMU was rejected)."""
         if self.blind is None:
-            p = self.p
-            u1 = min(max(self.ctl.wrench_cmd[0], 0.5 * p.mass_kg * p.g), 1.5 * p.mass_kg * p.g)
-            frac = min(1.0, math.sqrt(u1 / (4.0 * p.b)) / p.w_max)
-            self.rotor = (frac,) * 4
+            w = self.p.mass_kg * self.p.g
+            self.rotor = self._equal_rotors(min(max(self.ctl.wrench_cmd[0], 0.5 * w), 1.5 * w))
             self.pred.record(t_s, self.rotor)
             return self.rotor
         rotors = self.blind.step(t_s, *self._blind_aid())
@@ -292,11 +269,15 @@ class FlightCore:
         collective to make room for them, a hop), at the collective the cascade asks for, no
         more than hover, ramping down to idle over LAND_RAMP_S (PX4 zeroes the tilt and
         lets the land speed take the thrust down)."""
-        p = self.p
         k = max(0.0, 1.0 - (t_s - self.land.changed_s) / LAND_RAMP_S)
-        u1 = k * min(self.ctl.wrench_cmd[0], p.mass_kg * p.g)
-        frac = math.sqrt(max(u1, 0.0) / (4.0 * p.b)) / p.w_max
-        return (max(IDLE_FRAC, min(1.0, frac)),) * 4
+        rotors = self._equal_rotors(k * min(self.ctl.wrench_cmd[0], self.p.mass_kg * self.p.g))
+        return (max(IDLE_FRAC, rotors[0]),) * 4
+
+    def _equal_rotors(self, u1: float) -> tuple[float, ...]:
+        """Every rotor alike, giving the collective u1 (N) and no torque: fractions of W_max,
+        at most 1."""
+        p = self.p
+        return (min(1.0, math.sqrt(max(u1, 0.0) / (4.0 * p.b)) / p.w_max),) * 4
 
     def _detect_landing(self, t_s: float, x: Vec, sp: Setpoint, rotors: tuple[float, ...]
                         ) -> None:
@@ -330,12 +311,6 @@ class FlightCore:
             self.armed = False
             self.landed_s = None
             self.text("Landed: disarmed")
-
-    def follow(self, traj: Trajectory, t_s: float = 0.0) -> None:
-        """Armed and flying a given reference from t_s on (the offline runner's helix): the
-        same navigator, cascade and predictor the autopilot flies with."""
-        self.armed = True
-        self.nav.follow(Endless(traj), t_s)
 
     def _nav_events(self) -> None:
         for ev in self.nav.events:

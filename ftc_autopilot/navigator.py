@@ -285,13 +285,6 @@ class Navigator:
         pieces[-1].marks.append(Mark(math.inf, seqs[0]))
         return pieces
 
-    def follow(self, traj: Trajectory, t: float) -> None:
-        """Fly traj from t on, airborne (a scripted reference: the offline runner's helix)."""
-        self.flying = True
-        self.mode = Mode.MISSION
-        self.plan = []
-        self._start([Piece(traj)], t)
-
     # -- the tick ----------------------------------------------------------------------------
     def step(self, t: float, pos: Sequence[float], vel: Sequence[float], yaw: float,
              armed: bool) -> Setpoint | None:

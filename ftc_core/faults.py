@@ -292,5 +292,17 @@ def parse_event(raw: dict[str, Any]) -> Event:
     return ev
 
 
+
+def event_dict(ev: Event) -> dict[str, Any]:
+    """An event as a mission's YAML writes it: parse_event(event_dict(ev)) == ev (the
+    schedule ftc-sitl hands to sim-vehicle --events)."""
+    out: dict[str, Any] = {"t_s": ev.t_s, "kind": ev.kind, "rotor": ev.rotor,
+                           "channel": ev.channel, "state": ev.state, "effectiveness": ev.value,
+                           "enabled": ev.enabled, "unit": ev.unit, "instance": ev.instance}
+    for key in ("bias", "bias_fraction", "offset_m"):
+        if getattr(ev, key) is not None:
+            out[key] = getattr(ev, key)
+    return out
+
 _PROBE = VehicleParams("probe", 1.5, 0.225, 0.02, 0.02, 0.04, 0.01, 0.01, 0.01, 0.01, 0.01,
                        0.01, 1.5e-5, 3e-7, 6e-5, 1100.0, 0.02, 9.81)

@@ -78,9 +78,14 @@ def rotate(q: Sequence[float], v: Sequence[float]) -> Vec3:
 
 def matrix_of(q: Sequence[float]):  # noqa: ANN201
     """3x3 rotation matrix (numpy) of a quaternion; raises ValueError for a degenerate one."""
+    return matrix_of_unit(_unit(q))
+
+
+def matrix_of_unit(q: Sequence[float]):  # noqa: ANN201
+    """3x3 rotation matrix (numpy, body -> world) of a quaternion taken as unit."""
     import numpy as np
 
-    w, x, y, z = _unit(q)
+    w, x, y, z = q
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],

@@ -13,6 +13,17 @@ import os
 import signal
 
 ENV = "FTC_PARENT_PID"
+
+
+def write_port_file(path: str | None, port: int) -> None:
+    """The port a child bound (port 0: the kernel chose), for the process that started it
+    (--port-file): written whole, then renamed into place, so a reader never sees half."""
+    if not path:
+        return
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        f.write(f"{port}\n")
+    os.replace(tmp, path)
 PR_SET_PDEATHSIG = 1
 
 

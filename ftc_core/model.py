@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_core.defaults import STANDARD_GRAVITY
 from ftc_core.jit import njit
 from ftc_core.vehicle import VehicleParams
 
@@ -265,7 +266,7 @@ def rk4_step(
     return [xi + h6 * (a + 2.0 * b + 2.0 * c + e) for xi, a, b, c, e in zip(x, k1, k2, k3, k4)]
 
 
-ACCEL_RANGE_M_S2 = 16.0 * 9.80665  # a MEMS accelerometer's +-16 g (PX4's ICM-20602 setting)
+ACCEL_RANGE_M_S2 = 16.0 * STANDARD_GRAVITY  # a MEMS accelerometer's +-16 g (PX4's ICM-20602 setting)
 
 
 def specific_force_body(x: Vec, w: Vec, p: VehicleParams,

@@ -26,6 +26,14 @@ SIM_GPS_FAIL, SIM_MAG_FAIL, SIM_BARO_FAIL, SIM_GYRO_FAIL, SIM_ACC_FAIL
                  (`sim-vehicle --imus 3 --gpss 2`; no effect on an instance not flown)
 SIM_GPS_OFS      m: how far east a WRONG GPS puts the vehicle (default 20)
 SIM_EV_DLY       the mocap preset's ODOMETRY latency, ms (its default: 10)
+SIM_HOLD_T       lockstep: the simulated time (s) at which the clock stops, before that tick's
+                 state goes out, until this is set later or to -1 (never, the default;
+                 `sim-vehicle --hold` starts with 0). While held the simulator still answers,
+                 so a ground station arms, uploads and sets parameters at a tick of its
+                 choosing: a flight reproducible run to run. It says "SIM: held at t=...".
+SIM_EVT_T0       the simulated time (s, taken to the millisecond) the schedule's t = 0 falls on
+                 (`sim-vehicle --events`: a mission's events, applied at their ticks as the
+                 simulator's own SIM_* writes and INJECT_FAILURE); -1: not started (default)
 """
 
 from __future__ import annotations
@@ -63,7 +71,10 @@ SIM_PARAMS: tuple[SimParam, ...] = (
       for i in range(SENSOR_INSTANCES[u])),
     SimParam("SIM_GPS_OFS", 0.0, 1000.0, False, 20.0),
     SimParam("SIM_EV_DLY", 0.0, 200.0, False, 10.0),
+    SimParam("SIM_HOLD_T", -1.0, 1e6, False, -1.0),
+    SimParam("SIM_EVT_T0", -1.0, 1e6, False, -1.0),
 )
+SCHEDULE = frozenset({"SIM_HOLD_T", "SIM_EVT_T0"})  # the clock's and the schedule's, no fault
 BY_NAME = {p.name: p for p in SIM_PARAMS}
 
 

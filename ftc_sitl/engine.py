@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ftc_core.defaults import PHYSICS_HZ
 from ftc_autopilot.control.cascade import A_RL, A_ROTOR, A_SAT, A_WRENCH, CascadeConfig, \
     CascadeController, cascade_update
 from ftc_autopilot.control.rotor_loss import L_MODE, L_ROTOR, L_T, NORMAL
@@ -52,7 +53,7 @@ class Flight:
     scenario: Scenario
     cfg: CascadeConfig
     duration_s: float | None = None  # None: the scenario's
-    physics_hz: float = 1000.0
+    physics_hz: float = PHYSICS_HZ
     plant: str | None = None  # None: the scenario's (rigid unless its mission says paper)
     rl_law: str | None = None  # None: the mission's rotor_loss law
 

@@ -41,11 +41,6 @@ class FlightLog:
                    np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4)),
                    np.zeros(n, dtype=bool), np.zeros((n, 6, 5)))
 
-    def truncate(self, n: int) -> None:
-        for name in ("t_s", "x", "ref_pos", "ref_yaw", "wrench_cmd", "wrench_true",
-                     "rotor_frac", "saturated", "chan"):
-            setattr(self, name, getattr(self, name)[:n])
-
     def save(self, path: str | Path, compressed: bool = True) -> None:
         arrays: dict[str, np.ndarray] = dict(
             t_s=self.t_s, x=self.x, ref_pos=self.ref_pos, ref_yaw=self.ref_yaw,

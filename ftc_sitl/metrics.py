@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ftc_core.defaults import CONTROL_DT_S
 from ftc_core.model import CRASH_TILT_RAD
 from ftc_sitl.flightlog import FlightLog
 
@@ -96,7 +97,7 @@ def score(log: FlightLog, onset_s: float | None, settle_s: float = 5.0,
     onset = 0.0 if onset_s is None else onset_s
     after = t >= onset
     settled = t >= settle_s
-    dt = float(t[1] - t[0]) if len(t) > 1 else 0.004
+    dt = float(t[1] - t[0]) if len(t) > 1 else CONTROL_DT_S
     dur = len(t) * dt
     tv = np.abs(np.diff(log.wrench_cmd[:, 1:4], axis=0)).sum() if len(t) > 1 else 0.0
     crashed = log.crash is not None

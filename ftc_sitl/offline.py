@@ -4,6 +4,7 @@ the two processes step in SITL)."""
 
 from __future__ import annotations
 
+from ftc_core.defaults import PHYSICS_HZ
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.cascade import CascadeConfig
 from ftc_sitl.engine import FLY_AWAY_M, Flight, fly
@@ -15,7 +16,7 @@ __all__ = ["FLY_AWAY_M", "run_offline"]
 
 def run_offline(sc: Scenario, controller: str | None = None, *, cfg: CascadeConfig | None = None,
                 shapes: str = "tuned", duration_s: float | None = None,
-                physics_hz: float = 1000.0) -> FlightLog:
+                physics_hz: float = PHYSICS_HZ) -> FlightLog:
     """Fly a scenario in-process at 250 Hz control / physics_hz RK4; returns the log.
 
     The controller gets the profile's nominal parameters; the simulator applies the events.

@@ -1,21 +1,23 @@
 """SITL flight: sim-vehicle and ftc-autopilot as child processes, flown over MAVLink.
 
 The runner is a plain ground station: it uploads the mission, sets mission mode, arms,
-applies the mission's fault events over MAVLink (SIM_* parameters, INJECT_FAILURE) at their
-simulated times, waits for the landing, stops both processes and scores the flight from the
-simulator's truth log against the setpoints the autopilot published
-(POSITION_TARGET_LOCAL_NED). Event times count from the moment the vehicle reaches the first
-helix waypoint, as offline runs count from the helix start.
+has the mission's fault events applied at their simulated times, waits for the landing, stops
+both processes and scores the flight from the simulator's truth log against the setpoints
+the autopilot published (POSITION_TARGET_LOCAL_NED). Event times count from the moment the
+vehicle reaches the first helix waypoint (T0), as offline runs count from the helix start.
 
-GCS-timed events land on the tick at which the autopilot handles the command, which depends
-on the ground station's latency: the onset used for scoring is the one the simulator logged.
+Reproducible run to run, in lockstep: the simulator starts with its clock held
+(sim-vehicle --hold), so the set-up and the arming fall on held ticks of simulated time, not
+on the ground station's wall clock (arm_held); the events go to the simulator with the
+flight (--events) and act on its own ticks once it is told T0 (SIM_EVT_T0). A ground station
+that times events itself (ftc-gcs, fly_mission without `scheduled`) lands each on whichever
+tick the autopilot handles it at; the onset used for scoring is the one the simulator logged.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import select
 import shutil
 import subprocess
 import sys
@@ -26,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ftc_core.mavlink.modes import Mode
 from ftc_core import lifetime
@@ -35,7 +38,7 @@ from ftc_sitl.offline import FLY_AWAY_M
 from ftc_sitl.scenario import Scenario
 from ftc_core import frames as fr
 from ftc_core.model import mixer
-from ftc_core.faults import Event
+from ftc_core.faults import Event, event_dict
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.vehicle import load_profile
 from sim_vehicle.sensors import ekf2_params
@@ -96,9 +99,12 @@ class Processes:
         self.workdir.mkdir(parents=True, exist_ok=True)
         # each child ends with this process, however it ends (ftc_core.lifetime)
         env = dict(os.environ, PYTHONUNBUFFERED="1", **{lifetime.ENV: str(os.getpid())})
+        sim_file, ap_file = self.workdir / "sim-vehicle.port", self.workdir / "ftc-autopilot.port"
+        for f in (sim_file, ap_file):
+            f.unlink(missing_ok=True)
         sim_cmd = [sys.executable, "-m", "sim_vehicle", "--port", "0", "--profile", self.vehicle,
                    "--seed", str(self.seed), "--truth-log", str(self.truth_path),
-                   "--exit-on-disconnect", *self.extra_sim_args]
+                   "--exit-on-disconnect", "--port-file", str(sim_file), *self.extra_sim_args]
         if self.realtime:
             sim_cmd.append("--realtime")
         if self.speed is not None:
@@ -108,8 +114,8 @@ class Processes:
         if self.verbose:
             sim_cmd.append("--verbose")
         self.sim = self._spawn(sim_cmd, env, "sim-vehicle")
-        self.sim_port = self._read_port(self.sim)
         self._copy_rest(self.sim, "sim-vehicle")
+        self.sim_port = self.port_from(sim_file, self.sim, "sim-vehicle")
         hil_port = self.hil_via(self.sim_port) if self.hil_via is not None else self.sim_port
         ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{hil_port}",
                   "--gcs", f"udpout:127.0.0.1:{gcs_port}", "--profile", self.vehicle,
@@ -117,17 +123,17 @@ class Processes:
                   "--gcs-bind", "127.0.0.1:0",  # any free port: several vehicles at once
                   "--api", "none" if self.api_port is None else f"udpout:127.0.0.1:{self.api_port}",
                   "--api-bind", "127.0.0.1:0", "--log-dir", str(self.log_dir),
-                  *self.extra_ap_args]
+                  "--port-file", str(ap_file), *self.extra_ap_args]
         ap_cmd.append("--verbose" if self.verbose else "--quiet")
         self.ap = self._spawn(ap_cmd, env, "ftc-autopilot")
-        self.ap_gcs_port = self._read_line_port(self.ap, "from port ")
         self._copy_rest(self.ap, "ftc-autopilot")
+        self.ap_gcs_port = self.port_from(ap_file, self.ap, "ftc-autopilot")
         if self.pin and not self.realtime:  # lockstep only: free-running, the two overlap
             self._pin()
 
     def _spawn(self, cmd: list[str], env: dict[str, str], name: str) -> subprocess.Popen:
-        """A child, its stdout piped (its port line is read from it), its stderr into its log
-        file (log_files) or this process's."""
+        """A child, its stdout piped (copied on by _copy_rest), its stderr into its log file
+        (log_files) or this process's."""
         err = open(self.workdir / f"{name}.log", "a") if self.log_files else None  # noqa: SIM115
         try:
             return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, env=env, text=True)
@@ -136,8 +142,8 @@ class Processes:
                 err.close()  # the child has its own
 
     def _copy_rest(self, proc: subprocess.Popen, name: str) -> None:
-        """After the port line, a child's stdout is read on (a pipe nobody reads fills and
-        stops the child): into its log file, or dropped."""
+        """A child's stdout is read on (a pipe nobody reads fills and stops the child): into
+        its log file, or dropped."""
         path = self.workdir / f"{name}.log" if self.log_files else None
 
         def copy() -> None:
@@ -174,32 +180,20 @@ class Processes:
             pass  # affinity is an optimisation, never a requirement
 
     @staticmethod
-    def _read_line(proc: subprocess.Popen, marker: str, timeout: float = START_S) -> str:
-        """The first line a child prints that contains marker (a child that exits first
+    def port_from(path: Path, proc: subprocess.Popen, name: str, timeout: float = START_S
+                  ) -> int:
+        """The port a child wrote to its --port-file, waited for (a child that exits first
         ends the wait at once)."""
-        assert proc.stdout is not None
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            r, _, _ = select.select([proc.stdout], [], [], 0.2)
-            if r:
-                line = proc.stdout.readline()
-                if not line:
-                    break
-                if marker in line:
-                    return line
+            try:
+                return int(path.read_text())
+            except (FileNotFoundError, ValueError):
+                pass
             if proc.poll() is not None:
                 break
-        what = " ".join(str(a) for a in proc.args[1:3])  # type: ignore[index]
-        raise SitlError(f"{what} did not start (no {marker!r} line)")
-
-    @classmethod
-    def _read_line_port(cls, proc: subprocess.Popen, marker: str) -> int:
-        return int(cls._read_line(proc, marker).split(marker)[1].split()[0].strip(" ;,"))
-
-    @classmethod
-    def _read_port(cls, proc: subprocess.Popen) -> int:
-        line = cls._read_line(proc, "serving HIL on tcp:")
-        return int(line.split("tcp:")[1].split()[0].rsplit(":", 1)[1])
+            time.sleep(0.02)
+        raise SitlError(f"{name} did not start (no port in {path}; status {proc.poll()})")
 
     def check_alive(self) -> None:
         """Raise SitlError naming a child that has exited."""
@@ -257,6 +251,44 @@ def tell_estimator(gcs: Gcs, preset: str) -> None:
     set_params(gcs, ekf2_params(preset))
 
 
+HOLD_STEP_S = 0.5  # held arming: the simulated time between two attempts
+
+
+def wait_held(gcs: Gcs, mark: int = 0, timeout_s: float = 60.0) -> float:
+    """The simulated time the lockstep clock stands still at (sim-vehicle's "SIM: held at
+    t=..." after position mark of the texts), waited for on the ground station's link."""
+    text = gcs.text_since(mark, "SIM: held at t=", timeout_s)
+    if text is None:
+        raise SitlError(f"sim-vehicle did not say it was held within {timeout_s:g} s")
+    return float(text.split("t=")[1].split()[0])
+
+
+def arm_held(gcs: Gcs, t_held: float, tries: int = 60) -> float:
+    """Arm at a tick chosen on simulated time: while the clock stands still, ARM; refused
+    as not ready yet (TEMPORARILY_REJECTED), let the clock run HOLD_STEP_S to the next hold
+    and try again; once armed, let it go. Every attempt falls on the same tick run to run,
+    so the whole flight does. Returns the simulated time it armed at."""
+    for _ in range(tries):
+        mark = len(gcs.texts)
+        res = gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0)
+        if res == M.MAV_RESULT_ACCEPTED:
+            set_params(gcs, {"SIM_HOLD_T": -1.0})
+            return t_held
+        if res != M.MAV_RESULT_TEMPORARILY_REJECTED:
+            why = gcs.reason_since(mark)
+            raise GcsError(f"arming refused ({res})" + (f": {why}" if why else ""))
+        mark = len(gcs.texts)
+        set_params(gcs, {"SIM_HOLD_T": t_held + HOLD_STEP_S})
+        t_held = wait_held(gcs, mark)
+    raise GcsError(f"still not ready to arm at t={t_held:.1f} s (simulated)")
+
+
+def write_schedule(sc: Scenario, path: Path) -> Path:
+    """The mission's events as sim-vehicle --events reads them."""
+    path.write_text(yaml.safe_dump({"events": [event_dict(e) for e in sc.events]}))
+    return path
+
+
 def apply_event(gcs: Gcs, ev: Event, vehicle: str) -> None:
     """One mission event as a ground station commands it: faults.Event.commands, the same
     translation ftc-gcs uses, so SITL meets the plant the offline flight meets."""
@@ -268,6 +300,7 @@ class FlightRecord:
     setpoints: list[tuple[float, float, float, float, float]] = field(default_factory=list)
     texts: list[tuple[float, str]] = field(default_factory=list)
     t0: float | None = None
+    reached: bool = False  # the first helix waypoint reached: t0 is the next stamped time
     landed: bool = False
     crash: str | None = None
     last_pos_ned: tuple[float, float, float] | None = None
@@ -275,6 +308,11 @@ class FlightRecord:
 
     def on_message(self, m, gcs: Gcs) -> None:  # noqa: ANN001
         t = m.get_type()
+        if self.reached and self.t0 is None and hasattr(m, "time_boot_ms"):
+            # the first simulated time stamped after MISSION_ITEM_REACHED: a stream's tick,
+            # the same run to run (gcs.t_sim, the newest time seen, is not: what arrived
+            # before depends on the wall clock)
+            self.t0 = m.time_boot_ms * 1e-3
         if t == "POSITION_TARGET_LOCAL_NED":
             self.setpoints.append((m.time_boot_ms * 1e-3, m.x, m.y, m.z, m.yaw))
         elif t == "LOCAL_POSITION_NED":
@@ -292,13 +330,19 @@ class FlightRecord:
                 self.crash = m.text
             if m.text.startswith(("Landed", "IMU lost: motors stopped")):  # (a blind descent's)
                 self.landed = True
-        elif t == "MISSION_ITEM_REACHED" and m.seq == HELIX_FIRST_SEQ and self.t0 is None:
-            self.t0 = gcs.t_sim
+        elif t == "MISSION_ITEM_REACHED" and m.seq == HELIX_FIRST_SEQ:
+            self.reached = True
 
 
 def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
-                timeout_wall_s: float = 600.0, alive: Callable[[], None] | None = None) -> None:
+                timeout_wall_s: float = 600.0, alive: Callable[[], None] | None = None,
+                held_at: float | None = None, scheduled: bool = False) -> None:
     """Upload, arm in mission mode, apply events at T0 + t_s, wait for the landing.
+
+    held_at: the simulator's clock stands still there (sim-vehicle --hold): the vehicle is
+    armed on held ticks (arm_held), else as soon as it is ready. scheduled: the simulator
+    has the mission's events (--events) and is told T0 (SIM_EVT_T0) to apply them on its
+    own clock; else the ground station sends each when its link shows T0 + t_s.
 
     Ends early, with SitlError saying which, when `alive` raises (a child exited), the
     autopilot says nothing for SILENT_S of wall time, or simulated time stands still for
@@ -308,7 +352,10 @@ def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
     if res != M.MAV_MISSION_ACCEPTED:
         raise GcsError(f"mission upload refused (result {res})")
     gcs.set_mode(Mode.MISSION)
-    gcs.arm(retry_s=15.0)  # a real-time link is measured first (a loaded machine: longer)
+    if held_at is not None:
+        arm_held(gcs, held_at)
+    else:
+        gcs.arm(retry_s=15.0)  # a real-time link is measured first (a loaded machine: longer)
     events = list(sc.events)
     end = time.monotonic() + timeout_wall_s
     heard = moved = time.monotonic()
@@ -329,10 +376,21 @@ def fly_mission(gcs: Gcs, sc: Scenario, rec: FlightRecord, per_turn: int = 24,
             raise SitlError(f"simulated time stood still for {now - moved:.1f} s at "
                             f"t={gcs.t_sim:.2f} s: sim-vehicle stopped answering")
         if rec.t0 is not None:
-            while events and gcs.t_sim >= rec.t0 + events[0].t_s:
-                apply_event(gcs, events.pop(0), sc.vehicle)
+            events = _events_due(gcs, sc, rec.t0, events, scheduled)
             if gcs.t_sim > rec.t0 + sc.duration_s + 120.0:
                 raise GcsError("the vehicle did not land within 120 s of the helix's end")
+
+
+def _events_due(gcs: Gcs, sc: Scenario, t0: float, events: list[Event], scheduled: bool
+                ) -> list[Event]:
+    """T0 known: the simulator told it (it applies the events on its clock), or each event
+    due by the link's time sent; the events still to come."""
+    if scheduled and events:
+        set_params(gcs, {"SIM_EVT_T0": t0})
+        return []
+    while events and gcs.t_sim >= t0 + events[0].t_s:
+        apply_event(gcs, events.pop(0), sc.vehicle)
+    return events
 
 
 def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
@@ -376,6 +434,10 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
         log.meta["rotor_loss_t_s"] = f"{lost[0][0] - rec.t0:.3f}"
     fault_t = [float(a) for a, txt in zip(ev_t, ev_text) if str(txt).startswith(("SIM_", "INJECT"))
                and a >= rec.t0]
+    late = [str(txt) for txt in ev_text if "late by" in str(txt)]
+    if late:  # an event due before T0 was known (a t_s near 0): said, not hidden
+        log.meta["events_late"] = "; ".join(late)
+        print(f"ftc-sitl: an event acted late: {late[0]}", file=sys.stderr)
     onset = fault_t[0] - rec.t0 if fault_t else None
     return log, onset
 
@@ -397,6 +459,8 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
     simulator's), after the preset's."""
     source = state_source or ("odometry" if sc.sensors == "ideal" else "ekf")
     workdir.mkdir(parents=True, exist_ok=True)
+    schedule = (["--events", str(write_schedule(sc, workdir / "events.yaml"))] if sc.events
+                else [])
     gcs = Gcs.open("udpin:127.0.0.1:0", tlog=str(workdir / "flight.tlog"))
     rec = FlightRecord()
     gcs.on_message = rec.on_message
@@ -405,16 +469,19 @@ def run_sitl(sc: Scenario, controller: str, workdir: Path, realtime: bool = Fals
                       extra_ap_args=["--state-source", source]
                       + ([] if shapes == "tuned" else ["--shapes", shapes]),
                       extra_sim_args=["--sensors", sc.sensors, "--imus", str(sc.imus), "--gpss",
-                                      str(sc.gpss), "--plant", sc.plant])
+                                      str(sc.gpss), "--plant", sc.plant, *schedule]
+                      + ([] if realtime else ["--hold"]))
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
+        held_at = None if realtime else wait_held(gcs)  # the set-up below on a still clock
         if tell_sensors and source in ("ekf", "hil_state"):
             tell_estimator(gcs, sc.sensors)
         # Eq. 29 has no rotor spin-up torque for the controller to cancel, and cannot spin
         set_params(gcs, {**({"FTC_YAW_LEAD": 0.0} if sc.plant == "paper" else {}),
                          **rotor_loss_params(sc), **(params or {})})
-        fly_mission(gcs, sc, rec, alive=procs.check_alive)
+        fly_mission(gcs, sc, rec, alive=procs.check_alive, held_at=held_at,
+                    scheduled=bool(sc.events))
     finally:
         procs.stop()
         gcs.close()

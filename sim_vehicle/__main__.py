@@ -7,13 +7,40 @@ import math
 import sys
 from pathlib import Path
 
+import yaml
+
 from ftc_core import lifetime
-from ftc_core.defaults import HOME_ARG
+from ftc_core.faults import (SENSOR_TYPE_BY_NAME, SENSOR_UNIT_BY_NAME, Event, FaultError,
+                             inject_refusal, parse_event)
+from ftc_core.defaults import CONTROL_HZ, HOME_ARG, PHYSICS_HZ
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
-from sim_vehicle.sensors import PRESETS, check_instances
+from sim_vehicle.sensors import PRESETS, check_instances, instance_counts
 from sim_vehicle.server import ServerOptions, SimServer
 from sim_vehicle.simulator import InitialState
+
+
+def load_events(path: Path, imus: int, gpss: int) -> tuple[Event, ...]:
+    """The `events:` of a mission YAML, checked as the mission loader checks them (a sensor
+    instance this simulator does not fly is refused here, not at its onset)."""
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--events {path}: not YAML ({exc.__class__.__name__})") from None
+    items = raw.get("events") if isinstance(raw, dict) else None
+    if not isinstance(items, list):
+        raise ValueError(f"--events {path}: no `events:` list in it")
+    try:
+        events = sorted((parse_event(e) for e in items), key=lambda e: e.t_s)
+        counts = instance_counts(imus, gpss)
+        for ev in (e for e in events if e.kind == "sensor"):
+            unit = SENSOR_UNIT_BY_NAME[ev.unit]
+            refused = inject_refusal(unit, SENSOR_TYPE_BY_NAME[ev.state], ev.instance, counts)
+            if refused is not None:
+                raise FaultError(refused[1])
+    except (FaultError, AttributeError, TypeError) as exc:
+        raise ValueError(f"--events {path}: {exc}") from None
+    return tuple(events)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,8 +59,8 @@ def main(argv: list[str] | None = None) -> int:
                          "after 0.5 s without one (paced at --speed)")
     ap.add_argument("--no-idle-pacing", action="store_true",
                     help="lockstep: run at full speed even while disarmed")
-    ap.add_argument("--rate", type=float, default=250.0, help="control/HIL rate, Hz")
-    ap.add_argument("--physics-hz", type=float, default=1000.0)
+    ap.add_argument("--rate", type=float, default=CONTROL_HZ, help="control/HIL rate, Hz")
+    ap.add_argument("--physics-hz", type=float, default=PHYSICS_HZ)
     ap.add_argument("--plant", choices=("rigid", "paper"), default="rigid",
                     help="the full rigid body, or the paper's Eq. 29 (its hover approximation)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the gust and sensor noise")
@@ -54,6 +81,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-sim-s", type=float, default=None, help="stop after this long")
     ap.add_argument("--exit-on-disconnect", action="store_true",
                     help="exit when the autopilot disconnects (otherwise: serve the next one)")
+    ap.add_argument("--events", default=None, metavar="YAML",
+                    help="a fault schedule: a mission file's events (or a file of just "
+                         "`events:`), applied on simulated time once SIM_EVT_T0 says where "
+                         "its t = 0 falls")
+    ap.add_argument("--hold", action="store_true",
+                    help="lockstep: start with the clock held at t = 0 (SIM_HOLD_T) until a "
+                         "ground station lets it go, so it acts on ticks of its choosing")
+    ap.add_argument("--port-file", default=None, metavar="PATH",
+                    help="write the TCP port bound here (with --port 0: the one the kernel chose)")
     ap.add_argument("--verbose", action="store_true",
                     help="print every fault change and link event on stderr")
     args = ap.parse_args(argv)
@@ -72,7 +108,10 @@ def main(argv: list[str] | None = None) -> int:
         check_instances(args.sensors, args.imus, args.gpss)
         if args.fast and args.realtime:
             raise ValueError("--fast is lockstep, --realtime is not: choose one")
-    except (ProfileError, ValueError) as exc:
+        if args.hold and args.realtime:
+            raise ValueError("--hold stops a lockstep clock; --realtime has none to stop")
+        events = load_events(Path(args.events), args.imus, args.gpss) if args.events else ()
+    except (ProfileError, ValueError, OSError) as exc:
         print(f"sim-vehicle: {exc}", file=sys.stderr)
         return 2
     opts = ServerOptions(
@@ -84,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         truth_log=Path(args.truth_log) if args.truth_log else None,
         init=InitialState((sx, sy, sz), syaw, airborne=sz > 0.0), max_sim_s=args.max_sim_s,
         exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose,
-        sensors=args.sensors, imus=args.imus, gpss=args.gpss, truth_udp=truth_udp)
+        sensors=args.sensors, imus=args.imus, gpss=args.gpss, truth_udp=truth_udp,
+        events=events, hold=args.hold, port_file=args.port_file)
     server = SimServer(params, opts)
 
     prepare_process(server)

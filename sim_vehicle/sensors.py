@@ -121,6 +121,12 @@ def check_instances(preset: str, imus: int, gpss: int) -> None:
         raise ValueError(f"--gpss {gpss}: only px4_gazebo flies a GPS of its own noise")
 
 
+def instance_counts(imus: int, gpss: int) -> dict[int, int]:
+    """FAILURE_UNIT -> instances flown (INJECT_FAILURE's instance check): gyro, accel, mag,
+    baro, GPS."""
+    return {0: imus, 1: imus, 2: 1, 3: 1, 4: gpss}
+
+
 class ImuInstance:
     """A further IMU: its own generator, white noise and Gauss-Markov biases (turn-on drawn)."""
 
@@ -141,8 +147,7 @@ class Sensors:
         check_instances(preset, imus, gpss)
         self.preset, self.rng, self.dt = preset, rng, 1.0 / ctrl_hz
         self.ctrl_hz, self.imu, self.mocap = ctrl_hz, imu, mocap
-        # unit -> instances flown (INJECT_FAILURE's instance check): gyro, accel, mag, baro, GPS
-        self.counts = {0: imus, 1: imus, 2: 1, 3: 1, 4: gpss}
+        self.counts = instance_counts(imus, gpss)
         if preset != "ideal":
             self.gyro_bias = GaussMarkov(rng, imu.gyro_walk, imu.gyro_tau_s, self.dt, imu.gyro_turn_on)
             self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, self.dt, imu.acc_turn_on)

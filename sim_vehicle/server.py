@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ftc_core import simparams
-from ftc_core.defaults import HOME_GEO
+from ftc_core import lifetime, simparams
+from ftc_core.defaults import CONTROL_HZ, HOME_GEO, PHYSICS_HZ
 from ftc_core.faults import (FAILURE_TYPE_NAME, MOTOR_FAILURE_NAME, SENSOR_UNIT_NAME, SENSOR_UNITS,
-                             inject_refusal)
+                             Event, FaultError, InjectFailure, inject_refusal)
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
 
 from ftc_core.mavlink.codec import Codec, mavlink
@@ -55,8 +55,8 @@ class ServerOptions:
     speed: float = 1.0  # simulated seconds per wall second when paced (PX4_SIM_SPEED_FACTOR)
     pace: bool = True  # lockstep: pace to the wall clock at `speed` (False: --fast)
     idle_pacing: bool = True
-    ctrl_hz: float = 250.0
-    physics_hz: float = 1000.0
+    ctrl_hz: float = CONTROL_HZ
+    physics_hz: float = PHYSICS_HZ
     plant: str = "rigid"  # SPEC 2b: the rigid body, or the paper's Eq. 29
     seed: int = 0
     home: tuple[float, float, float] = HOME_GEO
@@ -71,6 +71,10 @@ class ServerOptions:
     # also send the truth, as ODOMETRY at TRUTH_HZ, to this UDP address (a test's observer:
     # ftc_sitl.vehicle); None: the truth only in the log
     truth_udp: tuple[str, int] | None = None
+    # the fault schedule (--events): applied at its ticks once SIM_EVT_T0 places its t = 0
+    events: tuple[Event, ...] = ()
+    hold: bool = False  # start held at t = 0 (SIM_HOLD_T = 0) until a ground station lets go
+    port_file: str | None = None  # the bound port written here (--port-file)
 
 
 class TruthLog:
@@ -123,6 +127,9 @@ class SimServer:
         self.tick = 0
         self.values = simparams.defaults()
         self.values["SIM_LOCKSTEP"] = 1.0 if opts.lockstep else 0.0
+        if opts.hold:
+            self.values["SIM_HOLD_T"] = 0.0
+        self.schedule = list(opts.events)  # the events still to come, in time order
         self.controls = [0.0] * 4
         self.armed = False
         self.last_cmd_t = 0.0
@@ -153,20 +160,77 @@ class SimServer:
             print(f"[sim] t={self.sim.t_s:.3f} {why}", file=sys.stderr, flush=True)
 
     def _inject(self, msg: mavlink.MAVLink_command_long_message) -> int:
-        refused = inject_refusal(msg.param1, msg.param2, msg.param3, self.sensors.counts)
+        return self._inject_failure(msg.param1, msg.param2, msg.param3)
+
+    def _inject_failure(self, unit_f: float, ftype_f: float, inst_f: float, why: str = "") -> int:
+        refused = inject_refusal(unit_f, ftype_f, inst_f, self.sensors.counts)
         if refused is not None:
             return mavlink.MAV_RESULT_UNSUPPORTED if refused[0] else mavlink.MAV_RESULT_DENIED
-        ftype, inst = int(msg.param2), int(msg.param3)
-        unit = int(msg.param1)
+        ftype, inst = int(ftype_f), int(inst_f)
+        unit = int(unit_f)
         if unit in SENSOR_UNITS:
             self.values = simparams.inject_sensor(self.values, unit, inst, ftype)
             self._refresh_faults(f"INJECT_FAILURE {SENSOR_UNIT_NAME[unit]} {inst or 'all'} "
-                                 f"{FAILURE_TYPE_NAME[ftype]}")
+                                 f"{FAILURE_TYPE_NAME[ftype]}{why}")
             return mavlink.MAV_RESULT_ACCEPTED
         self.values = simparams.inject(self.values, inst, ftype)
         name = MOTOR_FAILURE_NAME[ftype].upper()
-        self._refresh_faults(f"INJECT_FAILURE motor {inst or 'all'} {name}")
+        self._refresh_faults(f"INJECT_FAILURE motor {inst or 'all'} {name}{why}")
         return mavlink.MAV_RESULT_ACCEPTED
+
+    # -- the schedule and the hold ------------------------------------------------------------
+    def _due_events(self, conn: socket.socket) -> None:
+        """Apply the scheduled events due by this tick: an event at t_s acts from the first
+        tick k with SIM_EVT_T0 + t_s <= k dt, as the offline engine's schedule does, through
+        the one translation a ground station uses (Event.commands), so the plant meets what
+        it would meet from ftc-gcs, but on its own clock. The changed SIM_* go to the
+        autopilot as PARAM_VALUE (its mirror stays the simulator's state)."""
+        t0_raw = self.values["SIM_EVT_T0"]
+        if t0_raw < 0.0 or not self.schedule:
+            return
+        t0 = round(t0_raw * 1e3) * 1e-3  # time_boot_ms's resolution (float32 on the link)
+        t_k = self.tick * self.dt
+        before = dict(self.values)
+        while self.schedule and t0 + self.schedule[0].t_s <= t_k + 1e-9:
+            ev = self.schedule.pop(0)
+            late = t_k - (t0 + ev.t_s)
+            why = f" (event at t0+{ev.t_s:g} s" + (f", late by {late:.3f} s)" if late > self.dt
+                                                     else ")")
+            try:
+                for cmd in ev.commands(self.p):
+                    if isinstance(cmd, InjectFailure):
+                        res = self._inject_failure(cmd.unit, cmd.ftype, cmd.instance, why)
+                        if res != mavlink.MAV_RESULT_ACCEPTED:
+                            raise FaultError(f"INJECT_FAILURE refused (result {res})")
+                    else:
+                        self.values[cmd.name] = simparams.validate(cmd.name, cmd.value)
+                        self._refresh_faults(f"{cmd.name} = {cmd.value:g}{why}")
+            except (FaultError, simparams.ParamError) as exc:
+                self.log.events.append((t_k, f"event at t0+{ev.t_s:g} s refused: {exc}"))
+                print(f"[sim] t={t_k:.3f} scheduled event refused: {exc}", file=sys.stderr,
+                      flush=True)
+        changed = [n for n in simparams.BY_NAME if self.values[n] != before[n]]
+        self._send(conn, b"".join(self._param_value(n) for n in changed))
+
+    def _held(self, conn: socket.socket) -> bool | None:
+        """Lockstep and SIM_HOLD_T reached: the clock stands still before this tick's state
+        goes out, everything else is answered, until SIM_HOLD_T is moved past it or set to
+        -1. None: no hold due; True: held and let go; False: the link closed meanwhile."""
+        hold, t_k = self.values["SIM_HOLD_T"], self.tick * self.dt
+        if not self.o.lockstep or hold < 0.0 or t_k + 1e-9 < hold:
+            return None
+        self.log.events.append((t_k, "held"))
+        self._send(conn, self.codec.pack(mavlink.MAVLink_statustext_message(
+            mavlink.MAV_SEVERITY_INFO, f"SIM: held at t={t_k:.3f} s".encode())))
+        while not self.stop:
+            hold = self.values["SIM_HOLD_T"]
+            if hold < 0.0 or hold > t_k + 1e-9:
+                self.log.events.append((t_k, "let go"))
+                return True
+            r, _, _ = select.select([conn], [], [], 0.1)
+            if r and self._read(conn) is None:
+                return False
+        return False
 
     def _param_value(self, name: str) -> bytes:
         return self.codec.pack(value_msg(name, self.values[name], simparams.BY_NAME[name].is_int,
@@ -265,7 +329,10 @@ class SimServer:
             return
         try:
             self.values[name] = simparams.validate(name, float(msg.param_value))
-            self._refresh_faults(f"{name} = {self.values[name]:g}")
+            if name in simparams.SCHEDULE:  # the clock's, not the plant's: no fault logged
+                self.log.events.append((self.sim.t_s, f"schedule: {name} = {self.values[name]:g}"))
+            else:
+                self._refresh_faults(f"{name} = {self.values[name]:g}")
         except simparams.ParamError:
             pass  # the reply carries the unchanged value: the sender sees the refusal
         self._send(conn, self._param_value(name))
@@ -385,6 +452,12 @@ class SimServer:
             if self.o.max_sim_s is not None and self.sim.t_s >= self.o.max_sim_s:
                 self.stop = True
                 return
+            held = self._held(conn)
+            if held is False:
+                return  # the autopilot closed the link while the clock stood still
+            if held:
+                wall0, sim0 = time.monotonic(), self.sim.t_s  # pace on from here
+            self._due_events(conn)
             self._send_state(conn)
             sent_wall = time.monotonic()
             row = self.log.start_row(self.sim, sent_wall)  # built while the autopilot works
@@ -430,10 +503,10 @@ class SimServer:
             return 2
         srv.listen(1)
         srv.settimeout(0.5)
-        if True:  # the parent process reads the port from this line
-            print(f"sim-vehicle: {self.p.name} serving HIL on tcp:{self.o.host}:"
-                  f"{srv.getsockname()[1]} ({self.mode_text()})",
-                  flush=True)
+        port = srv.getsockname()[1]
+        print(f"sim-vehicle: {self.p.name} serving HIL on tcp:{self.o.host}:{port} "
+              f"({self.mode_text()})", flush=True)
+        lifetime.write_port_file(self.o.port_file, port)
         try:
             while not self.stop:
                 try:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_core.defaults import PHYSICS_HZ
 from ftc_core.jit import loaded, njit
 from ftc_core import rigid
 from ftc_core.model import (CRASH_DESCENT_M_S, CRASH_TILT_RAD, NO_DISTURBANCE, N_STATE, NONE,
@@ -84,7 +85,7 @@ class Simulator:
     is simulated on until the ground; Eq. 29 ends there (its crash TILTED)."""
 
     def __init__(self, params: VehicleParams, rng: np.random.Generator,
-                 init: InitialState = InitialState(), physics_hz: float = 1000.0,
+                 init: InitialState = InitialState(), physics_hz: float = PHYSICS_HZ,
                  gust_noise_sigma: float = 0.1, plant: str = "rigid") -> None:
         self.plant = plant_code(plant)
         self.params = params
@@ -150,10 +151,6 @@ class Simulator:
         self._cc = pack_conditions(self._cond)
 
     # -- integration --------------------------------------------------------------------
-    @property
-    def rotor_speed_rad_s(self) -> np.ndarray:
-        return self.x[12:16]
-
     @property
     def wrench(self) -> tuple[float, float, float, float]:
         """Wrench the airframe feels now (after rotor and channel faults)."""

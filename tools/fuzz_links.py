@@ -101,7 +101,8 @@ class ClassResult:
     link: str
     sent: int = 0
     refused: int = 0
-    ignored: int = 0
+    ignored: int = 0  # sent, and neither refused nor accepted: no answer
+    accepted: int = 0  # answered ACCEPTED: hostile input taken as a command (must stay 0)
     state_changed: bool = False
     notes: list[str] = field(default_factory=list)
 
@@ -255,6 +256,8 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
             ack = hostile.recv("MISSION_ACK", 1)
             if ack is not None and ack.type != M.MAV_MISSION_ACCEPTED:
                 res.refused += 1
+            elif ack is not None:
+                res.accepted += 1
             else:
                 res.ignored += 1
             gcs.recv(None, 0.002)
@@ -265,8 +268,9 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
             res.sent += 1
             ack = hostile.recv("MISSION_ACK", 1)
             res.refused += ack is not None and ack.type != M.MAV_MISSION_ACCEPTED
+            res.accepted += ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
             gcs.recv(None, 0.002)
-        res.ignored = res.sent - res.refused
+        res.ignored = res.sent - res.refused - res.accepted
         results.append(res)
         res = ClassResult("duplicate / out-of-range sequence numbers", "GCS")
         for k in range(per_class):
@@ -277,9 +281,10 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
             hostile.conn.mav.mission_request_int_send(1, 1, 60000 + k % 5536, M.MAV_MISSION_TYPE_MISSION)
             res.sent += 2
             ack = hostile.recv("MISSION_ACK", 0.5)
-            res.refused += ack is not None
+            res.refused += ack is not None and ack.type != M.MAV_MISSION_ACCEPTED
+            res.accepted += ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
             gcs.recv(None, 0.002)
-        res.ignored = res.sent - res.refused
+        res.ignored = res.sent - res.refused - res.accepted
         results.append(res)
         # the HIL link, both ways
         enc_ap = Codec(1, 1)
@@ -339,11 +344,17 @@ def _tally(g, res: ClassResult, wait_s: float) -> None:  # noqa: ANN001
         m = g.recv(["COMMAND_ACK", "PARAM_VALUE", "MISSION_ACK"], 0.1)
         if m is None:
             continue
-        if m.get_type() == "COMMAND_ACK" and m.result != M.MAV_RESULT_ACCEPTED:
-            res.refused += 1
+        if m.get_type() == "COMMAND_ACK":
+            if m.result == M.MAV_RESULT_ACCEPTED:
+                res.accepted += 1
+            else:
+                res.refused += 1
         elif m.get_type() == "PARAM_VALUE" and math.isfinite(m.param_value):
             res.refused += 1  # the unchanged value comes back: the set was refused
-    res.ignored = max(0, res.sent - res.refused)
+        elif m.get_type() == "MISSION_ACK":
+            res.accepted += m.type == M.MAV_MISSION_ACCEPTED
+            res.refused += m.type != M.MAV_MISSION_ACCEPTED
+    res.ignored = max(0, res.sent - res.refused - res.accepted)
 
 
 def table(results: list[ClassResult], summary: dict) -> str:
@@ -362,6 +373,13 @@ def table(results: list[ClassResult], summary: dict) -> str:
                  f"{'; '.join(summary['failsafes']) or 'none'}."
                  + (" The vehicle flew 15 s of the gust helix, then held position (LOITER)"
                     " while the run lasted." if summary.get("held") else ""))
+    accepted = [f"{r.name} {r.accepted}" for r in results if r.accepted]
+    lines.append("")
+    lines.append("Answered ACCEPTED (counted neither refused nor ignored): "
+                 + (", ".join(accepted) or "none")
+                 + ". The MAVLink 1 frames are valid commands in the older framing (ARM of the"
+                   " armed vehicle); any other class answered ACCEPTED is hostile input taken as"
+                   " a command.")
     return "\n".join(lines)
 
 

@@ -26,7 +26,7 @@ from ftc_autopilot.control.filters import coefficients, filter_step
 from ftc_autopilot.control.rotor_loss import NORMAL, L_MODE, detect, spin_step
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
-from ftc_core.defaults import CONTROLLERS
+from ftc_core.defaults import CONTROL_DT_S, CONTROLLERS
 from ftc_core.jit import loaded, njit
 from ftc_core.model import (P_B, P_G, P_IR, P_IXX, P_IYY, P_IZZ, P_KPHI, P_KPSI, P_KTH, P_KX,
                             P_KY, P_KZ, P_MASS, P_WMAX, Vec, pack_params)
@@ -48,7 +48,7 @@ class CascadeConfig:
     max_tilt_rad: float = math.radians(35.0)
     filter_wn_rad_s: float = 40.0
     filter_zeta: float = 1.0
-    dt_s: float = 0.004
+    dt_s: float = CONTROL_DT_S
 
 
 def wrap_pi(a: float) -> float:
@@ -248,7 +248,6 @@ class CascadeController:
         cas[A_SAT:A_SAT + 8] = 0.0
         cas[A_YAW] = cas[A_YAWU] = 0.0
         rotor_loss.reset_block(self.rl)
-        self.last: Allocation | None = None
 
     @property
     def rotor_frac(self) -> tuple[float, ...]:
@@ -258,14 +257,6 @@ class CascadeController:
     def wrench_cmd(self) -> tuple[float, ...]:
         return tuple(self.cas[A_WRENCH:A_WRENCH + 4].tolist())
 
-    @property
-    def att_sp(self) -> tuple[float, ...]:
-        return tuple(self.cas[A_ATT:A_ATT + 2].tolist())
-
-    @property
-    def thrust_eff(self) -> float:
-        return float(self.cas[A_EFF])
-
     def update(self, x: Vec, sp: Setpoint) -> Allocation:
         """One tick. x is the 12-state [x, xd, y, yd, z, zd, phi, phid, th, thd, psi, psid]."""
         cascade_update(np.asarray(x[:12], dtype=float), pack_setpoint(sp, self._sp), self.pp,
@@ -274,5 +265,4 @@ class CascadeController:
         alloc = Allocation(self.rotor_frac,  # type: ignore[arg-type]
                            tuple(bool(v) for v in cas[A_SAT:A_SAT + 4]),  # type: ignore[arg-type]
                            tuple(cas[A_ACH:A_ACH + 4].tolist()))  # type: ignore[arg-type]
-        self.last = alloc
         return alloc

@@ -30,6 +30,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ftc_core.defaults import CONTROL_DT_S
 from ftc_autopilot.control.allocation import allocate
 from ftc_core.model import mixer
 from ftc_core.vehicle import VehicleParams
@@ -61,7 +62,7 @@ class BlindDescent:
         self.yaw = float(attitude[2])
         self.w = np.zeros(3) if rates_flu is None else np.array(rates_flu, dtype=float)
         self.inertia = np.array((p.ixx, p.iyy, p.izz))
-        self.dt = 0.004
+        self.dt = CONTROL_DT_S
         self.k_lag = math.exp(-self.dt / p.tau_m) if p.tau_m > 0.0 else 0.0
         self.wr: np.ndarray | None = None  # the rotor speeds (rad/s) the model carries
         self._baro: tuple[float, float] | None = None  # the last baro sample used (t, h)

@@ -22,8 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ftc_core import frames as fr
+from ftc_core.defaults import STANDARD_GRAVITY
 
-G_ENU = np.array([0.0, 0.0, -9.80665])
+G_ENU = np.array([0.0, 0.0, -STANDARD_GRAVITY])  # EKF2's: the world's own g is not told it
 N = 15
 ATT, POS, VEL, BG, BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
 
@@ -33,10 +34,8 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    """frames.qmul, as an array (the filter's quaternions are arrays)."""
+    return np.array(fr.qmul(a.tolist(), b.tolist()))
 
 
 def quat_exp(theta: np.ndarray) -> np.ndarray:
@@ -64,13 +63,8 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
 
 
 def rot(q: np.ndarray) -> np.ndarray:
-    """The rotation matrix of a unit quaternion (body -> world)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """The rotation matrix of a unit quaternion (body -> world): frames.matrix_of_unit."""
+    return fr.matrix_of_unit(q.tolist())  # type: ignore[no-any-return]
 
 
 def quat_of_euler(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -213,19 +207,10 @@ class ErrorStateEkf:
         self.bg = self.bg + dx[BG]
         self.ba = self.ba + dx[BA]
 
-    def fuse_position(self, z: np.ndarray, sigma: np.ndarray, gate: float) -> Fusion:
-        return self.update(*self.position_part(z, sigma), gate)
-
-    def fuse_velocity(self, z: np.ndarray, sigma: np.ndarray, gate: float) -> Fusion:
-        return self.update(*self.velocity_part(z, sigma), gate)
-
     def fuse_height(self, z: float, sigma: float, gate: float) -> Fusion:
         H = np.zeros((1, N))
         H[0, 5] = 1.0
         return self.update(np.array([z - self.p[2]]), H, np.array([sigma * sigma]), gate)
-
-    def fuse_attitude(self, q_meas: np.ndarray, sigma: float, gate: float) -> Fusion:
-        return self.update(*self.attitude_part(q_meas, sigma), gate)
 
     def fuse_heading(self, mag_body: np.ndarray, earth: np.ndarray, sigma: float,
                      gate: float) -> Fusion:

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ftc_core.defaults import CONTROL_DT_S, EARTH_FIELD_NED_GAUSS
 from ftc_autopilot.estimation.ekf import (
     ATT, G_ENU, ErrorStateEkf, Fusion, euler_of, quat_conj, quat_exp, quat_mul,
     quat_of_euler, rot)
@@ -81,7 +82,8 @@ class EstimatorConfig:
     baro_noise: float = 3.5  # m, EKF2_BARO_NOISE
     head_noise: float = 0.3  # rad of heading from the magnetometer, EKF2_HEAD_NOISE
     gate: float = 5.0  # sigmas (EKF2's GPS, vision position and baro gates)
-    earth_field_enu: tuple[float, float, float] = (0.00771, 0.21523, -0.42741)  # gauss
+    earth_field_enu: tuple[float, float, float] = (  # gauss, at home
+        EARTH_FIELD_NED_GAUSS[1], EARTH_FIELD_NED_GAUSS[0], -EARTH_FIELD_NED_GAUSS[2])
 
     def gps_sigmas(self, hacc_m: float, vacc_m: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity sigmas (ENU) of a fix with these stated accuracies (NaN:
@@ -293,7 +295,7 @@ class Estimator:
         """One IMU sample: the output predictor steps, the filter catches up to the horizon."""
         if self.t_imu_s is not None and t_s <= self.t_imu_s:
             return  # a repeat (the simulator re-sent a tick) or out of order
-        dt = 0.004 if self.t_imu_s is None else min(0.05, t_s - self.t_imu_s)
+        dt = CONTROL_DT_S if self.t_imu_s is None else min(0.05, t_s - self.t_imu_s)
         self.t_imu_s = t_s
         if not self.aligned:
             self._collect(t_s, gyro_flu, acc_flu)

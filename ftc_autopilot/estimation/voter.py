@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ftc_core.model import ACCEL_RANGE_M_S2
+
 TIMEOUT_TICKS = 5  # 20 ms at 250 Hz, PX4 DataValidator's default timeout
 # the same reading this many times: stuck. PX4's DataValidator waits for 100 (real sensors'
 # quantised readings repeat at rest); a sensor seen noisy at rest (NOISY_RUN changing
@@ -65,7 +67,7 @@ class VoterConfig:
 # tick, touchdowns included; a gyro WRONG (0.05 rad/s) and an accelerometer WRONG (0.5
 # m/s^2) are 50 and 60 sigma of the filtered noise from the median.
 GYRO = VoterConfig("gyro", math.radians(2000.0) * 0.999, 2.0, 0.02, 0.5)
-ACCEL = VoterConfig("accel", 16.0 * 9.80665 * 0.999, 30.0, 0.25, 5.0)
+ACCEL = VoterConfig("accel", ACCEL_RANGE_M_S2 * 0.999, 30.0, 0.25, 5.0)
 
 
 @dataclass(slots=True)

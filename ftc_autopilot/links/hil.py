@@ -192,7 +192,10 @@ class HilLink:
 
     def no_state_reason(self, state_type: str) -> str:
         """Why there is no state to fly on, in words a user can act on."""
-        seen = self.seen_ids
+        # what a simulator sends per tick (its PARAM_VALUEs and STATUSTEXTs are no state:
+        # a simulator held at t = 0, as a paused Gazebo, has sent those only)
+        seen = self.seen_ids & {M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
+                                M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION}
         if state_type in ("ODOMETRY", "HIL_STATE_QUATERNION") and seen and not (
                 {M.MAVLINK_MSG_ID_ODOMETRY, M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION} & seen):
             # (fits a STATUSTEXT after "Arming denied: "; no estimator for HIL_SENSOR yet)

@@ -21,9 +21,6 @@ from ftc_core.mavlink.modes import Mode, decode_custom_mode
 
 M = mavlink
 Result = tuple[int, str]
-# a handler answers (result, reason) and may add what follows its ACK; None: answered later
-Handler = Callable[["CommandService", list[float], Addr, tuple[int, int]],
-                   "tuple[int, str, list[Out]] | Result | None"]
 
 
 class CommandService:

@@ -11,7 +11,7 @@ from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.services.out import Addr, Out, Reply
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
-from ftc_core.mavlink.modes import custom_mode
+from ftc_core.mavlink.modes import Mode, custom_mode
 
 M = mavlink
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -50,6 +50,7 @@ class TelemetryService:
         self.next_due: dict[str, float] = {k: 0.0 for k in self.intervals}
         self.next_hb_sim = 0.0
         self.next_hb_wall = 0.0
+        self._shown: tuple[Mode, int, bool] | None = None  # what the last HEARTBEAT said
         self.estimator: HilEstimator | None = None  # flying on the estimate: its status too
 
     @property
@@ -104,6 +105,14 @@ class TelemetryService:
 
     def on_tick(self, t_s: float, now: float) -> list[Out]:
         out: list[Out] = []
+        shown = (self.core.nav.mode, self.core.landed_state(), self.core.armed)
+        if shown != self._shown and self.intervals["EXTENDED_SYS_STATE"] > 0.0:
+            # a mode, landed-state or arming change is said at once, the landed state just
+            # before the HEARTBEAT: on their 1 Hz streams alone a ground station showed the
+            # new mode (HOLD after a take-off) beside the old landed state (TAKING_OFF)
+            out += self.stream("EXTENDED_SYS_STATE")
+            self.next_hb_sim = -math.inf
+        self._shown = shown
         if t_s >= self.next_hb_sim or now >= self.next_hb_wall:
             self.next_hb_sim = t_s + 1.0
             self.next_hb_wall = now + 1.0

@@ -15,8 +15,6 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-MAVLinkMessage = mavlink.MAVLink_message  # an alias for annotations
-
 
 def _stamp_now() -> int:
     """MAVLink 2 signing timestamp: 10 us units since 2015-01-01 UTC."""

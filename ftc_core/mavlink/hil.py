@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from ftc_core.defaults import EARTH_FIELD_NED_GAUSS, STANDARD_GRAVITY
 from ftc_core import frames as fr
 from ftc_core.state import State12
 from ftc_core.mavlink.codec import mavlink
@@ -15,7 +16,6 @@ ACCEL_BITS = 0b111
 GYRO_BITS = 0b111 << 3
 MAG_BITS = 0b111 << 6
 BARO_BITS = (1 << 9) | (1 << 11) | (1 << 12)  # abs pressure, pressure alt, temperature
-EARTH_FIELD_NED_GAUSS = (0.21523, 0.00771, 0.42741)  # Zurich, the PX4 default home
 NAN21 = [float("nan")] * 21
 # HIL_GPS eph/epv, cm (PX4's simulator reads them as the fix's accuracy, m * 100): the
 # built-in GPS's 3 mm / 6 mm of noise: below the field's 1 cm resolution
@@ -85,7 +85,7 @@ def state_messages(x: Sequence[float], accel_flu: Sequence[float], t_us: int,
             *(_i16(v * 100) for v in vel_ned),
             min(35999, round(cog * 100)), 14, 0, 0))
     if mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION not in off:
-        acc_mg = [_i16(a / 9.80665 * 1000) for a in acc]
+        acc_mg = [_i16(a / STANDARD_GRAVITY * 1000) for a in acc]
         out.append(mavlink.MAVLink_hil_state_quaternion_message(
             t_us, list(q), gyro[0], gyro[1], gyro[2], _i32(lat * 1e7), _i32(lon * 1e7),
             _i32(alt * 1000), *(_i16(v * 100) for v in vel_ned), 0, 0, *acc_mg))

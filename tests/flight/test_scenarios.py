@@ -16,6 +16,8 @@ from ftc_sitl.metrics import Metrics, score
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import load_scenario
 
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
+
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FAULTS = ("gust", "mass", "thrust_loss", "yaw_bias", "motor_degraded")
 

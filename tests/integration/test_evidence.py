@@ -6,7 +6,9 @@ The long runs (docs/results.md, docs/campaign/, docs/study/) are commands, not t
 
 from __future__ import annotations
 
+
 import json
+import math
 import re
 
 import numpy as np
@@ -102,9 +104,15 @@ def test_campaign_resumes_where_it_stopped_and_extends(tmp_path):
 def test_campaign_report_intervals_and_replayable_worst_cases(tmp_path):
     spec = small_spec()
     s = campaign.run_campaign(spec, tmp_path, executor="serial", progress=False)
+    z = 1.959963984540054  # the 97.5 % normal quantile: Wilson's score interval, by hand
     for c, v in s["controllers"].items():
-        lo, hi = v["ci95"]
-        assert 0.0 <= lo <= v["rate"] <= hi <= 1.0
+        k, n = v["success"], v["n"]
+        assert n == sum(r["controller"] == c for r in campaign.read_results(
+            tmp_path / "results.jsonl").values()) and 0 <= k <= n
+        p, d = k / n, 1.0 + z * z / n
+        mid = (p + z * z / (2 * n)) / d
+        half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+        assert v["ci95"] == pytest.approx((mid - half, mid + half), abs=1e-12), c
     report = (tmp_path / "report.md").read_text()
     assert "95 % interval" in report and (tmp_path / "distributions.png").exists()
     worst = sorted((tmp_path / "worst").glob("*.yaml"))

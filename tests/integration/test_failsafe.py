@@ -7,12 +7,16 @@ import os
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 from pymavlink import mavutil
 
 from ftc_sitl.gcs import Gcs
 from ftc_sitl.sitl import Processes
+
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
 
 M = mavutil.mavlink
 # never PX4's fixed ports, nor a log folder in the working directory
@@ -26,10 +30,12 @@ def free_port() -> int:
 
 
 def start_sim(port: int, truth, stderr=None) -> subprocess.Popen:  # noqa: ANN001
+    port_file = Path(str(truth) + ".port")
     p = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "--port", str(port),
-                          "--fast", "--truth-log", str(truth)], stdout=subprocess.PIPE, stderr=stderr,
-                         text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    p.port = Processes._read_port(p)  # type: ignore[attr-defined]  # (port 0: any free one)
+                          "--fast", "--truth-log", str(truth), "--port-file", str(port_file)],
+                         stdout=subprocess.DEVNULL, stderr=stderr, text=True,
+                         env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    p.port = Processes.port_from(port_file, p, "sim-vehicle")  # type: ignore[attr-defined]
     return p
 
 
@@ -84,6 +90,7 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
         assert abs(z["x"][-1, 4] - 1.5) < 0.05  # flying again on the new simulator
 
 
+@pytest.mark.realtime
 def test_helix_flown_through_a_lossy_slow_jittery_link_in_real_time(tmp_path):
     """10 % of the HIL frames dropped both ways, each delayed 20 ms plus up to 10 ms of jitter
     (so they reorder), real-time mode (tools/link_impair.py): the autopilot measures the
@@ -136,7 +143,6 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
                 stop(p)
         sim.terminate()
         _, err = sim.communicate(timeout=20)
-        sim.stdout.close()
         gcs.close()
     assert "autopilot disconnected with the vehicle in the air" in err
     assert "vehicle reset to its start" in err

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -9,15 +10,19 @@ import pytest
 import yaml
 from pymavlink import mavutil
 
+from ftc_core.faults import parse_event
 from ftc_core.mavlink.modes import Mode
 from ftc_autopilot.reference import Helix
 from ftc_sitl.cli import main as sitl_main
+from ftc_sitl.gcs import MissionItem
 from ftc_sitl.metrics import score
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import load_scenario
 from ftc_sitl.sitl import run_sitl
 
 from .conftest import MISSIONS, start_vehicle, stop_vehicle
+
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
 
 M = mavutil.mavlink
 
@@ -100,18 +105,38 @@ def test_tlog_opens_with_pymavlink_and_holds_the_expected_types(degraded_flight)
             "PARAM_VALUE"} <= seen
 
 
-def test_two_lockstep_runs_give_identical_truth_logs(tmp_path):
-    sc = short("nominal", 8.0)
+def test_a_sitl_fault_flight_is_the_same_flight_run_to_run(tmp_path):
+    """Two SITL flights of one mission on noisy sensors, with a motor and a sensor fault: the
+    set-up and the arming fall on held ticks and the events act on the simulator's clock,
+    so the truth logs are equal from the first tick, the faults on the same tick."""
+    sc = short("motor_degraded", 8.0, onset=3.0)
+    extra = parse_event({"t_s": 5.0, "kind": "sensor", "unit": "gps", "state": "wrong",
+                         "offset_m": 2.0})
+    sc = replace(sc, sensors="px4_gazebo", events=(*sc.events, extra))
     runs = []
     for k in range(2):
-        run_sitl(sc, "mpso_rbf", tmp_path / str(k))
+        log = run_sitl(sc, "mpso_rbf", tmp_path / str(k))
         with np.load(tmp_path / str(k) / "truth.npz") as z:
-            armed = np.nonzero(z["armed"] > 0.5)[0]
-            runs.append((z["x"][armed[0]:], z["controls"][armed[0]:]))
-    n = min(len(runs[0][0]), len(runs[1][0]))
-    assert n > 2000
-    np.testing.assert_array_equal(runs[0][0][:n], runs[1][0][:n])
-    np.testing.assert_array_equal(runs[0][1][:n], runs[1][1][:n])
+            runs.append((z["t_s"], z["x"], z["controls"], z["event_t"], z["event_text"], log))
+    (t1, x1, c1, et1, ev1, log1), (t2, x2, c2, et2, ev2, log2) = runs
+    faults = [(t, e) for t, e in zip(et1, ev1) if str(e).startswith(("SIM_MOT", "INJECT"))]
+    assert len(faults) == 2, list(ev1)
+    # the motor fault at T0 + 3.0 and the GPS's at T0 + 5.0, each on its own tick
+    assert float(log1.meta["onset_s"]) == pytest.approx(3.0, abs=1e-9)
+    assert faults[1][0] - faults[0][0] == pytest.approx(2.0, abs=1e-9)
+    assert "late" not in " ".join(map(str, ev1))
+    n = min(len(t1), len(t2))  # after the landing the ground station stops them, on its clock
+    assert n > 4000
+    np.testing.assert_array_equal(t1[:n], t2[:n])
+    np.testing.assert_array_equal(x1[:n], x2[:n])
+    np.testing.assert_array_equal(c1[:n], c2[:n])
+    # every change the simulator logged, on the same tick (but when T0 and the next hold
+    # were said: those land where the wall clock puts them, and act on none)
+    def changes(et, ev):
+        return [(a, str(b)) for a, b in zip(et, ev) if not str(b).startswith(
+            ("schedule:", "autopilot connected"))]
+    assert changes(et1, ev1) == changes(et2, ev2)
+    np.testing.assert_array_equal(log1.x, log2.x)  # the scored window: the same T0
 
 
 def test_sim_parameters_change_the_physics_in_flight(tmp_path):
@@ -126,7 +151,7 @@ def test_sim_parameters_change_the_physics_in_flight(tmp_path):
         t_fault = g.t_sim
         g.wait_sim_time(t_fault + 6.0)
         assert g.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
-        g.recv("STATUSTEXT", 60, lambda m: m.text.startswith("Landed"))
+        assert g.recv("STATUSTEXT", 60, lambda m: m.text.startswith("Landed")) is not None
     finally:
         g.param_set("SIM_MASS_MUL", 1.0)
         stop_vehicle(v)
@@ -155,20 +180,33 @@ def test_ftc_sitl_run_is_the_one_command_flight(tmp_path):
 
 
 def test_mode_changes_in_flight_hold_and_rtl(tmp_path):
+    """Away from the launch point: HOLD stays there, RTL flies back and lands on it (a plain
+    LAND would come down 4 m east)."""
     v = start_vehicle(tmp_path)
     g = v.gcs
+    east = 4.0
+    items = [MissionItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, 1, 1,
+                         0, 0, 0, float("nan"), 0, 0, 2.0),
+             MissionItem(1, M.MAV_FRAME_LOCAL_ENU, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 60.0, 0, 0,
+                         float("nan"), round(east * 1e4), 0, 2.0)]  # held there for 60 s
     try:
+        assert g.upload(items) == M.MAV_MISSION_ACCEPTED
+        g.set_mode(Mode.MISSION)
         g.arm()
-        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-        g.wait_sim_time(g.t_sim + 6.0)
+        assert g.recv("MISSION_ITEM_REACHED", 60, lambda m: m.seq == 1) is not None
         g.set_mode(Mode.LOITER)
         hb = g.recv("HEARTBEAT", 5, lambda m: (m.custom_mode >> 24) == Mode.LOITER.value)
         assert hb is not None and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
         assert g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_DENIED  # flying
+        g.wait_sim_time(g.t_sim + 2.0)
+        held = g.recv("LOCAL_POSITION_NED", 5)
+        assert abs(held.y - east) < 0.3 and -held.z > 1.5  # NED: y is east
         g.expect(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         assert g.recv("STATUSTEXT", 60, lambda m: m.text.startswith("Landed")) is not None
         hb = g.recv("HEARTBEAT", 5, lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
         assert hb is not None
+        down = g.recv("LOCAL_POSITION_NED", 5)
+        assert math.hypot(down.x, down.y) < 0.3 and -down.z < 0.1  # on the launch point
     finally:
         stop_vehicle(v)
 

@@ -27,6 +27,8 @@ from ftc_sitl.sitl import Processes
 
 from .test_ground_stations import _free_udp_port, _until
 
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
+
 M = mavutil.mavlink
 TAKEOFF = (M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0)
 

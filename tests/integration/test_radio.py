@@ -26,6 +26,8 @@ from ftc_sitl.sitl import Processes
 from .test_ground_stations import _free_udp_port, _until, mavsdk_round_trip
 from .test_protocol import small_mission
 
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
+
 M = mavutil.mavlink
 A = M.MAV_RESULT_ACCEPTED
 
@@ -114,7 +116,6 @@ def _trial(job: tuple[float, int]) -> TrialResult:
         return trial(loss, seed, Path(d), n_items=20, speed=1.0, op_timeout_s=30.0)
 
 
-@pytest.mark.slow
 def test_every_operation_succeeds_through_30_percent_loss_each_way():
     """30 % loss each way, 5 % duplication and reordering, 20 ms delay, three seeds at
     once: upload, download, an abandoned upload, the full parameter list, parameter sets
@@ -130,7 +131,6 @@ def test_every_operation_succeeds_through_30_percent_loss_each_way():
         assert r.lies == [], r
 
 
-@pytest.mark.slow
 def test_mavsdk_mission_upload_and_download_through_10_percent_loss(tmp_path):
     """MAVSDK's own mission transfer (its retries, its timeouts) through the impairment
     proxy at 10 % loss each way: the plan goes up and comes back item for item.
@@ -189,15 +189,26 @@ def test_the_proxy_is_seeded_and_impairs_what_it_says():
         proxy = UdpImpairProxy(sink.getsockname(), down=imp, seed=seed).start()
         src = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         got: list[bytes] = []
+        tally = proxy.tally_down
+
+        def read_until(n: int) -> None:
+            """Read the sink until n datagrams came (bounded): waited for, not slept."""
+            end = time.monotonic() + 10.0
+            while len(got) < n and time.monotonic() < end:
+                try:
+                    got.append(sink.recv(16))
+                except TimeoutError:
+                    pass
+
         try:
             for k in range(2000):
                 src.sendto(k.to_bytes(2, "big"), ("127.0.0.1", proxy.vehicle_port))
-                if k % 50 == 49 or k == 1999:  # read as we go: a socket buffer holds ~270
-                    while True:
-                        try:
-                            got.append(sink.recv(16))
-                        except TimeoutError:
-                            break
+                if k % 50 == 49:  # in steps a socket buffer (~270 datagrams) holds
+                    assert _until(lambda k=k: tally.received == k + 1, 10.0, 0.002), tally
+                    # every datagram decided is delivered within ~1 ms (a duplicate's lag)
+                    assert _until(lambda: tally.delivered == (tally.received - tally.dropped
+                                                              + tally.duplicated), 10.0, 0.002), tally
+                    read_until(tally.delivered)
         finally:
             proxy.close()
             src.close()

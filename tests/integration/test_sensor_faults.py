@@ -5,6 +5,8 @@ keeps flying on what is left, or lands on dead-reckoning when no position is lef
 
 from __future__ import annotations
 
+import pytest
+
 import math
 import subprocess
 import sys
@@ -14,6 +16,8 @@ from pymavlink import mavutil
 
 from ftc_sitl.gcs import Gcs
 from ftc_sitl.sitl import Processes, tell_estimator
+
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
 
 M = mavutil.mavlink
 GPS, MAG, BARO, GYRO, ACCEL = 4, 2, 3, 0, 1

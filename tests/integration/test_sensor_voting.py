@@ -23,6 +23,8 @@ from pymavlink import mavutil
 from ftc_sitl.gcs import Gcs
 from ftc_sitl.sitl import Processes, set_params, tell_estimator
 
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
+
 M = mavutil.mavlink
 GYRO, ACCEL, GPS = 0, 1, 4
 OFF, GARBAGE, WRONG = 1, 3, 4

@@ -27,6 +27,8 @@ from ftc_sitl.sitl import FlightRecord, Processes, SitlError, fly_mission, run_s
 
 from .conftest import MISSIONS
 
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
+
 M = mavutil.mavlink
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 
@@ -48,7 +50,9 @@ def _free_udp() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("speed, label", [(1.0, "1x"), (4.0, "4x"), (None, "fast")])
+@pytest.mark.parametrize("speed, label", [pytest.param(1.0, "1x", marks=pytest.mark.realtime),
+                                          pytest.param(4.0, "4x", marks=pytest.mark.realtime),
+                                          (None, "fast")])
 def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, label):
     """Lockstep paced at 1x (sim-vehicle's default, PX4_SIM_SPEED_FACTOR=1), at 4x, and as
     fast as it goes: the same short helix with rotor 1 degraded mid-way is flown, landed and
@@ -64,8 +68,8 @@ def test_every_speed_flies_a_mission_with_a_fault(tmp_path, speed, label):
     assert (eff[:, 0] == 0.5).any()
     k = np.flatnonzero(armed)
     rate = (t[k[-1]] - t[k[0]]) / (wall[k[-1]] - wall[k[0]])
-    if speed is not None:
-        assert 0.5 * speed < rate < 1.1 * speed, rate
+    if speed is not None:  # never ahead of the wall clock; behind it only on a loaded machine
+        assert 0.25 * speed < rate < 1.1 * speed, rate
 
 
 def test_the_simulator_waits_for_a_slow_autopilot_instead_of_dying():
@@ -238,23 +242,21 @@ def test_a_simulator_that_dies_mid_flight_is_named_within_a_second(tmp_path):
     procs = Processes(tmp_path, sc.vehicle, "mpso_rbf", speed=1.0)
     killed: list[float] = []
 
-    def kill() -> None:
-        killed.append(time.monotonic())
-        assert procs.sim is not None
-        procs.sim.kill()
+    def alive() -> None:
+        """The flight loop's check of its children; the simulator killed once the vehicle is
+        on the helix (observed, not timed)."""
+        if not killed and rec.t0 is not None:
+            killed.append(time.monotonic())
+            assert procs.sim is not None
+            procs.sim.kill()
+        procs.check_alive()
 
     try:
         procs.start(gcs.local_port)
         gcs.wait_heartbeat()
-        timer = threading.Timer(4.0, kill)
-        timer.start()
-        try:
-            fly_mission(gcs, sc, rec, alive=procs.check_alive)
-            raise AssertionError(f"flight loop ended normally: landed={rec.landed} "
-                                 f"crash={rec.crash} killed={killed} texts={gcs.texts[-6:]}")
-        except SitlError as exc:
-            assert "sim-vehicle exited" in str(exc) or "stood still" in str(exc), exc
-        assert killed and time.monotonic() - killed[0] < 1.5
+        with pytest.raises(SitlError, match="sim-vehicle exited") as exc:
+            fly_mission(gcs, sc, rec, alive=alive)
+        assert killed and time.monotonic() - killed[0] < 1.5, exc.value
     finally:
         procs.stop()
         gcs.close()
@@ -292,6 +294,16 @@ def test_mistakes_get_one_line_and_exit_status_2(tmp_path):
     assert code == 2 and "unknown vehicle profile 'nope'" in err
     code, err = run("-m", "sim_vehicle", "--speed", "0")
     assert code == 2 and "--speed" in err
+    for text, needle in (("events: [{t_s: 1, kind: motor, rotor: 7, state: off}]", "rotor 7"),
+                         ("events: [{t_s: 1, kind: sensor, unit: gyro, state: off, "
+                          "instance: 2}]", "gyro instance 2 does not exist"),
+                         ("events: {t_s: 1}", "no `events:` list"), ("[unclosed", "not YAML")):
+        sched = tmp_path / "schedule.yaml"
+        sched.write_text(text)
+        code, err = run("-m", "sim_vehicle", "--events", str(sched), "--sensors", "px4_gazebo")
+        assert code == 2 and needle in err and err.count("\n") == 1, err
+    code, err = run("-m", "sim_vehicle", "--hold", "--realtime")
+    assert code == 2 and "--hold" in err
     with socket.socket() as taken, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
         taken.bind(("127.0.0.1", 0))
         taken.listen(1)

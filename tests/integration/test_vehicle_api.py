@@ -20,6 +20,8 @@ from pymavlink import mavutil
 from ftc_core.faults import Event
 from ftc_sitl import Vehicle, VehicleError
 
+pytestmark = pytest.mark.slow  # whole flights: the full suite's, not the fast tier's
+
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "docs" / "examples" / "test_mission_with_fault.py"
 M = mavutil.mavlink

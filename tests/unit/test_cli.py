@@ -38,7 +38,8 @@ def test_compare_reports_a_crash_as_crash_and_fails(tmp_path, capsys):
     m = short_mission(tmp_path, "thrust_loss", 16.0)
     assert sitl_main(["compare", str(m), "--offline", "--out", str(tmp_path / "c")]) == 1
     out = capsys.readouterr().out
-    assert "CRASH" in out and "smc" in out and "asmc" in out and "mpso_rbf" in out
+    rows = {line.split()[0] for line in out.splitlines() if line.strip()}
+    assert "CRASH" in out and {"smc", "asmc", "mpso_rbf"} <= rows
     rows = json.loads((tmp_path / "c" / "metrics.json").read_text())
     assert {r["controller"]: r["crashed"] for r in rows}["mpso_rbf"] is False
 

@@ -129,10 +129,19 @@ def test_the_output_predictor_moves_the_present_with_a_late_correction():
     buf.correct(0.0, q0, np.zeros(3), np.array([2.0, 1.0, 0.0]))
     q, p, v = buf.latest()
     assert np.allclose(v, [2.0, 1.0, 0.0]) and np.allclose(p, [0.24, 0.12, 0.0])
+    # accelerating east at 1 m/s^2 (the rotors' support against gravity in every increment):
+    # a heading found 90 deg off at t = 0 turns what was integrated since from east to
+    # north, and the present moves by it; the support stays vertical, so nothing climbs
+    buf = OutputBuffer()
+    for k in range(31):
+        t = k * DT
+        buf.append(t, q0, np.array([2.0 * t + 0.5 * t * t, 0.0, 0.0]),
+                   np.array([2.0 + t, 0.0, 0.0]))
     buf.correct(0.0, quat_of_euler(0.0, 0.0, math.pi / 2), np.zeros(3), np.array([2.0, 1.0, 0.0]))
     q, p, v = buf.latest()
-    # the velocity increments since were zero (coasting), so only the attitude turns
-    assert np.allclose(v, [2.0, 1.0, 0.0]) and np.allclose(p, [0.24, 0.12, 0.0])
+    T = 30 * DT
+    assert np.allclose(v, [2.0, 1.0 + T, 0.0], atol=1e-12)
+    assert np.allclose(p, [2.0 * T, T + 0.5 * T * T, 0.0], atol=1e-12)
     assert abs(euler_of(q)[2] - math.pi / 2) < 1e-9
 
 
