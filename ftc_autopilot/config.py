@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from dataclasses import fields
 from importlib import resources
@@ -24,18 +26,27 @@ _GAIN_FIELDS = {f.name for f in fields(ChannelGains)}
 
 
 def _read_yaml(path: str | Path | None, default: str) -> dict[str, Any]:
+    """A gains or networks file's mapping, parsed once per version of the file (every arm,
+    take-off and gain change builds a controller from it: the autopilot's and the tuner's)."""
+    where = Path(str(resources.files("ftc_autopilot") / default)) if path is None else Path(path)
     try:
-        if path is None:
-            text = (resources.files("ftc_autopilot") / default).read_text()
-        else:
-            text = Path(path).read_text()
-        data = yaml.safe_load(text)
+        version = where.stat().st_mtime_ns
     except OSError as exc:
         raise ConfigError(f"{path or default}: cannot read ({exc.strerror})") from None
+    return copy.deepcopy(_parsed(str(where), version, str(path or default)))
+
+
+@functools.lru_cache(maxsize=64)
+def _parsed(where: str, version: int, name: str) -> dict[str, Any]:
+    """(version: the file's mtime, so an edited file is read again.)"""
+    try:
+        data = yaml.safe_load(Path(where).read_text())
+    except OSError as exc:
+        raise ConfigError(f"{name}: cannot read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path or default}: not YAML ({exc})") from None
+        raise ConfigError(f"{name}: not YAML ({exc})") from None
     if not isinstance(data, dict):
-        raise ConfigError(f"{path or default}: expected a mapping at the top level")
+        raise ConfigError(f"{name}: expected a mapping at the top level")
     return data
 
 

@@ -62,8 +62,7 @@ class Failsafes:
         lost = est.est.no_position_s(t_s) > core.params.values["FTC_EKF_NOAID"]
         if lost and not self.nav_lost and core.armed and core.nav.flying \
                 and core.nav.mode != Mode.LAND and core.blind is None:
-            core.nav.land(t_s, core.pos, core.yaw)
-            out.append(Notice("Failsafe: no position aiding, landing", CRIT))
+            out += self._switch(Mode.LAND, "Failsafe: no position aiding, landing")
         self.nav_lost = lost
         return out
 
@@ -77,15 +76,21 @@ class Failsafes:
         lost = now - self.last_gcs_hb > v["FTC_GCS_TO"]
         if lost and not self.gcs_lost and core.armed and core.nav.flying:
             self.gcs_lost, self.gcs_lost_t = True, t_s
-            (core.nav.rtl if act == 2 else core.nav.hold)(t_s, core.pos, core.yaw)
-            out.append(Notice("Failsafe: GCS link lost, " + ("returning" if act == 2 else "holding"),
-                              CRIT))
+            out += self._switch(Mode.RTL if act == 2 else Mode.LOITER, "Failsafe: GCS link "
+                                "lost, " + ("returning" if act == 2 else "holding"))
         if (self.gcs_lost and act == 1 and core.nav.mode == Mode.LOITER
                 and self.gcs_lost_t is not None and t_s - self.gcs_lost_t >= v["FTC_GCS_HOLD"]):
             self.gcs_lost_t = None
-            core.nav.land(t_s, core.pos, core.yaw)
-            out.append(Notice("Failsafe: GCS still lost, landing", CRIT))
+            out += self._switch(Mode.LAND, "Failsafe: GCS still lost, landing")
         return out
+
+    def _switch(self, mode: Mode, text: str) -> list[Out]:
+        """A failsafe's mode change, made by the one owner of the modes (FlightCore.switch,
+        as a ground station's DO_SET_MODE is), and said; a refusal is said instead."""
+        res, why = self.core.switch(mode)
+        if res != M.MAV_RESULT_ACCEPTED:
+            return [Notice(f"{text}: refused ({why or res})"[:50], CRIT)]
+        return [Notice(text, CRIT)]
 
     @staticmethod
     def hil_stale(realtime: bool, last_state: float | None, now: float, timeout_s: float) -> bool:

@@ -23,11 +23,11 @@ from ftc_autopilot.control import rotor_loss
 from ftc_autopilot.control.cascade import CHANNELS, CONTROLLERS, CascadeConfig, CascadeController
 from ftc_autopilot.control.predictor import DelayPredictor
 from ftc_autopilot.land_detector import LandDetector, LandState
-from ftc_autopilot.navigator import Navigator
+from ftc_autopilot.navigator import NavParams, Navigator
 from ftc_autopilot.params import ParamTable
 from ftc_autopilot.reference import Setpoint
 from ftc_autopilot.services.mission import MissionStore
-from ftc_autopilot.services.out import Notice, Out, Reply
+from ftc_autopilot.services.out import Notice, Out, Reply, Result
 from ftc_core import frames as fr
 from ftc_core.defaults import CONTROL_HZ
 from ftc_core.mavlink.codec import mavlink
@@ -40,7 +40,6 @@ IDLE_FRAC = 0.1  # rotor command while armed on the ground (props spinning, no l
 TICK_RANGE_S = (0.001, 0.0105)  # the simulator ticks the controller can run at: 95-1000 Hz
 LAND_RAMP_S = 0.5  # ground contact: the rotors' thrust ramps to idle over this long
 FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
-Result = tuple[int, str]  # (MAV_RESULT, what the ground station is told; "" nothing)
 OK: Result = (M.MAV_RESULT_ACCEPTED, "")
 
 
@@ -54,7 +53,7 @@ class FlightCore:
         self.home_geo = home_geo
         self._dts: collections.deque[float] = collections.deque(maxlen=64)  # state intervals
         self.pred = DelayPredictor(p, self._config().dt_s)
-        self.nav = Navigator()
+        self.nav = Navigator(params=NavParams.of(params.values))
         self.mission = MissionStore()
         self.ctl = self.build_controller()
         self.armed = False
@@ -137,11 +136,10 @@ class FlightCore:
             self.outbox.append(Reply(M.MAVLink_extended_sys_state_message(
                 M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_ON_GROUND)))
 
-    def nav_cfg(self) -> dict[str, float]:
-        v = self.params.values
-        return {"tko_alt": v["FTC_TKO_ALT"], "tko_spd": v["FTC_TKO_SPD"],
-                "lnd_spd": v["FTC_LND_SPD"], "xy_spd": v["FTC_XY_SPD"],
-                "rtl_alt": v["FTC_RTL_ALT"], "acc_rad": v["FTC_ACC_RAD"]}
+    def on_params(self) -> None:
+        """A parameter was set (ParamService, the one writer of the table): the navigator's
+        frozen parameters are made again from the table."""
+        self.nav.params = NavParams.of(self.params.values)
 
     def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
         self.outbox.append(Notice(text, severity))
@@ -243,8 +241,7 @@ class FlightCore:
             self.text(self.blind.end_text(), M.MAV_SEVERITY_CRITICAL)
             self.blind = None
             self.armed = False
-            self.nav = Navigator(self.nav.home)
-            self.nav.cfg.update(self.nav_cfg())
+            self.nav = Navigator(self.nav.home, self.nav.params)
         self.alloc = None
         self.rotor = rotors
         self.pred.record(t_s, rotors)
@@ -369,15 +366,18 @@ class FlightCore:
             self.text(f"EMERGENCY: {why}: motors cut", M.MAV_SEVERITY_EMERGENCY)
         self.blind = None
         self.armed = False
-        self.nav = Navigator(self.nav.home)
-        self.nav.cfg.update(self.nav_cfg())
+        self.nav = Navigator(self.nav.home, self.nav.params)
 
     def arm(self, not_ready: str) -> Result:
         """Arm, unless not_ready names what is missing (the pre-arm checks' verdict)."""
         if self.armed:
             return OK
         tick = self.tick_s
-        if not not_ready and tick is not None and not TICK_RANGE_S[0] <= tick <= TICK_RANGE_S[1]:
+        if not_ready:
+            pass
+        elif tick is None:  # the controller and the predictor are discretised on it
+            not_ready = f"retry: simulator tick measured {len(self._dts)}/10"
+        elif not TICK_RANGE_S[0] <= tick <= TICK_RANGE_S[1]:
             not_ready = f"simulator tick {tick * 1e3:.2f} ms outside 1-10.5 ms"
         if not_ready:  # "retry: ..." will pass by waiting: MAVLink's TEMPORARILY_REJECTED
             res = M.MAV_RESULT_TEMPORARILY_REJECTED if not_ready.startswith("retry") \
@@ -386,6 +386,7 @@ class FlightCore:
         self.armed = True
         self.emergency = False
         self.build_controller()
+        self.pred.retime(self.ctl.cfg.dt_s)  # one tick for the controller and the predictor
         self.text("Armed")
         if self.nav.mode == Mode.MISSION:  # PX4: arming in mission mode starts it
             err = self.start_mission()
@@ -413,14 +414,13 @@ class FlightCore:
             return M.MAV_RESULT_DENIED, "Takeoff denied: infinite altitude"
         alt = alt_param if math.isfinite(alt_param) and alt_param > 0.0 else None
         if self.nav.flying:
-            target = self.nav.cfg["tko_alt"] if alt is None else alt
+            target = self.nav.params.tko_alt if alt is None else alt
             if self.nav.mode == Mode.TAKEOFF and abs(target - self.nav.takeoff_alt) < 0.01:
                 return OK  # already climbing there: not started twice
             return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
         if alt is not None and not 0.3 <= alt <= 100.0:
             return M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]"
         self.build_controller()
-        self.nav.cfg.update(self.nav_cfg())
         self.nav.takeoff(self.t_s, self.pos, self.yaw, alt)
         return OK
 
@@ -430,7 +430,6 @@ class FlightCore:
             return "no mission"
         if self.mission.complete:  # a finished mission starts again from the top
             self.mission.current, self.mission.complete = 0, False
-        self.nav.cfg.update(self.nav_cfg())
         if not self.nav.flying:
             self.build_controller()
         err = self.nav.start_mission(self.t_s, self.mission.items, self.mission.current,
@@ -468,7 +467,6 @@ class FlightCore:
             return M.MAV_RESULT_DENIED, f"{mode.name} denied: not flying"
         if mode == self.nav.mode:
             return OK  # already so: a hold point or a descent kept
-        self.nav.cfg.update(self.nav_cfg())
         go = {Mode.LOITER: self.nav.hold, Mode.LAND: self.nav.land, Mode.RTL: self.nav.rtl}
         if mode not in go:
             return M.MAV_RESULT_DENIED, f"{mode.name} denied while flying"

@@ -58,9 +58,29 @@ class Event:
     severity: int = M.MAV_SEVERITY_INFO
 
 
+@dataclass(frozen=True, slots=True)
+class NavParams:
+    """The navigator's parameters, frozen: FlightCore.on_params gives it a new one whenever a
+    parameter is set (FTC_TKO_ALT ... FTC_ACC_RAD), in one place."""
+
+    tko_alt: float = 2.5  # m above home
+    tko_spd: float = 0.8  # m/s, climb (and RTL's)
+    lnd_spd: float = 0.4  # m/s, descent
+    xy_spd: float = 1.0  # m/s, between waypoints
+    rtl_alt: float = 3.0  # m above home, RTL's transit
+    acc_rad: float = 2.0  # m, a waypoint's acceptance radius (NAV_ACC_RAD)
+
+    @classmethod
+    def of(cls, v: dict[str, float]) -> NavParams:
+        return cls(v["FTC_TKO_ALT"], v["FTC_TKO_SPD"], v["FTC_LND_SPD"], v["FTC_XY_SPD"],
+                   v["FTC_RTL_ALT"], v["FTC_ACC_RAD"])
+
+
 class Navigator:
-    def __init__(self, home_enu: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    def __init__(self, home_enu: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 params: NavParams = NavParams()) -> None:
         self.home = home_enu
+        self.params = params
         self.mode = Mode.READY
         self.pieces: list[Piece] = []
         self.piece_t0 = 0.0
@@ -71,8 +91,6 @@ class Navigator:
         self.events: list[Event] = []
         self.current_seq = 0
         self.late: list[Mark] = []  # waypoints the reference passed and the vehicle has not
-        self.cfg = {"tko_alt": 2.5, "tko_spd": 0.8, "lnd_spd": 0.4, "xy_spd": 1.0,
-                    "rtl_alt": 3.0, "acc_rad": 2.0}
 
     # -- helpers ---------------------------------------------------------------------------
     def _text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
@@ -100,11 +118,11 @@ class Navigator:
         p = tuple(start)
         if target_xy is not None and math.dist(p[:2], target_xy) > 0.05:
             above = (target_xy[0], target_xy[1], p[2])
-            pieces.append(Piece(Quintic.rest_to_rest(p, above, yaw, self.cfg["xy_spd"])))
+            pieces.append(Piece(Quintic.rest_to_rest(p, above, yaw, self.params.xy_spd)))
             p = above
         # down at the land speed until the land detector says landed, wherever the ground is;
         # from higher than LAND_SLOW_M above home, twice as fast on average down to there
-        v = self.cfg["lnd_spd"]
+        v = self.params.lnd_spd
         slow = (p[0], p[1], self.home[2] + LAND_SLOW_M)
         if p[2] > slow[2] + 0.1:
             dur = max(1.0, (p[2] - slow[2]) / (2.0 * v))
@@ -117,12 +135,12 @@ class Navigator:
 
     # -- mode changes ----------------------------------------------------------------------
     def takeoff(self, t: float, pos: Sequence[float], yaw: float, alt: float | None = None) -> None:
-        alt = self.cfg["tko_alt"] if alt is None else alt
+        alt = self.params.tko_alt if alt is None else alt
         self.mode = Mode.TAKEOFF
         self.flying = True
         top = (pos[0], pos[1], max(alt, pos[2]))
         self.takeoff_alt = alt  # asked for (a repeat of the same takeoff is not a new one)
-        self._start([Piece(Quintic.rest_to_rest(tuple(pos), top, yaw, self.cfg["tko_spd"], 2.0))], t)
+        self._start([Piece(Quintic.rest_to_rest(tuple(pos), top, yaw, self.params.tko_spd, 2.0))], t)
         self._text(f"Takeoff to {top[2]:.1f} m")
 
     def hold(self, t: float, pos: Sequence[float], yaw: float) -> None:
@@ -141,8 +159,8 @@ class Navigator:
         self.mode = Mode.RTL
         brake = self._brake(pos, yaw)
         p = brake.traj.setpoint(math.inf).pos_enu_m
-        up = (p[0], p[1], max(p[2], self.home[2] + self.cfg["rtl_alt"]))
-        pieces = [brake, Piece(Quintic.rest_to_rest(p, up, yaw, self.cfg["tko_spd"]))]
+        up = (p[0], p[1], max(p[2], self.home[2] + self.params.rtl_alt))
+        pieces = [brake, Piece(Quintic.rest_to_rest(p, up, yaw, self.params.tko_spd))]
         pieces += self._land_pieces(up, yaw, self.home[:2])
         self._start(pieces, t)
         self._text("Returning to launch")
@@ -157,7 +175,7 @@ class Navigator:
         if not plan:
             return "mission is empty"
         if on_ground and plan[0][0] != "takeoff":
-            plan.insert(0, ("takeoff", [], {"alt": self.cfg["tko_alt"]}))
+            plan.insert(0, ("takeoff", [], {"alt": self.params.tko_alt}))
         self.mode = Mode.MISSION
         self.plan = plan
         self.late = []
@@ -169,7 +187,7 @@ class Navigator:
         """The items as legs: runs of waypoints become one spline path; an error text for a
         waypoint without a position."""
         plan: list[tuple[str, list[int], dict]] = []
-        speed = self.cfg["xy_spd"]
+        speed = self.params.xy_spd
         run: list[tuple[int, tuple[float, float, float], float | None, float]] = []
         # items reached together with a waypoint of the run (seq of the waypoint -> seqs)
         riders: dict[int, list[int]] = {}
@@ -188,7 +206,7 @@ class Navigator:
             if it.command == M.MAV_CMD_NAV_WAYPOINT:
                 if p is None:
                     return f"waypoint {it.seq} has no position"
-                radius = float(it.param2) if it.param2 > 0.0 else self.cfg["acc_rad"]
+                radius = float(it.param2) if it.param2 > 0.0 else self.params.acc_rad
                 if run and math.dist(run[-1][1], p) <= SAME_POINT_M:
                     # a waypoint where the last one is (a hover written as two): reached
                     # with it, no leg of zero length
@@ -211,7 +229,7 @@ class Navigator:
             if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
                 # -1 no change, -2 back to the default (MAV_CMD_DO_CHANGE_SPEED's param2)
                 speed = (float(it.param2) if it.param2 > 0.0 else
-                         speed if it.param2 == -1.0 else self.cfg["xy_spd"])
+                         speed if it.param2 == -1.0 else self.params.xy_spd)
             leg = _leg(it, p, home_geo)
             if leg is not None:
                 plan.append(leg)
@@ -248,7 +266,7 @@ class Navigator:
             return []
         self.flying = True
         top = (p0[0], p0[1], args["alt"])
-        return [Piece(Quintic.rest_to_rest(p0, top, yaw0, self.cfg["tko_spd"], 2.0),
+        return [Piece(Quintic.rest_to_rest(p0, top, yaw0, self.params.tko_spd, 2.0),
                       [Mark(math.inf, s, top, math.inf) for s in seqs])]
 
     def _hold_leg(self, pos: Sequence[float], seqs: list[int], args: dict) -> list[Piece]:

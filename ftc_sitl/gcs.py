@@ -7,7 +7,6 @@ parameter protocols. Nothing private passes between it and the autopilot.
 from __future__ import annotations
 
 import math
-import os
 import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -16,7 +15,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-os.environ.setdefault("MAVLINK20", "1")
+import ftc_core.mavlink.codec  # noqa: F401,E402 (sets MAVLINK20 before pymavlink is imported)
 from pymavlink import mavutil  # noqa: E402
 
 from ftc_autopilot.services.log_files import CHUNK  # noqa: E402 (LOG_DATA's payload)

@@ -175,7 +175,7 @@ class Processes:
                 if proc is not None:
                     os.sched_setaffinity(proc.pid, {core})
             self._own_affinity = set(cpus)
-            os.sched_setaffinity(0, set(cpus[:-1]))
+            os.sched_setaffinity(0, set(cpus) - {core})
         except OSError:
             pass  # affinity is an optimisation, never a requirement
 

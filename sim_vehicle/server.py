@@ -33,6 +33,7 @@ from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.hil import STATE_STREAMS, due, state_messages
 from ftc_core.vehicle import VehicleParams
 from sim_vehicle.sensors import Sensors
+from sim_vehicle.truth_log import TruthLog
 from sim_vehicle.simulator import InitialState, Simulator
 
 SIM_SYSID, SIM_COMPID = 1, mavlink.MAV_COMP_ID_USER1
@@ -75,44 +76,6 @@ class ServerOptions:
     events: tuple[Event, ...] = ()
     hold: bool = False  # start held at t = 0 (SIM_HOLD_T = 0) until a ground station lets go
     port_file: str | None = None  # the bound port written here (--port-file)
-
-
-class TruthLog:
-    """Every tick's truth, kept in memory and written as npz on disconnect and exit."""
-
-    def __init__(self) -> None:
-        self.rows: list[list[float]] = []
-        self.events: list[tuple[float, str]] = []
-
-    def start_row(self, sim: Simulator, wall_s: float) -> list[float]:
-        """The tick's truth at the moment its state was sent (t, x, wrench, faults)."""
-        fs = sim.faults
-        return [sim.t_s, *sim.x, *sim.wrench, 0.0, 0.0, 0.0, 0.0, 0.0, *fs.rotor_eff,
-                *(float(v) for v in fs.rotor_stuck), *fs.ch_eff, *fs.ch_bias, fs.mass_scale,
-                float(fs.gust), wall_s, 0.0]
-
-    def finish_row(self, row: list[float], controls: list[float], armed: bool,
-                   rtt_s: float) -> None:
-        """Complete a row with the command applied over the tick, and keep it."""
-        row[21:25] = controls
-        row[25] = float(armed)
-        row[45] = rtt_s
-        self.rows.append(row)
-
-    def save(self, path: Path, crash: str | None) -> None:
-        a = np.array(self.rows) if self.rows else np.zeros((0, 46))
-        # rtt_s: wall time from sending a tick's state to receiving its actuator command
-        tmp = path.with_name(path.name + ".tmp.npz")
-        # uncompressed: zlib took 0.4 s of a 60 s flight's command, for a 5 MB file
-        np.savez(
-            tmp, t_s=a[:, 0], x=a[:, 1:17], wrench=a[:, 17:21], controls=a[:, 21:25],
-            armed=a[:, 25], rotor_eff=a[:, 26:30], rotor_stuck=a[:, 30:34], ch_eff=a[:, 34:38],
-            ch_bias=a[:, 38:42], mass_scale=a[:, 42], gust=a[:, 43], wall_s=a[:, 44],
-            rtt_s=a[:, 45],
-            event_t=np.array([e[0] for e in self.events]),
-            event_text=np.array([e[1] for e in self.events], dtype=str),
-            crash=np.array(crash or ""))
-        tmp.replace(path)
 
 
 class SimServer:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import select
 import subprocess
 import sys
 import time
@@ -19,7 +20,7 @@ import numpy as np
 from ftc_autopilot.reference import Helix
 from ftc_sitl.gcs import Gcs
 from ftc_sitl.scenario import load_scenario
-from ftc_sitl.sitl import FlightRecord, Processes, fly_mission
+from ftc_sitl.sitl import FlightRecord, fly_mission
 
 HERE = Path(__file__).resolve().parent
 MISSIONS = HERE.parent / "missions"
@@ -74,6 +75,20 @@ class ForeignFlight:
         return float(t[idx[0]]) if len(idx) else math.nan
 
 
+def _port_line(proc: subprocess.Popen, marker: str, timeout_s: float = 60.0) -> int:
+    """The port a foreign simulator prints (it knows no --port-file): its first line with
+    marker, read within timeout_s."""
+    assert proc.stdout is not None
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end and proc.poll() is None:
+        r, _, _ = select.select([proc.stdout], [], [], 0.2)
+        if r:
+            line = proc.stdout.readline()
+            if marker in line:
+                return int(line.split(marker)[1].split()[0].strip(" ;,"))
+    raise RuntimeError(f"the foreign simulator printed no {marker!r} line")
+
+
 def fly(workdir: Path, sensors: str = "truth", rate_hz: float = 400.0, mission: str = "nominal",
         after_landing_s: float = 10.0, extra_ap: list[str] | None = None,
         seed: int = 0, duration_s: float | None = None) -> ForeignFlight:
@@ -109,7 +124,7 @@ def fly(workdir: Path, sensors: str = "truth", rate_hz: float = 400.0, mission: 
                      helix=Helix(h.radius_m, h.omega_rad_s, h.z0_m, h.climb_m_s, h.yaw_rad,
                                  duration_s, h.centre_m))
     try:
-        port = Processes._read_line_port(sim, "listening on port ")
+        port = _port_line(sim, "listening on port ")
         ap_cmd = [sys.executable, "-m", "ftc_autopilot", "--sim", f"tcp:127.0.0.1:{port}",
                   "--gcs", f"udpout:127.0.0.1:{gcs.local_port}", "--gcs-bind", "127.0.0.1:0",
                   "--api", "none", "--exit-on-sim-close", "--quiet",

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import select
 import socket
 import struct
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MAVLINK20", "1")
+import ftc_core.mavlink.codec  # noqa: F401,E402 (sets MAVLINK20 before pymavlink is imported)
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v10 import common as mav1  # noqa: E402
 

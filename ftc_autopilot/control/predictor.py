@@ -66,6 +66,13 @@ class DelayPredictor:
         if not loaded(ground_contact):
             ground_contact(np.ones(16))
 
+    def retime(self, dt_s: float) -> None:
+        """The tick measured (FlightCore.tick_s): the model steps on it from now on."""
+        if dt_s != self.dt:
+            self.dt = dt_s
+            self._lag = lag_factors(dt_s, self.p.tau_m)
+            self.k_lag = math.exp(-dt_s / self.p.tau_m) if self.p.tau_m > 0.0 else 0.0
+
     # -- horizon ----------------------------------------------------------------------------
     def add_rtt(self, rtt_s: float) -> None:
         """One measured round trip of the HIL link (s); one of 1 s or more is not a delay to

@@ -355,16 +355,20 @@ class HilLink:
         return cmds
 
     def forward_param(self, name: str, value: float, ptype: int, reply_to: Addr, now: float
-                      ) -> None:
+                      ) -> mavlink.MAVLink_message:
+        """A ground station's SIM_* write for the simulator: its answer awaited (pending), the
+        PARAM_SET returned for the caller to send as ToSim (the one send path, whose failure
+        runs the link-loss failsafe)."""
         self.pending_params[name] = Pending(reply_to, now + ANSWER_S)
-        self.send(M.MAVLink_param_set_message(0, 0, name.encode(), value, ptype))
+        return M.MAVLink_param_set_message(0, 0, name.encode(), value, ptype)
 
     def forward_failure(self, p: list[float], reply_to: Addr, src: tuple[int, int], now: float
-                        ) -> None:
-        self.send(M.MAVLink_command_long_message(0, 0, M.MAV_CMD_INJECT_FAILURE, 0,
-                                                 p[0], p[1], p[2], 0, 0, 0, 0))
+                        ) -> mavlink.MAVLink_message:
+        """INJECT_FAILURE for the simulator, as forward_param: pending, returned to send."""
         self.pending_cmds.append(Pending(reply_to, now + ANSWER_S, command=M.MAV_CMD_INJECT_FAILURE,
                                          src=src, params=tuple(p)))
+        return M.MAVLink_command_long_message(0, 0, M.MAV_CMD_INJECT_FAILURE, 0,
+                                              p[0], p[1], p[2], 0, 0, 0, 0)
 
     def is_pending(self, cmd: int, src: tuple[int, int]) -> bool:
         return any(pd.command == cmd and pd.src == src for pd in self.pending_cmds)

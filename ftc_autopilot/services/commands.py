@@ -13,14 +13,13 @@ from collections.abc import Callable
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.services.ledger import CommandLedger
-from ftc_autopilot.services.out import Addr, Notice, Out, Reply
+from ftc_autopilot.services.out import Addr, Notice, Out, Reply, Result, ToSim
 from ftc_autopilot.services.telemetry import TelemetryService
 from ftc_core.faults import inject_refusal
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode, decode_custom_mode
 
 M = mavlink
-Result = tuple[int, str]
 
 
 class CommandService:
@@ -61,8 +60,8 @@ class CommandService:
         except (ValueError, OverflowError) as exc:  # a parameter no handler should have seen
             self.errors += 1
             return ack(cmd, M.MAV_RESULT_DENIED, addr, src, f"command refused: {exc}"[:50])
-        if result is None:
-            return []  # forwarded: the simulator's ACK is relayed
+        if isinstance(result, list):
+            return result  # forwarded: the simulator's ACK is relayed
         self.ledger.record(src, cmd, p, result[0], self.now())
         after: list[Out] = result[2] if len(result) > 2 else []  # type: ignore[misc]
         return ack(cmd, result[0], addr, src, result[1]) + after
@@ -138,7 +137,8 @@ class CommandService:
     def rtl(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
         return self.core.switch(Mode.RTL)
 
-    def inject_failure(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result | None:
+    def inject_failure(self, p: list[float], addr: Addr, src: tuple[int, int]
+                       ) -> Result | list[Out]:
         refused = inject_refusal(p[0], p[1], p[2])
         if refused is not None:
             return (M.MAV_RESULT_UNSUPPORTED if refused[0] else M.MAV_RESULT_DENIED), refused[1]
@@ -147,8 +147,7 @@ class CommandService:
             return M.MAV_RESULT_FAILED, "no simulator link"
         if self.hil.failure_set(p[0], ftype, inst):
             return M.MAV_RESULT_ACCEPTED, ""  # already so (a second STUCK would re-latch)
-        self.hil.forward_failure(p, addr, src, self.now())
-        return None
+        return [ToSim(self.hil.forward_failure(p, addr, src, self.now()))]
 
     def request_message(self, p: list[float], addr: Addr, src: tuple[int, int]
                         ) -> tuple[int, str, list[Out]] | Result:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from ftc_core.mavlink.codec import mavlink
 
 Addr = tuple[str, int]
+Result = tuple[int, str]  # (MAV_RESULT, what the ground station is told; "" nothing)
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.params import ParamRefused
-from ftc_autopilot.services.out import Addr, Notice, Out, Reply
+from ftc_autopilot.services.out import Addr, Notice, Out, Reply, ToSim
 from ftc_core import simparams
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
@@ -81,7 +81,7 @@ class ParamService:
                 self.table.values[name] = old
                 self.core.build_controller()
                 out.append(Notice(f"refused: {exc}"[:50], WARN))
-        self.core.nav.cfg.update(self.core.nav_cfg())
+        self.core.on_params()
         if self.on_change is not None and self.table.values[name] != old:
             self.on_change(name, self.table.values[name], self.table.defs[name].is_int)
         return out + [Reply(self.value_msg(name), addr)]
@@ -94,8 +94,8 @@ class ParamService:
         if not self.hil.up:
             return [Notice(f"{name}: no simulator link; kept", WARN),
                     Reply(self.value_msg(name), addr)]
-        self.hil.forward_param(name, value, ptype, addr, self.now())
-        return []  # the simulator's PARAM_VALUE is the answer (on_sim_value)
+        # the simulator's PARAM_VALUE is the answer (on_sim_value)
+        return [ToSim(self.hil.forward_param(name, value, ptype, addr, self.now()))]
 
     def on_sim_value(self, msg: mavlink.MAVLink_message) -> list[Out]:
         """The simulator's PARAM_VALUE: to the ground station that set it, if one did."""

@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.flight_core import FlightCore
-from ftc_autopilot.services.out import Addr, Out, Reply
+from ftc_autopilot.services.out import Addr, Out, Reply, Result
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.modes import Mode, custom_mode
@@ -36,7 +36,6 @@ SENSOR_BITS = {
     M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: M.MAV_SYS_STATUS_AHRS,
 }
 TAGS = {"z": "z", "x": "x", "y": "y", "phi": "r", "theta": "p", "psi": "w"}
-Result = tuple[int, str]
 
 
 class TelemetryService:

@@ -131,10 +131,11 @@ def test_a_sitl_fault_flight_is_the_same_flight_run_to_run(tmp_path):
     np.testing.assert_array_equal(x1[:n], x2[:n])
     np.testing.assert_array_equal(c1[:n], c2[:n])
     # every change the simulator logged, on the same tick (but when T0 and the next hold
-    # were said: those land where the wall clock puts them, and act on none)
+    # were said, and when the ground station ended the run: those land where the wall clock
+    # puts them, and act on nothing)
     def changes(et, ev):
         return [(a, str(b)) for a, b in zip(et, ev) if not str(b).startswith(
-            ("schedule:", "autopilot connected"))]
+            ("schedule:", "autopilot connected", "autopilot disconnected"))]
     assert changes(et1, ev1) == changes(et2, ev2)
     np.testing.assert_array_equal(log1.x, log2.x)  # the scored window: the same T0
 

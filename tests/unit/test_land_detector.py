@@ -66,7 +66,7 @@ def test_vehicle_hovering_10_cm_above_the_ground_is_not_landed():
     seen = set()
     for k in range(int(16.0 / DT)):
         t = k * DT
-        if k == 10:
+        if k == 11:  # once the simulator's tick is measured (10 intervals)
             assert core.arm("") == (0, "")
             assert core.takeoff(0.5)[0] == 0
         if k == int(6.0 / DT):  # down to 10 cm and hold there

@@ -170,7 +170,7 @@ def test_the_autopilot_says_it_and_an_rtl_is_flown_spinning():
     dt, t_loss, t_rtl, said, rtl, followed = 0.004, 8.0, 11.0, [], None, 0.0
     for k in range(int(40.0 / dt)):
         t = k * dt
-        if k == 10:
+        if k == 11:  # once the simulator's tick is measured (10 intervals)
             assert core.arm("") == (0, "") and core.takeoff(3.0)[0] == 0
         if abs(t - t_loss) < 1e-9:
             sim.set_faults(set_motor(FaultState(), 1, "off"))

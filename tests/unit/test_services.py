@@ -22,7 +22,7 @@ from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.params import ParamTable, definitions
 from ftc_autopilot.services.commands import CommandService
 from ftc_autopilot.services.mission import MissionService
-from ftc_autopilot.services.out import Notice, Reply
+from ftc_autopilot.services.out import Notice, Reply, ToSim
 from ftc_autopilot.services.params import ParamService
 from ftc_autopilot.services.signing import SigningService
 from ftc_autopilot.services.telemetry import TelemetryService
@@ -77,7 +77,7 @@ class Vehicle:
                                        self.clock)
         self.params = ParamService(self.core, self.hil, self.clock)
         self.t = 0.0
-        self.step()
+        self.step(11 * DT)  # the simulator's tick measured (10 intervals), as arming needs
 
     def step(self, seconds: float = DT) -> list:
         """Fly `seconds` of simulated time; returns what the core said meanwhile."""
@@ -92,9 +92,17 @@ class Vehicle:
 
     def cmd(self, command: int, *p: float, confirmation: int = 0) -> int:
         params = list(p) + [0.0] * (7 - len(p))
-        out = self.commands.command(command, params, GCS, SRC, confirmation)
+        out = self.deliver(self.commands.command(command, params, GCS, SRC, confirmation))
         acks = [o.msg for o in out if isinstance(o, Reply) and o.msg.get_type() == "COMMAND_ACK"]
         return acks[-1].result if acks else -1
+
+    def deliver(self, outs: list) -> list:
+        """What is for the simulator sent over the link, as the autopilot's loop sends it
+        (ToSim); the rest returned."""
+        for o in outs:
+            if isinstance(o, ToSim):
+                assert self.hil.send(o.msg)
+        return [o for o in outs if not isinstance(o, ToSim)]
 
     def to_sim(self) -> list[mavlink.MAVLink_message]:
         self.sim_end.setblocking(False)
@@ -143,6 +151,28 @@ def test_takeoff_hold_land_disarms_on_the_ground():
     said = texts(v.step(10.0))
     assert "Landed: disarmed" in said and not v.core.armed and v.sim.x[4] < 0.05
     assert v.sim.crash is None
+
+
+def test_a_mode_change_says_the_landed_state_with_it():
+    """A take-off that ends in HOLD: the tick the mode changes sends EXTENDED_SYS_STATE (in
+    air) just before the HEARTBEAT that says LOITER, so a ground station never shows the new
+    mode beside the old landed state (MAVSDK read TAKING_OFF in HOLD on the 1 Hz streams)."""
+    v = Vehicle()
+    assert v.cmd(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED
+    assert v.cmd(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.5) == M.MAV_RESULT_ACCEPTED
+    landed, shown = None, []
+    for _ in range(round(8.0 / DT)):
+        v.step()
+        for o in v.telemetry.on_tick(v.core.t_s, v.clock.t):
+            t = o.msg.get_type()
+            if t == "EXTENDED_SYS_STATE":
+                landed = o.msg.landed_state
+            elif t == "HEARTBEAT":
+                shown.append(((o.msg.custom_mode >> 24) & 0xFF, landed))
+    loiter = [st for mode, st in shown if mode == Mode.LOITER.value]
+    assert loiter and set(loiter) == {M.MAV_LANDED_STATE_IN_AIR}, shown
+    takeoff = [st for mode, st in shown if mode == Mode.TAKEOFF.value]
+    assert takeoff and set(takeoff) == {M.MAV_LANDED_STATE_TAKEOFF}, shown
 
 
 def test_mode_switch_by_px4_custom_mode_and_unknown_modes_refused():
@@ -248,7 +278,7 @@ def test_parameters_refuse_bad_values_and_keep_the_old_one():
     v = Vehicle()
     out = v.params._set("FTC_TKO_ALT", 1000.0, M.MAV_PARAM_TYPE_REAL32, GCS)
     assert texts(out) and out[-1].msg.param_value == 2.5
-    assert v.params._set("SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, GCS) == []
+    assert v.deliver(v.params._set("SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, GCS)) == []
     (fwd,) = v.to_sim()
     assert fwd.get_type() == "PARAM_SET" and fwd.param_value == pytest.approx(1.3)
     echo = M.MAVLink_param_value_message(b"SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, 1, 0)
