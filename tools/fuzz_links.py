@@ -105,6 +105,16 @@ class ClassResult:
     state_changed: bool = False
     notes: list[str] = field(default_factory=list)
 
+    def mission_ack(self, ack) -> None:  # noqa: ANN001
+        """A MISSION_ACK answering one of this class's messages (None: no answer)."""
+        if ack is not None:
+            self.accepted += ack.type == M.MAV_MISSION_ACCEPTED
+            self.refused += ack.type != M.MAV_MISSION_ACCEPTED
+
+    def tally(self) -> None:
+        """What was neither refused nor accepted was ignored."""
+        self.ignored = max(0, self.sent - self.refused - self.accepted)
+
 
 def frames_gcs(rng: np.random.Generator, n: int) -> dict[str, list[bytes | Callable]]:
     """Hostile inputs for the GCS link, by class (bytes, or (message, expected) builders)."""
@@ -252,24 +262,17 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
             hostile.recv("MISSION_REQUEST_INT", 1)
             hostile.conn.mav.send(it)
             res.sent += 1
-            ack = hostile.recv("MISSION_ACK", 1)
-            if ack is not None and ack.type != M.MAV_MISSION_ACCEPTED:
-                res.refused += 1
-            elif ack is not None:
-                res.accepted += 1
-            else:
-                res.ignored += 1
+            res.mission_ack(hostile.recv("MISSION_ACK", 1))
             gcs.recv(None, 0.002)
+        res.tally()
         results.append(res)
         res = ClassResult("absurd mission counts (0, 65535)", "GCS")
         for k in range(per_class):
             hostile.conn.mav.mission_count_send(1, 1, 0 if k % 2 else 65535, M.MAV_MISSION_TYPE_MISSION)
             res.sent += 1
-            ack = hostile.recv("MISSION_ACK", 1)
-            res.refused += ack is not None and ack.type != M.MAV_MISSION_ACCEPTED
-            res.accepted += ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
+            res.mission_ack(hostile.recv("MISSION_ACK", 1))
             gcs.recv(None, 0.002)
-        res.ignored = res.sent - res.refused - res.accepted
+        res.tally()
         results.append(res)
         res = ClassResult("duplicate / out-of-range sequence numbers", "GCS")
         for k in range(per_class):
@@ -279,11 +282,9 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
                 1.0, 0))
             hostile.conn.mav.mission_request_int_send(1, 1, 60000 + k % 5536, M.MAV_MISSION_TYPE_MISSION)
             res.sent += 2
-            ack = hostile.recv("MISSION_ACK", 0.5)
-            res.refused += ack is not None and ack.type != M.MAV_MISSION_ACCEPTED
-            res.accepted += ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
+            res.mission_ack(hostile.recv("MISSION_ACK", 0.5))
             gcs.recv(None, 0.002)
-        res.ignored = res.sent - res.refused - res.accepted
+        res.tally()
         results.append(res)
         # the HIL link, both ways
         enc_ap = Codec(1, 1)
@@ -351,9 +352,8 @@ def _tally(g, res: ClassResult, wait_s: float) -> None:  # noqa: ANN001
         elif m.get_type() == "PARAM_VALUE" and math.isfinite(m.param_value):
             res.refused += 1  # the unchanged value comes back: the set was refused
         elif m.get_type() == "MISSION_ACK":
-            res.accepted += m.type == M.MAV_MISSION_ACCEPTED
-            res.refused += m.type != M.MAV_MISSION_ACCEPTED
-    res.ignored = max(0, res.sent - res.refused - res.accepted)
+            res.mission_ack(m)
+    res.tally()
 
 
 def table(results: list[ClassResult], summary: dict) -> str:
