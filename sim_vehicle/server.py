@@ -153,6 +153,8 @@ class SimServer:
             return
         t0 = round(t0_raw * 1e3) * 1e-3  # time_boot_ms's resolution (float32 on the link)
         t_k = self.tick * self.dt
+        if t0 + self.schedule[0].t_s > t_k + 1e-9:
+            return  # nothing due this tick: no copy, no scan, no send
         before = dict(self.values)
         while self.schedule and t0 + self.schedule[0].t_s <= t_k + 1e-9:
             ev = self.schedule.pop(0)
