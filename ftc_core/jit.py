@@ -57,7 +57,8 @@ def _cache_dir() -> Path:
     return here
 
 
-numba.config.CACHE_DIR = str(_cache_dir())  # type: ignore[attr-defined]
+CACHE_DIR = _cache_dir()  # this source version's folder: numba's, and ftc_core.relaxed's answers
+numba.config.CACHE_DIR = str(CACHE_DIR)  # type: ignore[attr-defined]
 
 F = TypeVar("F", bound=Callable[..., Any])
 

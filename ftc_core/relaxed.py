@@ -27,14 +27,19 @@ terms and rotor momentum included, to the solver's tolerance (1e-9 in the tests)
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
+import json
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ftc_core import rigid
+from ftc_core.jit import CACHE_DIR
 from ftc_core.model import N_COND, pack_params
 from ftc_core.vehicle import VehicleParams
 
@@ -158,6 +163,32 @@ def relaxed_hover(p: VehicleParams, lost: Sequence[int] = (1,),
 @functools.lru_cache(maxsize=256)
 def _solve(p: VehicleParams, lost: tuple[int, ...], eff: tuple[float, ...],
            spin_max: float, ratio: float | None) -> RelaxedHover:
+    """_compute's answer, kept on disk beside the compiled code (ftc_core.jit.CACHE_DIR, a
+    folder per source version): every autopilot builds its controller with the four
+    one-rotor hovers, 40 SLSQP runs that took 1.5 s of each process's start. The answer
+    is stored as JSON, whose floats are Python's repr: read back bit for bit."""
+    key = repr((p, lost, eff, spin_max, ratio))
+    path = CACHE_DIR / "relaxed" / (hashlib.sha1(key.encode()).hexdigest()[:20] + ".json")
+    try:
+        raw = json.loads(path.read_text())
+        if raw.get("key") == key:
+            fields: list = [tuple(v) if isinstance(v, list) else v for v in raw["value"]]
+            return RelaxedHover(*fields)
+    except (OSError, ValueError, TypeError, KeyError):
+        pass  # not there, or unreadable: computed again
+    out = _compute(p, lost, eff, spin_max, ratio)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")  # whole or not at all, for a reader
+        tmp.write_text(json.dumps({"key": key, "value": dataclasses.astuple(out)}))
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only cache: the answer is still right, only not kept
+    return out
+
+
+def _compute(p: VehicleParams, lost: tuple[int, ...], eff: tuple[float, ...],
+             spin_max: float, ratio: float | None) -> RelaxedHover:
     from scipy.optimize import minimize  # only here: the autopilot imports this module
 
     if any(i not in (1, 2, 3, 4) for i in lost) or len(set(lost)) != len(lost):

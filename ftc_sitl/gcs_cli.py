@@ -10,7 +10,7 @@
     ftc-gcs fault channel --channel 4 --bias 0.19 | --eff 0.25
     ftc-gcs fault mass 1.3 | fault gust on
     ftc-gcs monitor --seconds 30
-    ftc-gcs record flight.tlog --seconds 60
+    ftc-gcs record flight.tlog --seconds 60   (Ctrl-C or SIGTERM ends it sooner, tlog kept)
 
 By default it talks to the autopilot's GCS instance at its local port (udpout to
 127.0.0.1:18570, PX4's), as one more peer: any number of ftc-gcs commands, a recorder and
@@ -27,6 +27,7 @@ import argparse
 import io
 import math
 import shlex
+import signal
 import sys
 import time
 from pathlib import Path
@@ -447,7 +448,10 @@ def _watch(gcs: Gcs, args: argparse.Namespace) -> int:
     state: dict[str, str] = {}
     shown = 0.0
     period = 0.2 if tty else 1.0
-    while time.monotonic() < end:
+    stopped: list[int] = []  # Ctrl-C or SIGTERM: the recording so far kept, exit 0
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stopped.append(signum))
+    while time.monotonic() < end and not stopped:
         m = gcs.recv(None, 0.5)
         if m is None:
             continue
@@ -461,6 +465,7 @@ def _watch(gcs: Gcs, args: argparse.Namespace) -> int:
     if tty:
         print()
     if args.cmd == "record":
+        gcs.drain()  # what had already arrived when it was told to stop is recorded too
         print(f"tlog: {args.tlog}")
     return 0
 

@@ -16,7 +16,7 @@ from ftc_core.defaults import CONTROL_HZ, HOME_ARG, PHYSICS_HZ
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
 from sim_vehicle.sensors import PRESETS, check_instances, instance_counts
-from sim_vehicle.server import ServerOptions, SimServer
+from sim_vehicle.server import ServerOptions, SimServer, listen
 from sim_vehicle.simulator import InitialState
 
 
@@ -125,10 +125,12 @@ def main(argv: list[str] | None = None) -> int:
         exit_on_disconnect=args.exit_on_disconnect, verbose=args.verbose,
         sensors=args.sensors, imus=args.imus, gpss=args.gpss, truth_udp=truth_udp,
         events=events, hold=args.hold, port_file=args.port_file)
+    srv = listen(opts)
+    if srv is None:
+        return 2
     server = SimServer(params, opts)
-
     prepare_process(server)
-    return server.serve()
+    return server.serve(srv)
 
 
 if __name__ == "__main__":

@@ -78,6 +78,27 @@ class ServerOptions:
     port_file: str | None = None  # the bound port written here (--port-file)
 
 
+def listen(o: ServerOptions) -> socket.socket | None:
+    """The HIL port bound and listening, its number in o.port_file: done before the simulator
+    is built (numba's start, about a second), so that an autopilot started on the port file
+    builds itself meanwhile; its connection waits in the backlog. None (said) if the port
+    is taken."""
+    srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        srv.bind((o.host, o.port))
+    except OSError as exc:
+        srv.close()
+        print(f"sim-vehicle: TCP {o.host}:{o.port} is in use ({exc.strerror}): "
+              "another sim-vehicle or PX4 simulator running? choose another with --port "
+              "(0: any free port)", file=sys.stderr, flush=True)
+        return None
+    srv.listen(1)
+    srv.settimeout(0.5)
+    lifetime.write_port_file(o.port_file, srv.getsockname()[1])
+    return srv
+
+
 class SimServer:
     def __init__(self, params: VehicleParams, opts: ServerOptions) -> None:
         self.p, self.o = params, opts
@@ -99,7 +120,8 @@ class SimServer:
         self.link_lost = False
         self.log = TruthLog()
         self.codec = Codec(SIM_SYSID, SIM_COMPID)
-        self.counters = {"bad_controls": 0, "ignored": 0, "stale_controls": 0}
+        self.counters = {"bad_controls": 0, "ignored": 0, "stale_controls": 0,
+                         "commands_refilled": 0}
         self._tick_us = 0
         self._last_bundle = b""
         self.streams_off: frozenset[int] = frozenset()  # turned off by this connection's peer
@@ -268,6 +290,7 @@ class SimServer:
             # due order whatever order the link delivered them in
             due = msg.time_usec + round(self.values["SIM_ACT_DLY"] * self.dt * 1e6)
             bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in ctl]))
+            self._fill_lost(due - round(self.dt * 1e6), [float(c) for c in msg.controls[4:8]])
         else:
             self.controls = [min(max(c, 0.0), 1.0) for c in ctl]
         self.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -276,6 +299,17 @@ class SimServer:
             self.link_lost = False
             self.log.events.append((self.sim.t_s, "actuator link back"))
         return True
+
+    def _fill_lost(self, due: int, prev: list[float]) -> None:
+        """The previous tick's command, repeated by the autopilot in channels 5-8 under a
+        playout delay: played at its own due tick when its frame was lost (not pending, and
+        that tick not begun; a frame that is only late brings the same command again)."""
+        if due < self._tick_us or not all(math.isfinite(c) for c in prev):
+            return
+        if any(d == due for d, _ in self._playout) or not any(prev):
+            return  # it came (or nothing was repeated: an autopilot that does not)
+        self.counters["commands_refilled"] += 1
+        bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in prev]))
 
     def _on_inject(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> None:
         before = dict(self.values)
@@ -455,23 +489,11 @@ class SimServer:
             self.tick += 1
             self.log.finish_row(row, cmd, self.armed, rtt)
 
-    def serve(self) -> int:
-        srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            srv.bind((self.o.host, self.o.port))
-        except OSError as exc:
-            srv.close()
-            print(f"sim-vehicle: TCP {self.o.host}:{self.o.port} is in use ({exc.strerror}): "
-                  "another sim-vehicle or PX4 simulator running? choose another with --port "
-                  "(0: any free port)", file=sys.stderr, flush=True)
-            return 2
-        srv.listen(1)
-        srv.settimeout(0.5)
+    def serve(self, srv: socket.socket) -> int:
+        """Serve autopilots, one after another, on the listening socket `listen` made."""
         port = srv.getsockname()[1]
         print(f"sim-vehicle: {self.p.name} serving HIL on tcp:{self.o.host}:{port} "
               f"({self.mode_text()})", flush=True)
-        lifetime.write_port_file(self.o.port_file, port)
         try:
             while not self.stop:
                 try:
@@ -514,6 +536,10 @@ class SimServer:
         simulator serves a new flight without a restart."""
         self._playout = []
         self.values["SIM_ACT_DLY"] = 0.0  # a property of that autopilot's link, not the next's
+        if self.counters["commands_refilled"]:
+            self.log.events.append((self.sim.t_s, "lost commands played from the next frame: "
+                                    f"{self.counters['commands_refilled']}"))
+            self.counters["commands_refilled"] = 0
         crashed = self.sim.crash is not None
         flying = not crashed and self.sim.x[4] > 0.05  # armed on the ground is not flying
         self.armed = False

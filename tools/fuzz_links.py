@@ -338,12 +338,16 @@ def run(per_class: int, seed: int, workdir: Path) -> tuple[list[ClassResult], di
     return results, summary
 
 
-def _tally(g, res: ClassResult, wait_s: float) -> None:  # noqa: ANN001
+def _tally(g, res: ClassResult, wait_s: float, quiet_s: float = 0.4) -> None:  # noqa: ANN001
+    """The answers to a class's frames, until quiet_s passes without one (the autopilot
+    answers within its loop's millisecond) or wait_s in all."""
     end = time.monotonic() + wait_s
-    while time.monotonic() < end:
-        m = g.recv(["COMMAND_ACK", "PARAM_VALUE", "MISSION_ACK"], 0.1)
+    heard = time.monotonic()
+    while time.monotonic() < end and time.monotonic() - heard < quiet_s:
+        m = g.recv(["COMMAND_ACK", "PARAM_VALUE", "MISSION_ACK"], 0.05)
         if m is None:
             continue
+        heard = time.monotonic()
         if m.get_type() == "COMMAND_ACK":
             if m.result == M.MAV_RESULT_ACCEPTED:
                 res.accepted += 1

@@ -310,9 +310,17 @@ class HilLink:
     # -- per tick ---------------------------------------------------------------------------------
     def actuator(self, t_s: float, rotors: tuple[float, ...], armed: bool
                  ) -> mavlink.MAVLink_message:
+        """HIL_ACTUATOR_CONTROLS for the state of t_s. Under a playout delay (ours only: a
+        simulator that confirmed SIM_ACT_DLY) channels 5-8 repeat the previous tick's
+        command: a lost frame's command still acts at its due tick (the simulator takes it
+        from the next frame), so the delay predictor's record of what acted stays true
+        through a lossy link. Without the repetition, 10 % loss at 20 ticks of playout
+        destabilised the loop (measured: tools/link_impair.py)."""
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        prev = (list(self.last_actuator.controls[:4]) if self.delay_ticks > 0
+                and self.last_actuator is not None else [0.0] * 4)
         self.last_actuator = M.MAVLink_hil_actuator_controls_message(
-            int(round(t_s * 1e6)), list(rotors) + [0.0] * 12, mode, 1)
+            int(round(t_s * 1e6)), list(rotors) + prev + [0.0] * 8, mode, 1)
         return self.last_actuator
 
     def timers(self, now: float, compensate: bool, armed: bool) -> list[mavlink.MAVLink_message]:

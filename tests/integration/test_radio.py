@@ -113,7 +113,9 @@ def test_a_repeated_failure_injection_reaches_the_simulator_once(fresh_vehicle):
 def _trial(job: tuple[float, int]) -> TrialResult:
     loss, seed = job
     with tempfile.TemporaryDirectory() as d:
-        return trial(loss, seed, Path(d), n_items=20, speed=1.0, op_timeout_s=30.0)
+        # 12 items: every transfer still spans several retries of several items at 30 %
+        # loss each way (docs/robustness.md's table flies 60)
+        return trial(loss, seed, Path(d), n_items=12, speed=1.0, op_timeout_s=30.0)
 
 
 def test_every_operation_succeeds_through_30_percent_loss_each_way():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import socket
+import signal
 import struct
 import subprocess
 import sys
@@ -111,7 +112,7 @@ def test_a_recorder_keeps_the_whole_flight_while_other_clients_command(tmp_path)
     port = _free_udp()
     tlog = tmp_path / "flight.tlog"
     rec = subprocess.Popen([sys.executable, "-m", "ftc_sitl.gcs_cli", "--connect",
-                            f"udpin:127.0.0.1:{port}", "record", str(tlog), "--seconds", "25"],
+                            f"udpin:127.0.0.1:{port}", "record", str(tlog), "--seconds", "120"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
     procs = Processes(tmp_path, "quad_tw5", "mpso_rbf")
     mon = None
@@ -133,8 +134,9 @@ def test_a_recorder_keeps_the_whole_flight_while_other_clients_command(tmp_path)
         out, err = mon.communicate(timeout=30)
         assert mon.returncode == 0, err
         assert "\r" not in out and "ARMED" in out  # a pipe gets plain lines
-        _, rec_err = rec.communicate(timeout=60)
-        assert rec.returncode == 0, rec_err
+        rec.send_signal(signal.SIGINT)  # a user's Ctrl-C: the recording so far is kept
+        rec_out, rec_err = rec.communicate(timeout=30)
+        assert rec.returncode == 0 and f"tlog: {tlog}" in rec_out, rec_err
     finally:
         for p in (rec, mon):
             if p is not None and p.poll() is None:

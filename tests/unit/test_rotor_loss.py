@@ -79,6 +79,31 @@ def test_a_vehicle_too_weak_is_told_infeasible():
     assert not h.feasible and "% of rotor" in h.reason
 
 
+def test_a_cached_hover_is_the_computed_one_bit_for_bit(tmp_path, monkeypatch):
+    """The answer kept on disk (ftc_core.relaxed._solve) reads back as the solver's own,
+    feasible or not; a torn or foreign file is solved again and replaced, never believed."""
+    from ftc_core import relaxed
+
+    monkeypatch.setattr(relaxed, "CACHE_DIR", tmp_path)
+    for name, lost in (("quad_tw5", (2,)), ("quad_tw2", (1,))):
+        p = load_profile(name)
+        args = (p, lost, (1.0,) * 4, SPIN_MAX_RAD_S, None)
+        fresh = relaxed._compute(*args)
+        relaxed._solve.cache_clear()
+        assert relaxed._solve(*args) == fresh  # computed, and written
+        (path,) = [f for f in (tmp_path / "relaxed").iterdir() if name in f.read_text()]
+        relaxed._solve.cache_clear()
+        with monkeypatch.context() as m:
+            m.setattr(relaxed, "_compute", lambda *a: pytest.fail("solved again"))
+            assert relaxed._solve(*args) == fresh  # read back, not solved
+        for bad in (path.read_text()[:40], path.read_text().replace(name, "quad_x")):
+            path.write_text(bad)
+            relaxed._solve.cache_clear()
+            assert relaxed._solve(*args) == fresh
+            assert name in path.read_text()  # the right answer written in its place
+    relaxed._solve.cache_clear()
+
+
 def test_yaml_off_is_off():
     """A bare `off` is YAML's false: the mission's `state: off` means off."""
     import yaml

@@ -409,3 +409,35 @@ def test_arming_over_a_real_time_link_says_how_far_the_measurement_is():
     hil.pred.rtts.extend([0.03] * 4)
     hil.pred.slow = 5000
     assert len("Arming denied: " + hil.not_ready(100.0, True)) <= 50  # one STATUSTEXT
+
+
+def test_under_a_playout_a_lost_command_acts_from_the_next_frame():
+    """SIM_ACT_DLY's playout over a lossy link: the autopilot repeats the previous command in
+    channels 5-8 (only under a playout: a PX4 simulator never sees them), and the simulator
+    plays a command whose own frame was lost at its due tick, from the next frame; a frame
+    that arrives after all changes nothing, nor does a repetition for a tick begun."""
+    from sim_vehicle.server import ServerOptions, SimServer
+
+    hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
+    a = hil.actuator(0.0, (0.1, 0.2, 0.3, 0.4), True)
+    b = hil.actuator(DT, (0.5, 0.5, 0.5, 0.5), True)
+    assert list(b.controls[4:8]) == [0.0] * 4  # no playout confirmed: nothing repeated
+    hil.values["SIM_ACT_DLY"] = 3.0
+    c = hil.actuator(2 * DT, (0.6, 0.6, 0.6, 0.6), True)
+    assert list(c.controls[4:8]) == pytest.approx([0.5] * 4)
+
+    srv = SimServer(load_profile("quad_tw5"), ServerOptions(lockstep=False, sensors="ideal"))
+    srv.values["SIM_ACT_DLY"] = 3.0
+    us = round(DT * 1e6)
+    srv._tick_us = 0  # noqa: SLF001
+    srv._on_actuator(a)  # noqa: SLF001
+    srv._on_actuator(c)  # b, the command for the state of tick 1, was lost  # noqa: SLF001
+    due = {d: ctl for d, ctl in srv._playout}  # noqa: SLF001
+    assert sorted(due) == [3 * us, 4 * us, 5 * us]
+    assert due[4 * us] == pytest.approx([0.5] * 4)  # b's command, from c's frame
+    srv._on_actuator(b)  # late, but before its tick: the same command again  # noqa: SLF001
+    assert [ctl for d, ctl in srv._playout if d == 4 * us] == [pytest.approx([0.5] * 4)] * 2
+    srv._playout.clear()  # noqa: SLF001
+    srv._tick_us = 10 * us  # noqa: SLF001
+    srv._on_actuator(c)  # a repetition for a tick long begun is not played  # noqa: SLF001
+    assert [d for d, _ in srv._playout] == [5 * us]  # noqa: SLF001
