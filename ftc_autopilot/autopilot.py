@@ -202,9 +202,8 @@ class Autopilot:
         self.logger.on_tick(t, self.core, self.ekf, comp)
 
     def wall_checks(self) -> None:
-        now = time.monotonic()
-        to = self.core.params.values["FTC_HIL_TO"]
-        if Failsafes.hil_stale(self.hil.realtime(), self.last_state_wall, now, to):
+        now, to, hil = time.monotonic(), self.core.params.values["FTC_HIL_TO"], self.hil
+        if Failsafes.hil_stale(hil.realtime(), self.last_state_wall, now, to, hil.waiting()):
             self._hil_failsafe(f"no simulator state for {to:g} s")
         self.send(self.telemetry.on_wall(now))
         for service in (self.params, self.commands, self.missions, self.signing, self.logs):

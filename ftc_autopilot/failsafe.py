@@ -93,6 +93,10 @@ class Failsafes:
         return [Notice(text, CRIT)]
 
     @staticmethod
-    def hil_stale(realtime: bool, last_state: float | None, now: float, timeout_s: float) -> bool:
-        """Real time only: no simulator state for timeout_s of wall time."""
-        return realtime and last_state is not None and now - last_state > timeout_s
+    def hil_stale(realtime: bool, last_state: float | None, now: float, timeout_s: float,
+                  waiting: bool = False) -> bool:
+        """Real time only: no simulator state for timeout_s of wall time, and none waiting to
+        be read (waiting: the silence was this process's own stall, a slow tick or a loaded
+        machine, not the simulator's; the loop reads it next)."""
+        return (realtime and not waiting and last_state is not None
+                and now - last_state > timeout_s)

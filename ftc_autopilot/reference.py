@@ -8,6 +8,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+# at start-up, not at the first path of a flight: importing scipy.interpolate took 0.3 s
+# (2 s on a loaded machine) inside the tick that began the helix, and in real time the
+# autopilot's own stall read as "no simulator state for 0.5 s": motors cut, a free fall
+from scipy.interpolate import CubicSpline
+
 
 @dataclass(frozen=True, slots=True)
 class Setpoint:
@@ -159,10 +165,6 @@ class SplinePath:
 
     def __init__(self, points: Sequence[Sequence[float]], speed_m_s: float, yaw_rad: float,
                  accel_m_s2: float = 1.0) -> None:
-        from scipy.interpolate import CubicSpline
-
-        import numpy as np
-
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
             raise ValueError("a path needs at least two 3-D waypoints")

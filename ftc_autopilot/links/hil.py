@@ -12,6 +12,7 @@ deadlines); callers pass `now` in.
 
 from __future__ import annotations
 
+import select
 import socket
 from collections.abc import Callable, Collection
 import time
@@ -139,6 +140,15 @@ class HilLink:
         msgs = self.codec.feed(data)
         self.decoded_ids.update(m.get_msgId() for m in msgs)
         return msgs
+
+    def waiting(self) -> bool:
+        """Whether the simulator's data is waiting to be read (Failsafes.hil_stale)."""
+        if self.sock is None:
+            return False
+        try:
+            return bool(select.select([self.sock], [], [], 0.0)[0])
+        except (OSError, ValueError):
+            return False
 
     def close(self) -> None:
         if self.sock is not None:

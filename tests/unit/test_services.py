@@ -441,3 +441,28 @@ def test_under_a_playout_a_lost_command_acts_from_the_next_frame():
     srv._tick_us = 10 * us  # noqa: SLF001
     srv._on_actuator(c)  # a repetition for a tick long begun is not played  # noqa: SLF001
     assert [d for d, _ in srv._playout] == [5 * us]  # noqa: SLF001
+
+
+def test_the_autopilots_own_stall_is_not_a_lost_simulator():
+    """Real time: 0.6 s without a state is a lost simulator only if nothing of it is waiting
+    to be read. The lossy-link flight crashed beside a busy process when a 2 s import inside
+    the tick that began the helix stalled the autopilot: its own stall read as "no simulator
+    state for 0.5 s" and it cut the motors over the states queued meanwhile."""
+    assert Failsafes.hil_stale(True, 10.0, 10.6, 0.5)
+    assert not Failsafes.hil_stale(True, 10.0, 10.6, 0.5, waiting=True)
+    assert not Failsafes.hil_stale(False, 10.0, 10.6, 0.5)  # lockstep: time stands still
+    assert not Failsafes.hil_stale(True, 10.0, 10.4, 0.5)
+
+
+def test_what_a_flight_uses_is_imported_before_it_flies():
+    """The autopilot's start imports what its flight will need: a module first imported in
+    flight stalls a tick for as long as the import takes (scipy.interpolate, for the first
+    waypoint path: 0.3 s quiet, 2 s on a loaded machine)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ftc_autopilot.__main__; "
+            "print(' '.join(m for m in ('scipy.interpolate',) if m not in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert out.stdout.strip() == "", f"imported only in flight: {out.stdout.strip()}"
