@@ -202,8 +202,8 @@ class Autopilot:
         self.logger.on_tick(t, self.core, self.ekf, comp)
 
     def wall_checks(self) -> None:
-        now, to, hil = time.monotonic(), self.core.params.values["FTC_HIL_TO"], self.hil
-        if Failsafes.hil_stale(hil.realtime(), self.last_state_wall, now, to, hil.waiting()):
+        now, to, rt = time.monotonic(), self.core.params.values["FTC_HIL_TO"], self.hil.realtime()
+        if Failsafes.hil_stale(rt, self.last_state_wall, now, to, rt and self.hil.waiting()):
             self._hil_failsafe(f"no simulator state for {to:g} s")
         self.send(self.telemetry.on_wall(now))
         for service in (self.params, self.commands, self.missions, self.signing, self.logs):

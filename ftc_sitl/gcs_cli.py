@@ -449,19 +449,23 @@ def _watch(gcs: Gcs, args: argparse.Namespace) -> int:
     shown = 0.0
     period = 0.2 if tty else 1.0
     stopped: list[int] = []  # Ctrl-C or SIGTERM: the recording so far kept, exit 0
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: stopped.append(signum))
-    while time.monotonic() < end and not stopped:
-        m = gcs.recv(None, 0.5)
-        if m is None:
-            continue
-        line = _status_line(m, state)
-        if line:
-            print(("\n" if tty else "") + line, flush=True)
-        if args.cmd == "monitor" and time.monotonic() - shown >= period:
-            shown = time.monotonic()
-            status = "  ".join(state.values()) + f"  t={gcs.t_sim:8.2f} s"
-            print("\r" + status if tty else status, end="" if tty else "\n", flush=True)
+    before = {sig: signal.signal(sig, lambda signum, _frame: stopped.append(signum))
+              for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while time.monotonic() < end and not stopped:
+            m = gcs.recv(None, 0.5)
+            if m is None:
+                continue
+            line = _status_line(m, state)
+            if line:
+                print(("\n" if tty else "") + line, flush=True)
+            if args.cmd == "monitor" and time.monotonic() - shown >= period:
+                shown = time.monotonic()
+                status = "  ".join(state.values()) + f"  t={gcs.t_sim:8.2f} s"
+                print("\r" + status if tty else status, end="" if tty else "\n", flush=True)
+    finally:
+        for sig, handler in before.items():  # the caller's own (main() run in-process)
+            signal.signal(sig, handler)
     if tty:
         print()
     if args.cmd == "record":

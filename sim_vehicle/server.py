@@ -78,6 +78,11 @@ class ServerOptions:
     port_file: str | None = None  # the bound port written here (--port-file)
 
 
+def _unit(controls: list[float]) -> list[float]:
+    """Rotor commands clamped to [0, 1], as HIL_ACTUATOR_CONTROLS' motors are taken."""
+    return [min(max(c, 0.0), 1.0) for c in controls]
+
+
 def listen(o: ServerOptions) -> socket.socket | None:
     """The HIL port bound and listening, its number in o.port_file: done before the simulator
     is built (numba's start, about a second), so that an autopilot started on the port file
@@ -289,10 +294,10 @@ class SimServer:
             # held until its due tick, so the loop delay is fixed, not jittery; kept in
             # due order whatever order the link delivered them in
             due = msg.time_usec + round(self.values["SIM_ACT_DLY"] * self.dt * 1e6)
-            bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in ctl]))
+            bisect.insort(self._playout, (due, _unit(ctl)))
             self._fill_lost(due - round(self.dt * 1e6), [float(c) for c in msg.controls[4:8]])
         else:
-            self.controls = [min(max(c, 0.0), 1.0) for c in ctl]
+            self.controls = _unit(ctl)
         self.armed = bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         self.last_cmd_t = self.sim.t_s
         if self.link_lost:
@@ -309,7 +314,7 @@ class SimServer:
         if any(d == due for d, _ in self._playout) or not any(prev):
             return  # it came (or nothing was repeated: an autopilot that does not)
         self.counters["commands_refilled"] += 1
-        bisect.insort(self._playout, (due, [min(max(c, 0.0), 1.0) for c in prev]))
+        bisect.insort(self._playout, (due, _unit(prev)))
 
     def _on_inject(self, msg: mavlink.MAVLink_message, conn: socket.socket) -> None:
         before = dict(self.values)
