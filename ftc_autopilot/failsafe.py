@@ -34,6 +34,8 @@ class Failsafes:
         self._estimator = est
         self.core.imu_suspect = est.imu_suspect if est is not None else (lambda: False)
         self.core.imu_fresh = (lambda: est.fresh) if est is not None else (lambda: True)
+        self.core.estimate_reset = (lambda: est.est.take_reset()) if est is not None else (
+            lambda: None)
 
     def gcs_heartbeat(self, now: float) -> list[Out]:
         self.last_gcs_hb = now

@@ -16,6 +16,8 @@ import statistics
 from collections.abc import Callable
 from dataclasses import replace
 
+import numpy as np
+
 from ftc_autopilot.config import build_config
 from ftc_autopilot.control.allocation import Allocation
 from ftc_autopilot.control.descent import BlindAid, BlindDescent
@@ -25,7 +27,7 @@ from ftc_autopilot.control.predictor import DelayPredictor
 from ftc_autopilot.land_detector import LandDetector, LandState
 from ftc_autopilot.navigator import NavParams, Navigator
 from ftc_autopilot.params import ParamTable
-from ftc_autopilot.reference import Setpoint
+from ftc_autopilot.reference import ResetShift, Setpoint
 from ftc_autopilot.services.mission import MissionStore
 from ftc_autopilot.services.out import Notice, Out, Reply, Result
 from ftc_core import frames as fr
@@ -71,6 +73,9 @@ class FlightCore:
         self.imu_suspect: Callable[[], bool] = lambda: False  # the IMU readings in doubt
         self.imu_fresh: Callable[[], bool] = lambda: True  # this tick's IMU reading was taken
         self._blind_aid: Callable[[], BlindAid] = lambda: (None, None, None)
+        # the estimator's reset step since the last tick (Estimator.take_reset), if any
+        self.estimate_reset: Callable[[], tuple[np.ndarray, np.ndarray] | None] = lambda: None
+        self.shift = ResetShift()  # the setpoint moved with the estimator's resets
 
     # -- configuration ------------------------------------------------------------------------
     def _config(self) -> CascadeConfig:
@@ -171,7 +176,12 @@ class FlightCore:
             x, t_c = self.pred.predict(x, t_s), t_s + self.pred.ticks * self.pred.dt
         self.sp_t_s = t_c
         sp = self.nav.step(t_c, (x[0], x[2], x[4]), (x[1], x[3], x[5]), x[10], self.armed)
+        step = self.estimate_reset()
+        if sp is not None and step is not None:
+            self.shift.reset(t_c, *step)
+        sp = None if sp is None else self.shift.apply(t_c, sp)
         if sp is None:
+            self.shift = ResetShift()
             rotors: tuple[float, ...] = (IDLE_FRAC,) * 4 if self.armed else (0.0,) * 4
             if self.armed:
                 self.ctl.reset()

@@ -25,6 +25,59 @@ class Setpoint:
     yaw_acc_rad_s2: float = 0.0
 
 
+RESET_RETURN_RAD_S = 2.0  # how fast a setpoint moved with an estimator reset comes back
+
+
+class ResetShift:
+    """An estimator reset moves the setpoint with it, then lets it go back, as PX4's flight
+    tasks move theirs on the EKF's reset deltas (delta_xy, delta_vxy).
+
+    A reset onto GPS after a lock-out steps the estimate by what it had drifted (half a
+    metre and 0.7 m/s after a gyro bias step): flown on at once, that step is a full-tilt
+    correction that swung the rotors from 0 to 1 and once nearly flipped the vehicle. Here
+    the errors the controller sees do not step. The offset, (dp, dv) at the reset with no
+    acceleration, returns to zero as (a + b tau + c tau^2) e^(-w tau): the solution of
+    (d/dt + w)^3 y = 0, so its acceleration (in the feed-forward with its velocity) starts at
+    zero and the attitude setpoint does not step either.
+    """
+
+    def __init__(self, omega_rad_s: float = RESET_RETURN_RAD_S) -> None:
+        self.w = omega_rad_s
+        self.t0: float | None = None
+        self.abc = np.zeros((3, 3))  # rows a, b, c; columns ENU x, y, z
+
+    def reset(self, t_s: float, dp: np.ndarray, dv: np.ndarray) -> None:
+        """Start the offset at t_s: what is left of an earlier one, plus this step."""
+        p0, v0, a0 = self.offset(t_s) if self.t0 is not None else (np.zeros(3),) * 3
+        w = self.w
+        a = p0 + np.asarray(dp, dtype=float)
+        b = v0 + np.asarray(dv, dtype=float) + w * a
+        c = 0.5 * (a0 + 2.0 * w * b - w * w * a)
+        self.t0, self.abc = t_s, np.array([a, b, c])
+
+    def offset(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The offset's position, velocity and acceleration at t_s."""
+        tau = max(0.0, t_s - (self.t0 if self.t0 is not None else t_s))
+        w, (a, b, c) = self.w, self.abc
+        k = math.exp(-w * tau)
+        f, fd, fdd = a + (b + c * tau) * tau, b + 2.0 * c * tau, 2.0 * c
+        return f * k, (fd - w * f) * k, (fdd - 2.0 * w * fd + w * w * f) * k
+
+    def apply(self, t_s: float, sp: Setpoint) -> Setpoint:
+        if self.t0 is None:
+            return sp
+        if t_s - self.t0 > 20.0 / self.w:  # (e^-20: nothing left)
+            self.t0 = None
+            return sp
+        dp, dv, da = self.offset(t_s)
+        def add(v: tuple[float, float, float], d: np.ndarray) -> tuple[float, float, float]:
+            return (v[0] + float(d[0]), v[1] + float(d[1]), v[2] + float(d[2]))
+
+        return Setpoint(add(sp.pos_enu_m, dp), add(sp.vel_enu_m_s, dv),
+                        add(sp.acc_enu_m_s2, da), sp.yaw_rad, sp.yaw_rate_rad_s,
+                        sp.yaw_acc_rad_s2)
+
+
 class Trajectory(Protocol):
     @property
     def duration_s(self) -> float: ...

@@ -7,10 +7,14 @@ predictor at the present, as PX4's EKF2 runs it (SPEC 8).
   ODOMETRY (valid `ev_delay_s` earlier). The horizon is the largest delay of the sources
   seen.
 - The output predictor integrates every sample at once (what the controller flies on) and
-  keeps its past; after each filter step the past from the horizon on is moved onto the
-  filter's state: the attitude difference rotates the specific-force increments since, the
-  position and velocity differences shift them (first order in the correction, exact in
-  the motion), so a fusion 120 ms late corrects the present as if it had been on time.
+  keeps its past. After each filter step its error at the horizon is taken out gradually,
+  as EKF2's output predictor does (`OutputBuffer.track`: the attitude through a rotation
+  added to every sample, velocity and position with 0.25 s time constants), so the 10 Hz
+  fusions do not step what the controller flies on. A reset onto a position source moves
+  the past from the horizon on at once (`OutputBuffer.correct`: the attitude difference
+  rotates the specific-force increments since, the position and velocity differences shift
+  them), and the step it made in the present is handed to the flight core, which moves the
+  setpoint with it (`take_reset`, as EKF2's reset deltas are).
 - Static alignment: roll and pitch from the averaged accelerometer, the gyro bias from the
   averaged gyro, heading from the magnetometer (or a vision attitude), position from the
   first GPS fix (the local origin, as EKF2 sets it) or vision.
@@ -55,6 +59,7 @@ def coherent(hist: np.ndarray, sigma: float, with_vel: bool) -> bool:
     rate = coef[1]  # m/s: how fast the position innovation drifts
     return float(np.max(np.abs(rate - np.mean(hist[:, 4:7], axis=0)))) < 0.15
 SILENT_S = 1.0  # a source that has said nothing this long is lost
+TAU_OUTPUT_S = 0.25  # EKF2_TAU_VEL, EKF2_TAU_POS: how fast the output predictor is corrected
 # the measurement groups a user hears about, and the fusion sources of each
 GROUPS = {"GPS": ("gps_pos",), "mag": ("mag",), "baro": ("baro",), "vision": ("ev_pos",)}
 
@@ -144,6 +149,9 @@ class OutputBuffer:
         self.p = np.zeros((size, 3))
         self.v = np.zeros((size, 3))
         self.n = 0
+        self.ang_corr = np.zeros(3)  # rad added to every IMU sample's rotation (track)
+        self._vel_integ = np.zeros(3)
+        self._pos_integ = np.zeros(3)
 
     def append(self, t: float, q: np.ndarray, p: np.ndarray, v: np.ndarray) -> None:
         if self.n == len(self.t):
@@ -160,6 +168,33 @@ class OutputBuffer:
     def latest(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         i = self.n - 1
         return self.q[i], self.p[i], self.v[i]
+
+    def track(self, t_h: float, q_e: np.ndarray, p_e: np.ndarray, v_e: np.ndarray,
+              delay_s: float, dt_s: float) -> None:
+        """Take the output's error at t_h against the filter's state there out gradually, as
+        EKF2's output predictor does (correctOutputStates): the attitude through a rotation
+        added to every IMU sample (gain 0.5 dt / delay: the error is gone in about twice the
+        delay), the velocity and position by a correction of the whole past with time
+        constants EKF2_TAU_VEL = EKF2_TAU_POS = 0.25 s and a small integral term.
+
+        A fusion's correction moved the present at once before: the 10 Hz GPS fusions
+        stepped the estimate the controller flies on, and the sliding-mode channels answered
+        each step with a torque swing (a fifth of the main job's chattering came at the
+        fusion tick alone, most of the rest in the ringing after it).
+        """
+        k = min(int(np.searchsorted(self.t[:self.n], t_h - 1e-7)), self.n - 1)
+        if k > 0:
+            self._drop(k)
+        n = self.n
+        q_err = quat_mul(quat_conj(q_e), self.q[0])  # the output's attitude seen from the filter's
+        d_ang = (-2.0 if q_err[0] >= 0.0 else 2.0) * q_err[1:]
+        self.ang_corr = d_ang * (0.5 * dt_s / max(delay_s, dt_s))
+        g = dt_s / TAU_OUTPUT_S
+        vel_err, pos_err = v_e - self.v[0], p_e - self.p[0]
+        self._vel_integ += vel_err
+        self._pos_integ += pos_err
+        self.v[:n] += vel_err * g + self._vel_integ * (g * g * 0.1)
+        self.p[:n] += pos_err * g + self._pos_integ * (g * g * 0.1)
 
     def correct(self, t_h: float, q_e: np.ndarray, p_e: np.ndarray, v_e: np.ndarray) -> None:
         """Move the past from t_h on onto the filter's state at t_h (see the module)."""
@@ -211,8 +246,10 @@ class Estimator:
         self.src = {k: SourceStatus() for k in ("gps_pos", "gps_vel", "baro", "mag", "ev_pos",
                                                 "ev_att", "ev_vel")}
         self.late = 0  # measurements older than the horizon when they came
-        self._fused = False  # a measurement fused since the output predictor was moved
         self.resets = 0  # resets onto a position source after a lock-out
+        # the last reset's step of the present position and velocity, until taken (PX4's
+        # vehicle_local_position delta_xy / delta_vxy): the setpoint is moved with it
+        self.reset_step: tuple[np.ndarray, np.ndarray] | None = None
         self.arrived: dict[str, float] = {}  # group -> the time its last measurement came
         self._said: dict[str, str] = {}  # group -> "lost" / "rejected" once said
         self._rejected: dict[str, list[np.ndarray]] = {}  # recent innovations while locked out
@@ -305,20 +342,29 @@ class Estimator:
         q, p, v = self.out.latest()
         f = acc_flu - e.ba
         a_w = rot(q) @ f + G_ENU
-        q_next = quat_mul(q, quat_exp(self.rates * dt))
+        q_next = quat_mul(q, quat_exp(self.rates * dt + self.out.ang_corr))
         self.out.append(t_s, q_next / math.sqrt(float(q_next @ q_next)),
                         p + v * dt + 0.5 * a_w * dt * dt, v + a_w * dt)
         self.imu.append((t_s, gyro_flu, acc_flu, dt))
+        resets = self.resets
         while self.imu and self.imu[0][0] <= t_s - self.horizon_s + 1e-7:
             ts, g, a, d = self.imu.popleft()
             e.predict(g, a, d)
             e.t_s = ts
             self._fuse_due(ts)
-        # without a fusion the filter integrated the samples the output predictor did, with
-        # the same biases: nothing to move (the next fusion takes up any remainder)
-        if self._fused:
+        if self.resets != resets:  # a reset moves the present at once (as EKF2's do)
+            _, p_was, v_was = (a.copy() for a in self.out.latest())
             self.out.correct(e.t_s, e.q, e.p, e.v)
-            self._fused = False
+            _, p_now, v_now = self.out.latest()
+            self.reset_step = (p_now - p_was, v_now - v_was)
+        else:  # every tick: the attitude correction goes on until the error is gone
+            self.out.track(e.t_s, e.q, e.p, e.v, max(self.horizon_s, dt), dt)
+
+    def take_reset(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The step a reset onto a position source made in the present estimate (position,
+        velocity, ENU), once; None when there was none since the last call."""
+        step, self.reset_step = self.reset_step, None
+        return step
 
     # -- alignment ------------------------------------------------------------------------------
     def _collect(self, t_s: float, gyro: np.ndarray, acc: np.ndarray) -> None:
@@ -368,7 +414,6 @@ class Estimator:
             if m.t_valid_s < t_h - 0.006:
                 self.late += 1  # came after its time had passed: fused now, a little stale
             self._fuse(m, t_h)
-        self._fused = True
 
     def _fuse(self, m: _Measurement, t_h: float) -> None:
         c, e, src = self.cfg, self.ekf, self.src

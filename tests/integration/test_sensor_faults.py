@@ -116,7 +116,11 @@ def test_a_gyro_bias_step_is_learnt_again_not_flown_away_on(tmp_path):
     sigma). The attitude estimate drifts until the GPS is rejected; the GPS is coherent (it
     moves as a vehicle does), so the estimate is reset onto it with the attitude and biases
     opened up, the bias is learnt and the GPS fused again: the vehicle stays within 1.5 m,
-    no failsafe landing."""
+    no failsafe landing. And smoothly: the reset's step (half a metre, 0.7 m/s) moves the
+    setpoint with it, and the large corrections after it reach the controller through the
+    output predictor's time constants, so no rotor command saturates or jumps by a quarter
+    of its range in a tick (flown on at once, they swung the rotors between 0 and 1 for a
+    second, and once, beside a busy process, tilted the vehicle past 60 deg: 3.3 m away)."""
     procs, gcs = start(tmp_path)
     try:
         t_fault = gcs.t_sim
@@ -131,6 +135,11 @@ def test_a_gyro_bias_step_is_learnt_again_not_flown_away_on(tmp_path):
     x, away, dz = hover_after(procs, t_fault)
     assert away < 1.5 and dz < 0.2
     assert math.hypot(x[-1, 0], x[-1, 2]) < 0.1  # back on the hover point
+    with np.load(procs.truth_path) as z:
+        after = (z["t_s"] >= t_fault) & (z["armed"] > 0.5)
+        rotors = z["controls"][after][:, :4]
+    assert 0.05 < rotors.min() and rotors.max() < 0.95, (rotors.min(), rotors.max())
+    assert np.max(np.abs(np.diff(rotors, axis=0))) < 0.25
 
 
 def test_imu_failures_that_cannot_be_flown_are_refused(tmp_path):

@@ -154,3 +154,35 @@ def test_the_estimator_is_consistent_over_a_seeded_batch():
 
     _, mean, lo, hi = batch(5, 20.0, "px4_gazebo")
     assert lo <= mean <= hi, (mean, lo, hi)
+
+
+def test_a_fusion_does_not_step_what_the_controller_flies_on():
+    """At rest, the GPS found to say 2 cm further north from some time on (within the gate):
+    the estimate goes there, but as EKF2's output predictor takes a fusion's correction in,
+    over about a quarter of a second, not at the fusion's tick. No tick moves the present
+    position by more than 1 mm or its roll by more than 0.2 mrad (applied at once, as
+    before, the first fusion moved them by 6 mm and 1.3 mrad: the 10 Hz steps and the
+    ringing after them were three quarters of the main job's torque chattering), and after
+    4 s it is within 2 mm of the filter's."""
+    est = Estimator(CFG)
+    t = fly_static(est, (0.0, 0.0, 0.0), 3.0)
+    x = est.state12()
+    prev, prev_roll = np.array(x.pos_enu_m), x.phi_rad
+    worst = worst_roll = 0.0
+    for k in range(int(4.0 / DT)):
+        tk = t + k * DT
+        if k % 25 == 0:
+            lat, lon, alt = fr.enu_to_geodetic((0.0, 0.02, 0.0), est.origin)
+            est.on_gps(tk, lat, lon, alt, (0.0, 0.0, 0.0))
+        if k % 2 == 0:
+            est.on_mag(tk, EARTH)
+        est.on_imu(tk, np.zeros(3), np.array([0.0, 0.0, G]))
+        x = est.state12()
+        now = np.array(x.pos_enu_m)
+        worst = max(worst, float(np.linalg.norm(now - prev)))
+        worst_roll = max(worst_roll, abs(x.phi_rad - prev_roll))
+        prev, prev_roll = now, x.phi_rad
+    assert est.src["gps_pos"].rejected == 0 and est.resets == 0
+    assert worst < 1e-3 and worst_roll < 2e-4, (worst, worst_roll)
+    assert x.y_m > 0.015  # it did go (the filter moved towards the fixes)
+    assert abs(x.y_m - est.ekf.p[1]) < 2e-3

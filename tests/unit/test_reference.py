@@ -93,3 +93,36 @@ def test_upload_session_rerequests_and_times_out():
     for k in range(5):
         assert s.on_timer(0.2 + 0.26 * (k + 1)) == "request"
     assert s.on_timer(10.0) == "cancel"
+
+
+def test_a_setpoint_moved_with_an_estimator_reset_goes_back_without_a_step():
+    """A reset of 0.5 m and 0.7 m/s: the shifted setpoint's position and velocity step with
+    the estimate (the errors the controller sees do not), its acceleration starts at zero
+    (no attitude step), the three are one motion (velocity and acceleration the derivatives
+    of the position), and it is back on the unshifted setpoint within 1 mm after 6 s. A
+    second reset on the way back continues from where the first one had got to."""
+    from ftc_autopilot.reference import Hold, ResetShift
+
+    hold = Hold((1.0, 2.0, 3.0), 0.3)
+    shift = ResetShift()
+    dp, dv = np.array([0.5, -0.2, 0.05]), np.array([0.7, 0.1, 0.0])
+    shift.reset(10.0, dp, dv)
+    sp = shift.apply(10.0, hold.setpoint(10.0))
+    assert_allclose(np.subtract(sp.pos_enu_m, hold.pos_enu_m), dp, atol=1e-12)
+    assert_allclose(sp.vel_enu_m_s, dv, atol=1e-12)
+    assert_allclose(sp.acc_enu_m_s2, 0.0, atol=1e-12)
+    h = 1e-5
+    for t in (10.3, 11.0, 12.5):
+        p1, v1, a1 = shift.offset(t + h)
+        p0, v0, a0 = shift.offset(t - h)
+        _, v, a = shift.offset(t)
+        assert_allclose((p1 - p0) / (2 * h), v, atol=1e-6)
+        assert_allclose((v1 - v0) / (2 * h), a, atol=1e-6)
+    assert np.max(np.abs(shift.offset(16.0)[0])) < 1e-3
+    before = shift.offset(11.0)
+    shift.reset(11.0, np.array([0.1, 0.0, 0.0]), np.zeros(3))
+    after = shift.offset(11.0)
+    assert_allclose(after[0], before[0] + [0.1, 0.0, 0.0], atol=1e-12)
+    assert_allclose(after[1], before[1], atol=1e-12)
+    assert_allclose(after[2], before[2], atol=1e-12)
+    assert shift.apply(40.0, hold.setpoint(40.0)) == hold.setpoint(40.0)  # and it ends
