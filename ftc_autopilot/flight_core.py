@@ -181,7 +181,7 @@ class FlightCore:
             self.shift.reset(t_c, *step)
         sp = None if sp is None else self.shift.apply(t_c, sp)
         if sp is None:
-            self.shift = ResetShift()
+            self.shift.clear()
             rotors: tuple[float, ...] = (IDLE_FRAC,) * 4 if self.armed else (0.0,) * 4
             if self.armed:
                 self.ctl.reset()

@@ -63,6 +63,10 @@ class ResetShift:
         f, fd, fdd = a + (b + c * tau) * tau, b + 2.0 * c * tau, 2.0 * c
         return f * k, (fd - w * f) * k, (fdd - 2.0 * w * fd + w * w * f) * k
 
+    def clear(self) -> None:
+        """No offset left (on the ground, or no setpoint to move)."""
+        self.t0 = None
+
     def apply(self, t_s: float, sp: Setpoint) -> Setpoint:
         if self.t0 is None:
             return sp
@@ -70,12 +74,13 @@ class ResetShift:
             self.t0 = None
             return sp
         dp, dv, da = self.offset(t_s)
-        def add(v: tuple[float, float, float], d: np.ndarray) -> tuple[float, float, float]:
-            return (v[0] + float(d[0]), v[1] + float(d[1]), v[2] + float(d[2]))
-
-        return Setpoint(add(sp.pos_enu_m, dp), add(sp.vel_enu_m_s, dv),
-                        add(sp.acc_enu_m_s2, da), sp.yaw_rad, sp.yaw_rate_rad_s,
+        return Setpoint(_add(sp.pos_enu_m, dp), _add(sp.vel_enu_m_s, dv),
+                        _add(sp.acc_enu_m_s2, da), sp.yaw_rad, sp.yaw_rate_rad_s,
                         sp.yaw_acc_rad_s2)
+
+
+def _add(v: tuple[float, float, float], d: np.ndarray) -> tuple[float, float, float]:
+    return (v[0] + float(d[0]), v[1] + float(d[1]), v[2] + float(d[2]))
 
 
 class Trajectory(Protocol):
