@@ -1,14 +1,11 @@
-"""ftc-autopilot's loop and dispatch: the HIL link in, the FlightCore ticked, the services
-answering the ground stations, the flight logged.
+"""ftc-autopilot's loop and dispatch: the HIL link in, the FlightCore ticked, the services answering.
 
-Clocks. Simulated time (from the simulator's time_usec) drives the control loop, telemetry rates,
-mission legs, failsafe delays and the log. Timers whose peer lives on the wall clock run on it:
-the ground station's heartbeat loss (a GCS sends 1 Hz wall-clock heartbeats; under lockstep at
-15x a simulated-time timer would fire between two of them), the mission, command and log
-protocols' retries and streams, and, in real-time mode only, the simulator link loss. In
-lockstep a slow simulator tick is waited for however long it takes, as PX4 waits for its
-simulator; a simulator that answers no PARAM request (PX4's own) is taken as lockstep after 2 s.
-The services take the time as an argument; this module and the links read the clock."""
+Clocks: simulated time (time_usec) drives control, telemetry rates, mission legs, failsafe delays
+and the log; timers whose peer lives on the wall clock run on `clock` (the GCS heartbeat loss: 1 Hz
+of wall time, that lockstep at 15x would outrun; the protocols' retries; real time's simulator link
+loss). Lockstep waits for a slow tick however long (as PX4 does); a simulator answering no PARAM
+request (PX4's) is taken as lockstep after 2 s. The services take the time as an argument. One
+process flying both halves (ftc_sitl.lockstep) injects `clock` (simulated time) and `links`."""
 
 from __future__ import annotations
 
@@ -44,8 +41,9 @@ MISSION_MSGS = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_RE
 
 
 class Autopilot:
-    def __init__(self, params: VehicleParams, opts: AutopilotOptions) -> None:
-        self.p, self.o = params, opts
+    def __init__(self, params: VehicleParams, opts: AutopilotOptions, *, links: GcsLinks | None
+                 = None, clock: Callable[[], float] = time.monotonic) -> None:
+        self.p, self.o, self.clock = params, opts, clock
         table = ParamTable(definitions(load_gains()[0]))
         table.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.core = FlightCore(params, table, shapes=opts.shapes, home_geo=opts.home)
@@ -56,7 +54,7 @@ class Autopilot:
             opts.state_source, opts.home_from_sim)), self.core.pred)
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         self.counters = Counters()
-        now = time.monotonic
+        now = clock
         self.telemetry = TelemetryService(self.core, self._sensors,
                                           lambda: sum(self.counters.ignored.values()))
         self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready, now)
@@ -80,11 +78,10 @@ class Autopilot:
         self._tick_due: float | None = None  # an IMU sample came: tick once the bytes are read
         self.hil_lost = False
         self.last_state_wall: float | None = None
-        self.links = GcsLinks.open((opts.gcs_bind, opts.gcs_target), None if opts.api_target
-                                   is None else (opts.api_bind, opts.api_target))
+        self.links = links or GcsLinks.open((opts.gcs_bind, opts.gcs_target), None if
+                                            opts.api_target is None else (opts.api_bind, opts.api_target))
         self.stop, self._last_checks = False, 0.0
 
-    # -- sending --------------------------------------------------------------------------------
     def send(self, outs: Iterable[Out]) -> None:
         for o in outs:
             if isinstance(o, Reply):
@@ -92,7 +89,7 @@ class Autopilot:
             elif isinstance(o, Notice):
                 self.text(o.text, o.severity)
             elif isinstance(o, ToSim) and not self.hil.send(o.msg):
-                self._hil_closed()
+                self._hil_failsafe()
 
     def send_gcs(self, msg: mavlink.MAVLink_message, to: Addr | None = None) -> None:
         self.links.send(self.gcs_codec.pack(msg), to)
@@ -109,8 +106,8 @@ class Autopilot:
             return "no simulator state"
         if self.core.x is None and (self.ekf is None or self.ekf.t_s is None):
             return self.hil.no_state_reason(self.state_type)
-        ekf = self.ekf.not_ready() if self.ekf is not None else ""
-        return ekf or self.hil.not_ready(time.monotonic(), self._compensate())
+        return (self.ekf.not_ready() if self.ekf is not None else "") or self.hil.not_ready(
+            self.clock(), self._compensate())
 
     def _sensors(self) -> tuple[int, int, int]:
         used = ({self.state_id} if self.ekf is None else self.hil.seen_ids & ekf_inputs(self.o.state_source))
@@ -120,11 +117,9 @@ class Autopilot:
     def _compensate(self) -> bool:
         return self.core.params.values["FTC_DLY_COMP"] >= 0.5
 
-    def _hil_closed(self) -> None:
-        self.hil.close()
-        self._hil_failsafe("simulator link closed")
-
-    def _hil_failsafe(self, why: str) -> None:
+    def _hil_failsafe(self, why: str = "simulator link closed", close: bool = True) -> None:
+        if close:
+            self.hil.close()
         if not self.hil_lost:
             self.hil_lost = True
             self.core.cut_motors(why)
@@ -144,10 +139,12 @@ class Autopilot:
         imu = self.ekf is not None and msg.get_type() == "HIL_SENSOR"
         if imu and msg.id:  # a further IMU instance of the tick id 0 opened
             return self.ekf.on_instance(msg)  # type: ignore[union-attr, return-value]
+        if imu:  # a new bundle begins: the one before it is flown first (real time: never waits)
+            self._fly_due()
         x, verdict = ((None, self.hil.accept_time(msg.time_usec)) if imu
                       else self.hil.accept_state(msg, self.state_type, self.o.home))
         if verdict == "resend":  # the simulator asks again: it is alive, same tick, same answer
-            self.last_state_wall = time.monotonic()
+            self.last_state_wall = self.clock()
             self.send([ToSim(self.hil.last_actuator)])  # type: ignore[arg-type]
         if verdict:
             self.counters.bump(verdict)
@@ -178,7 +175,7 @@ class Autopilot:
     # -- the control tick -------------------------------------------------------------------------
     def tick(self, t: float, x: Sequence[float] | None) -> None:
         """One control tick on the state x at t (None: no estimate yet, the motors stay off)."""
-        now = self.last_state_wall = time.monotonic()
+        now = self.last_state_wall = self.clock()
         if self.hil_lost and self.hil.up:
             self.hil_lost = self.core.emergency = False
             self.text("Simulator link back: disarmed, ready", M.MAV_SEVERITY_NOTICE)
@@ -202,9 +199,9 @@ class Autopilot:
         self.logger.on_tick(t, self.core, self.ekf, comp)
 
     def wall_checks(self) -> None:
-        now, to, rt = time.monotonic(), self.core.params.values["FTC_HIL_TO"], self.hil.realtime()
+        now, to, rt = self.clock(), self.core.params.values["FTC_HIL_TO"], self.hil.realtime()
         if Failsafes.hil_stale(rt, self.last_state_wall, now, to, rt and self.hil.waiting()):
-            self._hil_failsafe(f"no simulator state for {to:g} s")
+            self._hil_failsafe(f"no simulator state for {to:g} s", close=False)
         self.send(self.telemetry.on_wall(now))
         for service in (self.params, self.commands, self.missions, self.signing, self.logs):
             self.send(service.on_timer(now))
@@ -216,7 +213,7 @@ class Autopilot:
         t = msg.get_type()
         if t == "HEARTBEAT":
             if msg.type == M.MAV_TYPE_GCS or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
-                back = self.failsafes.gcs_heartbeat(time.monotonic())
+                back = self.failsafes.gcs_heartbeat(self.clock())
                 self.send(back + ([self.telemetry.heartbeat()] if back else []))
             return
         for key, own in (("target_system", self.o.sysid), ("target_component", self.o.compid)):
@@ -240,7 +237,7 @@ class Autopilot:
             return self.params.handle(msg, addr)
         if t in MISSION_MSGS:
             clear_ok = not (self.core.nav.mode == Mode.MISSION and self.core.nav.flying)
-            return list(self.missions.handle(msg, addr, time.monotonic(), clear_allowed=clear_ok))
+            return list(self.missions.handle(msg, addr, self.clock(), clear_allowed=clear_ok))
         if t == "MISSION_SET_CURRENT":
             res, why = self.core.set_current(msg.seq)
             extra: list[Out] = [Reply(self.core.mission_current_msg())] if why else []
@@ -263,17 +260,21 @@ class Autopilot:
         """False: the simulator closed the link."""
         msgs = self.hil.receive()
         if msgs is None:
-            self._hil_closed()
+            self._hil_failsafe()
             return False
         for m in msgs:
             try:
                 self.on_hil(m)
             except GCS_ERRORS:
                 self.counters.bump(f"hil_error:{m.get_type()}")
-        if self._tick_due is not None and self.ekf is not None:
-            t, self._tick_due = self._tick_due, None
-            self.tick(t, self.ekf.imu_tick())
+        if not self.hil.mid_bundle():  # the IMU tick waits for its bundle's last message
+            self._fly_due()
         return True
+
+    def _fly_due(self) -> None:
+        if self._tick_due is not None:  # (set only with the estimator)
+            t, self._tick_due = self._tick_due, None
+            self.tick(t, self.ekf.imu_tick())  # type: ignore[union-attr]
 
     def run(self, max_wall_s: float | None = None) -> int:
         print(f"ftc-autopilot: connecting to simulator tcp:{self.o.hil[0]}:{self.o.hil[1]}; "

@@ -17,7 +17,6 @@ breakdown by fault type, and the worst cases, written to OUT/worst/ as replayabl
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
@@ -33,7 +32,7 @@ import numpy as np
 import yaml
 
 from ftc_autopilot.control.cascade import CONTROLLERS
-from ftc_sitl.scenario import ScenarioError, scenario_from_dict
+from ftc_sitl.scenario import scenario_from_dict
 
 FAULT_KINDS = ("motor", "thrust", "yaw_bias", "mass", "rotor")
 DEFAULT_SUCCESS = {"recovery_pos_s": 10.0}
@@ -474,37 +473,3 @@ def _plot(summary: dict, results: list[dict], path: Path) -> Path:
             ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     return save(fig, path)
-
-
-# ---- command line ---------------------------------------------------------------------------
-
-def add_campaign_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("campaign", help="Monte Carlo flights over randomised faults")
-    p.add_argument("spec", help="campaign YAML (see missions/campaigns/)")
-    p.add_argument("--out", default=None, help="results folder (default out/campaign_<name>)")
-    p.add_argument("--executor", choices=("process", "serial", "dask"), default="process")
-    p.add_argument("--workers", type=int, default=None, help="process pool size "
-                   "(default: every local core)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://...); "
-                   "none: --executor dask starts a LocalCluster of --workers processes")
-    p.add_argument("--draws", type=int, default=None, help="override the spec's draw count")
-    p.add_argument("--no-progress", dest="progress", action="store_false")
-
-
-def run_campaign_cli(args: argparse.Namespace) -> int:
-    try:
-        spec = load_spec(args.spec)
-        if args.draws is not None:
-            spec["draws"] = args.draws
-            validate_spec(spec)
-        out = Path(args.out) if args.out else Path("out") / f"campaign_{spec['name']}"
-        s = run_campaign(spec, out, args.executor, args.workers, args.scheduler, args.progress)
-    except (CampaignError, ScenarioError) as exc:
-        print(f"ftc-sitl campaign: {exc}", file=sys.stderr)
-        return 2
-    for c, v in s["controllers"].items():
-        print(f"{c:9s} success {v['success']:4d}/{v['n']:<4d} = {v['rate']:6.1%}  "
-              f"95% [{v['ci95'][0]:.1%}, {v['ci95'][1]:.1%}]  crashes {v['crashes']}")
-    print(f"{s['flights_this_run']} flights flown in {s['wall_s_this_run']:.1f} s; "
-          f"report: {out / 'report.md'}")
-    return 0

@@ -2,6 +2,7 @@
 
     ftc-sitl run missions/motor_degraded.yaml              # SITL over MAVLink
     ftc-sitl run missions/motor_degraded.yaml --offline    # in-process, analytic helix
+    ftc-sitl run missions/motor_degraded.yaml --one-process  # SITL's very flight, one process
     ftc-sitl compare missions/gust.yaml --offline          # SMC, ASMC, MPSO-RBF side by side
     ftc-sitl reproduce --out docs                          # docs/results.md: the paper, redone
     ftc-sitl campaign missions/campaigns/faults.yaml       # Monte Carlo over randomised faults
@@ -39,6 +40,11 @@ def fly(sc: Scenario, controller: str, offline: bool, workdir: Path,
         from ftc_sitl.offline import run_offline
 
         return run_offline(sc, controller, shapes=args.shapes)
+    if getattr(args, "one_process", False):
+        from ftc_sitl.lockstep import run_one_process
+
+        return run_one_process(sc, controller, workdir, shapes=args.shapes,
+                               tell_sensors=not args.ekf_defaults)
     from ftc_sitl.sitl import run_sitl
 
     return run_sitl(sc, controller, workdir, realtime=args.realtime, verbose=args.verbose,
@@ -89,6 +95,9 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
     sc = _sensor_overrides(args, sc)
     if args.plant is not None:
         sc = replace(sc, plant=args.plant)
+    if args.one_process and (args.offline or args.realtime or args.speed is not None):
+        raise ScenarioError("--one-process flies SITL's lockstep flight in this process, on "
+                            "simulated time: no --offline, --realtime or --speed with it")
     if sc.sensors != "ideal" and args.offline:
         raise ScenarioError(f"sensors {sc.sensors}: the offline runner flies on truth; "
                             "drop --offline to fly the sensors through SITL")
@@ -99,7 +108,7 @@ def _run(args: argparse.Namespace, controllers: list[str]) -> int:
         raise ScenarioError(f"--speed {args.speed:g}: give a factor in [0.01, 1000]")
     for c in controllers:  # a wrong --shapes file is an input error, found before flying
         build_config(c, sc.vehicle, shapes=args.shapes)
-    mode = "offline" if args.offline else "sitl"
+    mode = "offline" if args.offline else "one_process" if args.one_process else "sitl"
     out = _outputs(args, sc, mode if len(controllers) > 1 else f"{controllers[0]}_{mode}")
     logs, rows = {}, []
     for c in controllers:
@@ -129,7 +138,9 @@ def _outputs_written(args: argparse.Namespace, sc: Scenario, mode: str, out: Pat
         shown.append(f"plot: {plot_path}")
     if args.series != "none":
         shown.append(f"series: {out}/series_*.npz")
-    if not args.offline:
+    if args.one_process:
+        shown.append(f"truth: {out}/truth.npz")
+    elif not args.offline:
         shown.append(f"tlog: {out}/flight.tlog   truth: {out}/truth.npz")
     if shown:
         print("   ".join(shown))
@@ -184,6 +195,41 @@ def _plot_ulog(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_campaign_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("campaign", help="Monte Carlo flights over randomised faults")
+    p.add_argument("spec", help="campaign YAML (see missions/campaigns/)")
+    p.add_argument("--out", default=None, help="results folder (default out/campaign_<name>)")
+    p.add_argument("--executor", choices=("process", "serial", "dask"), default="process")
+    p.add_argument("--workers", type=int, default=None, help="process pool size "
+                   "(default: every local core)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://...); "
+                   "none: --executor dask starts a LocalCluster of --workers processes")
+    p.add_argument("--draws", type=int, default=None, help="override the spec's draw count")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    """ftc-sitl campaign: the campaign library (ftc_sitl.campaign) run from its YAML."""
+    from ftc_sitl.campaign import CampaignError, load_spec, run_campaign, validate_spec
+
+    try:
+        spec = load_spec(args.spec)
+        if args.draws is not None:
+            spec["draws"] = args.draws
+            validate_spec(spec)
+        out = Path(args.out) if args.out else Path("out") / f"campaign_{spec['name']}"
+        s = run_campaign(spec, out, args.executor, args.workers, args.scheduler, args.progress)
+    except (CampaignError, ScenarioError) as exc:
+        print(f"ftc-sitl campaign: {exc}", file=sys.stderr)
+        return 2
+    for c, v in s["controllers"].items():
+        print(f"{c:9s} success {v['success']:4d}/{v['n']:<4d} = {v['rate']:6.1%}  "
+              f"95% [{v['ci95'][0]:.1%}, {v['ci95'][1]:.1%}]  crashes {v['crashes']}")
+    print(f"{s['flights_this_run']} flights flown in {s['wall_s_this_run']:.1f} s; "
+          f"report: {out / 'report.md'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ftc-sitl", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -194,6 +240,10 @@ def main(argv: list[str] | None = None) -> int:
                            else "fly SMC, ASMC and MPSO-RBF and compare them")
         p.add_argument("mission", help="mission YAML (see missions/)")
         p.add_argument("--offline", action="store_true", help="fly in-process, no MAVLink")
+        p.add_argument("--one-process", action="store_true",
+                       help="SITL's flight in this process: sim-vehicle's server and "
+                            "ftc-autopilot on a socketpair, lockstep on simulated time, the "
+                            "same MAVLink bytes; tick for tick the two processes' flight")
         if name == "run":
             p.add_argument("--controller", choices=CONTROLLERS, default=None,
                            help="default: the mission's controller")
@@ -244,9 +294,7 @@ def main(argv: list[str] | None = None) -> int:
                         "autopilot wrote, or downloaded with ftc-gcs logs / QGroundControl)")
     pl.add_argument("ulog", help="a .ulg file (ftc-sitl run writes OUT/flight.ulg)")
     pl.add_argument("--out", default=None, help="the PNG (default: beside the log, .png)")
-    from ftc_sitl.campaign import add_campaign_parser
-
-    add_campaign_parser(sub)
+    _add_campaign_parser(sub)
     args = ap.parse_args(argv)
     try:
         if args.cmd == "reproduce":
@@ -254,9 +302,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == "plot":
             return _plot_ulog(args)
         if args.cmd == "campaign":
-            from ftc_sitl.campaign import run_campaign_cli
-
-            return run_campaign_cli(args)
+            return _campaign(args)
         if args.cmd == "run":
             sc_ctl = args.controller or load_scenario(args.mission).controller
             if sc_ctl not in CONTROLLERS:

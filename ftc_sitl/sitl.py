@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import yaml
@@ -295,6 +296,10 @@ def apply_event(gcs: Gcs, ev: Event, vehicle: str) -> None:
     gcs.apply_fault(ev.commands(load_profile(vehicle)))
 
 
+class SimClock(Protocol):
+    t_sim: float  # the newest simulated time a ground station has seen (Gcs.t_sim)
+
+
 @dataclass
 class FlightRecord:
     setpoints: list[tuple[float, float, float, float, float]] = field(default_factory=list)
@@ -306,7 +311,7 @@ class FlightRecord:
     last_pos_ned: tuple[float, float, float] | None = None
     estimates: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, NED
 
-    def on_message(self, m, gcs: Gcs) -> None:  # noqa: ANN001
+    def on_message(self, m, gcs: SimClock) -> None:  # noqa: ANN001
         t = m.get_type()
         if self.reached and self.t0 is None and hasattr(m, "time_boot_ms"):
             # the first simulated time stamped after MISSION_ITEM_REACHED: a stream's tick,

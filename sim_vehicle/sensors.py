@@ -136,6 +136,17 @@ class ImuInstance:
         self.acc_bias = GaussMarkov(rng, imu.acc_walk, imu.acc_tau_s, dt, imu.acc_turn_on)
 
 
+def imu_last(out: list[mavlink.MAVLink_message]) -> list[mavlink.MAVLink_message]:
+    """A tick's bundle with its HIL_SENSORs at the end, id 0 the very last: the autopilot's
+    estimator ticks on id 0, so whatever TCP does to the bundle (a segment ending between two
+    frames), every other message of the tick has been read before it (issue 20: a tick never
+    flies on half its bundle)."""
+    imus = [m for m in out if m.get_msgId() == SENSOR_ID]
+    if not imus or out[-1] is imus[0] and len(imus) == 1:
+        return out
+    return [m for m in out if m.get_msgId() != SENSOR_ID] + sorted(imus, key=lambda m: -m.id)
+
+
 class Sensors:
     """Builds one tick's messages from the truth for the preset in force."""
 
@@ -201,13 +212,13 @@ class Sensors:
             if with_gps and GPS_ID not in off:  # the GPS, as every GPS here, 120 ms late
                 out.insert(0 if SENSOR_ID in off else 1, self._ideal_gps(acc_flu, t_us, home,
                                                                          tick, late))
-            return out
+            return imu_last(out)
         if self.preset == "ideal":  # with sensor faults (which start from HIL_SENSOR)
             out = state_messages(x, acc_flu, t_us, home, tick, self.ctrl_hz, False)
             if with_gps:
                 out.insert(1, self._ideal_gps(acc_flu, t_us, home, tick, late))
             out = self.faults.apply(out)
-            return [m for m in out if m.get_msgId() not in off] if off else out
+            return imu_last([m for m in out if m.get_msgId() not in off] if off else out)
         acc_noisy, rates_noisy = self._imu(x, acc_flu, self.rng, self.gyro_bias, self.acc_bias)
         out = state_messages(x, acc_noisy, t_us, home, tick, self.ctrl_hz, False,
                              STATE_STREAMS - {SENSOR_ID})
@@ -230,7 +241,7 @@ class Sensors:
                 out.append(gps)
         if self.failures:
             out = self.faults.apply(out)
-        return [m for m in out if m.get_msgId() not in off] if off else out
+        return imu_last([m for m in out if m.get_msgId() not in off] if off else out)
 
     def _ideal_gps(self, acc_flu: Sequence[float], t_us: int, home: Sequence[float], tick: int,
                    late: float) -> mavlink.MAVLink_message:

@@ -211,9 +211,7 @@ class SimServer:
         hold, t_k = self.values["SIM_HOLD_T"], self.tick * self.dt
         if not self.o.lockstep or hold < 0.0 or t_k + 1e-9 < hold:
             return None
-        self.log.events.append((t_k, "held"))
-        self._send(conn, self.codec.pack(mavlink.MAVLink_statustext_message(
-            mavlink.MAV_SEVERITY_INFO, f"SIM: held at t={t_k:.3f} s".encode())))
+        self.hold_begins(conn, t_k)
         while not self.stop:
             hold = self.values["SIM_HOLD_T"]
             if hold < 0.0 or hold > t_k + 1e-9:
@@ -223,6 +221,12 @@ class SimServer:
             if r and self._read(conn) is None:
                 return False
         return False
+
+    def hold_begins(self, conn: socket.socket, t_k: float) -> None:
+        """The clock stands still at t_k: logged, and said to the autopilot."""
+        self.log.events.append((t_k, "held"))
+        self._send(conn, self.codec.pack(mavlink.MAVLink_statustext_message(
+            mavlink.MAV_SEVERITY_INFO, f"SIM: held at t={t_k:.3f} s".encode())))
 
     def _param_value(self, name: str) -> bytes:
         return self.codec.pack(value_msg(name, self.values[name], simparams.BY_NAME[name].is_int,
@@ -461,10 +465,8 @@ class SimServer:
                 return  # the autopilot closed the link while the clock stood still
             if held:
                 wall0, sim0 = time.monotonic(), self.sim.t_s  # pace on from here
-            self._due_events(conn)
-            self._send_state(conn)
+            row = self.begin_tick(conn)
             sent_wall = time.monotonic()
-            row = self.log.start_row(self.sim, sent_wall)  # built while the autopilot works
             pace = self.o.pace or not self.o.lockstep
             paced = pace or (self.o.idle_pacing and self._idle())
             deadline = None
@@ -475,24 +477,35 @@ class SimServer:
             if answer is None:
                 return  # the autopilot closed the link
             rtt, deadline = answer
-            if self._playout:  # the newest command due by this tick's start acts over it
-                now_us = self._tick_us
-                due = [c for c in self._playout if c[0] <= now_us]
-                if due:
-                    self.controls = due[-1][1]
-                    self._playout = [c for c in self._playout if c[0] > now_us]
-            if not self.o.lockstep and self.sim.t_s - self.last_cmd_t > LINK_LOST_S:
-                if not self.link_lost:
-                    self.link_lost = True
-                    self.log.events.append((self.sim.t_s, "actuator link lost: motors cut"))
-                self.controls = [0.0] * 4
             if not paced or (deadline is not None and time.monotonic() - deadline > 0.1):
                 # unpaced, or fallen behind the wall clock: pace on from here, no sprint
                 wall0, sim0 = time.monotonic(), self.sim.t_s + self.dt
-            cmd = self.controls if self.armed else [0.0] * 4
-            self.sim.step(cmd, self.dt)
-            self.tick += 1
-            self.log.finish_row(row, cmd, self.armed, rtt)
+            self.advance(row, rtt)
+
+    def begin_tick(self, conn: socket.socket) -> list[float]:
+        """The tick's start: the events due applied, its state sent; its truth row, begun."""
+        self._due_events(conn)
+        self._send_state(conn)
+        return self.log.start_row(self.sim, time.monotonic())  # built while the autopilot works
+
+    def advance(self, row: list[float], rtt: float) -> None:
+        """The tick integrated on the command in force (lockstep: this tick's answer; under a
+        playout delay the newest one due; none over a lost real-time link), and logged."""
+        if self._playout:  # the newest command due by this tick's start acts over it
+            now_us = self._tick_us
+            due = [c for c in self._playout if c[0] <= now_us]
+            if due:
+                self.controls = due[-1][1]
+                self._playout = [c for c in self._playout if c[0] > now_us]
+        if not self.o.lockstep and self.sim.t_s - self.last_cmd_t > LINK_LOST_S:
+            if not self.link_lost:
+                self.link_lost = True
+                self.log.events.append((self.sim.t_s, "actuator link lost: motors cut"))
+            self.controls = [0.0] * 4
+        cmd = self.controls if self.armed else [0.0] * 4
+        self.sim.step(cmd, self.dt)
+        self.tick += 1
+        self.log.finish_row(row, cmd, self.armed, rtt)
 
     def serve(self, srv: socket.socket) -> int:
         """Serve autopilots, one after another, on the listening socket `listen` made."""

@@ -93,12 +93,15 @@ class HilEstimator:
         self.fresh = True  # this tick's gyro and accelerometer readings were taken
         # (voter tick, time, estimate) of the last ticks the filter stepped on (0.5 s)
         self.history: collections.deque[tuple[int, float, State12]] = collections.deque(maxlen=128)
+        self._last_t: dict[tuple[str, int], float] = {}  # each aiding source's newest time
+        self._early: list[mavlink.MAVLink_message] = []  # instances before their tick's id 0
 
     def reset(self) -> None:
         """A new simulator: align anew."""
         enabled = self.gyro.enabled
         self.est = Estimator(self.est.cfg)
         self.t_s = None
+        self._last_t = {}
         self.gyro, self.accel = Voter(GYRO), Voter(ACCEL)
         self.voting(enabled)
 
@@ -146,14 +149,21 @@ class HilEstimator:
         self._gyro = dict.fromkeys(self.instances)
         self._acc = dict.fromkeys(self.instances)
         self._imu_samples(m)
+        early, self._early = self._early, []
+        for e in early:  # the further instances sent before it (sim-vehicle sends id 0 last)
+            if abs(e.time_usec * 1e-6 - t) < 1e-7:
+                self._imu_samples(e)
         return True
 
     def on_instance(self, m: mavlink.MAVLink_message) -> None:
-        """HIL_SENSOR id 1..: a further IMU's sample of the tick id 0 opened."""
-        if self.t_s is not None and abs(m.time_usec * 1e-6 - self.t_s) < 1e-7:
+        """HIL_SENSOR id 1..: a further IMU's sample of the tick id 0 opened, or of the tick
+        id 0 is still to open (kept for it)."""
+        t = m.time_usec * 1e-6
+        if self.t_s is not None and abs(t - self.t_s) < 1e-7:
             self._imu_samples(m)
-        else:
-            self.instances.add(int(m.id))  # (its tick's id 0 is still to come, or gone)
+        elif self.t_s is None or t > self.t_s:
+            self.instances.add(int(m.id))
+            self._early = [e for e in self._early if e.id != m.id] + [m]
 
     def imu_tick(self) -> State12 | None:
         """The vote on this tick's samples and the filter's step on the chosen ones; the
@@ -201,11 +211,21 @@ class HilEstimator:
         """What the voters said since last asked: (bad, text)."""
         return self.gyro.drain() + self.accel.drain() + self.est.gps.drain()
 
+    def _repeat(self, source: str, instance: int, t: float) -> bool:
+        """A sample no newer than its source's last: a lockstep tick re-sent whole (its answer
+        was lost) or a duplicated frame. Dropped, as EKF2's buffers drop it: fused twice it
+        counted double (a re-sent GPS tick moved the flight by 11 mm)."""
+        key = (source, instance)
+        if t <= self._last_t.get(key, -math.inf):
+            return True
+        self._last_t[key] = t
+        return False
+
     def on_gps(self, m: mavlink.MAVLink_message) -> tuple[float, float, float] | None:
         """HIL_GPS: a 3D fix is fused; returns the local origin when this fix set it."""
-        if m.fix_type < 3:
-            return None
         t = m.time_usec * 1e-6
+        if m.fix_type < 3 or self._repeat("gps", int(m.id), t):
+            return None
         vel = (m.ve * 0.01, m.vn * 0.01, -m.vd * 0.01)
         hacc, vacc = (math.nan if a == UNKNOWN_ACC else a * 0.01 for a in (m.eph, m.epv))
         return self.est.on_gps(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, vel, hacc, vacc,
@@ -218,6 +238,8 @@ class HilEstimator:
             self.bad += 1
             return
         t = m.time_usec * 1e-6
+        if self._repeat("vision", 0, t):
+            return
         pos = np.array(fr.ned_to_enu((m.x, m.y, m.z)))
         q_enu = quat_of_euler(*fr.quat_ned_to_euler_enu(q))
         vel = None
@@ -237,6 +259,8 @@ class HilEstimator:
             x = x12_from_hil_state(m, home)
         except StateError:
             self.bad += 1
+            return
+        if self._repeat("vision", 0, m.time_usec * 1e-6):
             return
         q = quat_of_euler(x.phi_rad, x.theta_rad, x.psi_rad)
         self.est.on_vision(m.time_usec * 1e-6, np.array(x.pos_enu_m), q, np.array(x.vel_enu_m_s),

@@ -100,23 +100,28 @@ class HilLink:
                 time.sleep(0.1)
                 continue
             s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            s.setblocking(False)
-            self.sock = s
-            self.last_state_us = None  # a (re)started simulator counts time from zero
-            self.pred.rtts.clear()  # a new link: its round trip is measured anew
-            self.pred.slow = 0
-            self._sync_prev, self.sim_speed = None, 1.0
-            self.confirmed.clear()
-            self.connected_wall = time.monotonic()
-            self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
-            self.decoded_ids.clear()  # and says anew what it sends
-            self.codec.skipped_ids.clear()
-            self.send(M.MAVLink_param_request_list_message(0, 0))
-            self.streams_off(self.codec.skip_ids)
-            if self.on_connect is not None:
-                self.on_connect()  # (the estimator aligns anew on a new simulator)
+            self.attach(s)
             return True
         return False
+
+    def attach(self, s: socket.socket, now: float | None = None) -> None:
+        """A connected stream socket to the simulator (TCP, or one end of a socketpair when
+        both halves fly in one process: ftc_sitl.lockstep) taken as this link."""
+        s.setblocking(False)
+        self.sock = s
+        self.last_state_us = None  # a (re)started simulator counts time from zero
+        self.pred.rtts.clear()  # a new link: its round trip is measured anew
+        self.pred.slow = 0
+        self._sync_prev, self.sim_speed = None, 1.0
+        self.confirmed.clear()
+        self.connected_wall = time.monotonic() if now is None else now
+        self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
+        self.decoded_ids.clear()  # and says anew what it sends
+        self.codec.skipped_ids.clear()
+        self.send(M.MAVLink_param_request_list_message(0, 0))
+        self.streams_off(self.codec.skip_ids)
+        if self.on_connect is not None:
+            self.on_connect()  # (the estimator aligns anew on a new simulator)
 
     def streams_off(self, ids: Collection[int]) -> None:
         """Ask the simulator not to send the state streams this end never reads
@@ -149,6 +154,11 @@ class HilLink:
             return bool(select.select([self.sock], [], [], 0.0)[0])
         except (OSError, ValueError):
             return False
+
+    def mid_bundle(self) -> bool:
+        """The tick's bundle is not all read yet: the last read ended inside a frame, or more
+        bytes wait (a TCP segment ended inside the bundle). The IMU tick waits for the rest."""
+        return self.codec.mid_frame or self.waiting()
 
     def close(self) -> None:
         if self.sock is not None:

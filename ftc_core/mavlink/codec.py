@@ -42,6 +42,11 @@ class Codec:
         self.skipped_ids: set[int] = set()  # ids seen and dropped undecoded
         self._pending = b""
 
+    @property
+    def mid_frame(self) -> bool:
+        """Bytes of a frame still arriving are held (the last read ended inside a frame)."""
+        return bool(self._pending) or self.rx.buf_len() > 0
+
     def _frames(self, data: bytes) -> tuple[list[bytes], bytes]:
         """Split leading whole MAVLink 2 frames off the stream (pending bytes first).
 

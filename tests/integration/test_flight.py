@@ -15,6 +15,7 @@ from ftc_core.mavlink.modes import Mode
 from ftc_autopilot.reference import Helix
 from ftc_sitl.cli import main as sitl_main
 from ftc_sitl.gcs import MissionItem
+from ftc_sitl.lockstep import run_one_process, truth_diff
 from ftc_sitl.metrics import score
 from ftc_sitl.offline import run_offline
 from ftc_sitl.scenario import load_scenario
@@ -44,6 +45,22 @@ def degraded_flight(tmp_path_factory):
     sc = short("motor_degraded", 30.0, onset=12.0)
     work = tmp_path_factory.mktemp("degraded")
     return sc, run_sitl(sc, "mpso_rbf", work), work
+
+
+def test_the_sitl_flight_is_the_one_process_flight_to_the_bit(degraded_flight, tmp_path):
+    """Issue 20: the whole mission (the take-off from the ground, the waypoints, the fault, the
+    landing) flown through the two processes and in one (ftc_sitl.lockstep) is one flight:
+    every tick's state and rotor command equal, the fault on the same tick, the same score."""
+    sc, log, work = degraded_flight
+    one = run_one_process(sc, "mpso_rbf", tmp_path)
+    d = truth_diff(work / "truth.npz", tmp_path / "truth.npz")
+    assert one.crash is None and d.same_times
+    assert d.ticks == d.ticks_b > 5000  # every tick of the one process's flight, landed
+    assert d.max_pos_m <= 1e-6, d  # the issue's bound; measured: 0 (float32 both ways)
+    assert d.max_state == 0.0, d
+    assert d.events_b and d.events_a[:len(d.events_b)] == d.events_b
+    assert one.meta["onset_s"] == log.meta["onset_s"]
+    np.testing.assert_array_equal(one.x, log.x)  # the scored window: the same T0
 
 
 def test_helix_with_motor_fault_is_flown_landed_and_disarmed(degraded_flight):
@@ -105,17 +122,20 @@ def test_tlog_opens_with_pymavlink_and_holds_the_expected_types(degraded_flight)
             "PARAM_VALUE"} <= seen
 
 
-def test_a_sitl_fault_flight_is_the_same_flight_run_to_run(tmp_path):
-    """Two SITL flights of one mission on noisy sensors, with a motor and a sensor fault: the
-    set-up and the arming fall on held ticks and the events act on the simulator's clock,
-    so the truth logs are equal from the first tick, the faults on the same tick."""
+def test_a_sitl_fault_flight_is_the_flight_one_process_flies(tmp_path):
+    """A SITL flight of one mission on noisy sensors, with a motor and a sensor fault, and the
+    same mission flown in one process (ftc_sitl.lockstep: the server and the autopilot on a
+    socketpair, on the simulated clock alone): the set-up and the arming fall on held ticks
+    and the events act on the simulator's clock, so the truth logs are equal from the first
+    tick, the faults on the same tick. Equal to a flight with no wall clock in it, every
+    SITL run of the mission is the same flight."""
     sc = short("motor_degraded", 8.0, onset=3.0)
     extra = parse_event({"t_s": 5.0, "kind": "sensor", "unit": "gps", "state": "wrong",
                          "offset_m": 2.0})
     sc = replace(sc, sensors="px4_gazebo", events=(*sc.events, extra))
     runs = []
-    for k in range(2):
-        log = run_sitl(sc, "mpso_rbf", tmp_path / str(k))
+    for k, fly in enumerate((run_sitl, run_one_process)):
+        log = fly(sc, "mpso_rbf", tmp_path / str(k))
         with np.load(tmp_path / str(k) / "truth.npz") as z:
             runs.append((z["t_s"], z["x"], z["controls"], z["event_t"], z["event_text"], log))
     (t1, x1, c1, et1, ev1, log1), (t2, x2, c2, et2, ev2, log2) = runs
@@ -125,8 +145,8 @@ def test_a_sitl_fault_flight_is_the_same_flight_run_to_run(tmp_path):
     assert float(log1.meta["onset_s"]) == pytest.approx(3.0, abs=1e-9)
     assert faults[1][0] - faults[0][0] == pytest.approx(2.0, abs=1e-9)
     assert "late" not in " ".join(map(str, ev1))
-    n = min(len(t1), len(t2))  # after the landing the ground station stops them, on its clock
-    assert n > 4000
+    n = len(t2)  # the one process ends at "Landed"; SITL's run on until they are stopped
+    assert n > 4000 and len(t1) >= n
     np.testing.assert_array_equal(t1[:n], t2[:n])
     np.testing.assert_array_equal(x1[:n], x2[:n])
     np.testing.assert_array_equal(c1[:n], c2[:n])

@@ -12,6 +12,7 @@ import pytest
 from pymavlink import mavutil
 
 from ftc_core.faults import Event
+from ftc_sitl.lockstep import run_one_process, truth_diff
 from ftc_sitl.metrics import score
 from ftc_sitl.scenario import check_criteria, load_scenario
 from ftc_sitl.sitl import run_sitl
@@ -44,8 +45,10 @@ def _read(mlog, texts: list, before: list, after: list) -> None:  # noqa: ANN001
             (after if lost else before).append(m.system_status)
 
 
-@pytest.mark.slow
-def test_a_rotor_lost_at_the_simulator_is_found_said_and_flown_on(tmp_path):
+@pytest.fixture(scope="module")
+def rotor_lost(tmp_path_factory):
+    """The rotor-loss mission flown through SITL: (scenario, log, its work folder)."""
+    tmp_path = tmp_path_factory.mktemp("rotor_lost")
     sc = load_scenario(MISSIONS / "rotor_off_hover.yaml")
     # SIM_MOT_EFF1 = 0 (a degraded event at 0), not INJECT_FAILURE; 20 s held, then land
     sc = replace(sc, events=(Event(t_s=10.0, kind="motor", rotor=1, state="degraded",
@@ -53,7 +56,12 @@ def test_a_rotor_lost_at_the_simulator_is_found_said_and_flown_on(tmp_path):
                  rotor_loss=replace(sc.rotor_loss, hold_s=20.0), duration_s=45.0,
                  helix=replace(sc.helix, duration_s=45.0))
     assert sc.events[0].commands(None)[0].name == "SIM_MOT_EFF1"
-    log = run_sitl(sc, "mpso_rbf", tmp_path)
+    return sc, run_sitl(sc, "mpso_rbf", tmp_path), tmp_path
+
+
+@pytest.mark.slow
+def test_a_rotor_lost_at_the_simulator_is_found_said_and_flown_on(rotor_lost):
+    sc, log, tmp_path = rotor_lost
     m = score(log, float(log.meta["onset_s"]), planned_duration_s=sc.duration_s,
               hold_s=sc.rotor_loss.hold_s)
     assert check_criteria(m, sc) == [], check_criteria(m, sc)
@@ -66,3 +74,17 @@ def test_a_rotor_lost_at_the_simulator_is_found_said_and_flown_on(tmp_path):
     emergency = mavutil.mavlink.MAV_STATE_EMERGENCY
     assert before and emergency not in before
     assert after and emergency in after, "no HEARTBEAT said EMERGENCY while on three rotors"
+
+
+@pytest.mark.slow
+def test_the_rotor_loss_flight_is_the_one_process_flight(rotor_lost, tmp_path):
+    """The spinning mode's flight (detection, the relaxed hover, the held 20 s, the landing on
+    three rotors) through the two processes equals the one-process flight tick for tick."""
+    sc, log, work = rotor_lost
+    one = run_one_process(sc, "mpso_rbf", tmp_path)
+    d = truth_diff(work / "truth.npz", tmp_path / "truth.npz")
+    assert d.same_times and d.ticks == d.ticks_b > 10000
+    assert d.max_state == 0.0, d
+    assert d.events_a[:len(d.events_b)] == d.events_b
+    assert one.meta["rotor_loss_rotor"] == log.meta["rotor_loss_rotor"] == "1"
+    assert one.meta["rotor_loss_t_s"] == log.meta["rotor_loss_t_s"]

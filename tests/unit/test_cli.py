@@ -51,6 +51,15 @@ def test_bad_mission_file_is_a_clear_error(tmp_path, capsys):
     assert "lissajous" in capsys.readouterr().err
 
 
+def test_one_process_refuses_what_only_the_wall_clock_or_offline_has(capsys):
+    """--one-process is SITL's lockstep flight on simulated time: with --offline, --realtime
+    or --speed it is one line and exit 2, before anything flies."""
+    for extra in (["--offline"], ["--realtime"], ["--speed", "2"]):
+        assert sitl_main(["run", str(MISSIONS / "nominal.yaml"), "--one-process", *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--one-process" in err, err
+
+
 def test_ftc_tune_writes_a_loadable_network_file(tmp_path):
     out = tmp_path / "tuned.yaml"
     rc = tune_main(["train", "--profile", "quad_tw5", "--scenarios", "mass", "--swarm", "10",

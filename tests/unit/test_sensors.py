@@ -10,7 +10,7 @@ import pytest
 from ftc_core import frames as fr
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.hil import state_messages
-from sim_vehicle.sensors import Sensors
+from sim_vehicle.sensors import Sensors, imu_last
 
 HOME = (47.397742, 8.545594, 488.0)
 HZ = 250.0
@@ -26,6 +26,12 @@ def wire(msgs: list) -> list[bytes]:
     return [bytes(m.pack(mavlink.MAVLink(None))) for m in msgs]
 
 
+def imu(msgs: list) -> mavlink.MAVLink_message:
+    """The bundle's HIL_SENSOR id 0 (sent last: sim_vehicle.sensors.imu_last)."""
+    (m,) = [m for m in msgs if m.get_type() == "HIL_SENSOR" and m.id == 0]
+    return m
+
+
 def run(preset: str, n: int, seed: int = 0) -> list[list]:
     s = Sensors(preset, np.random.default_rng(seed), HZ)
     return [s.messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k) for k in range(n)]
@@ -37,7 +43,7 @@ def test_ideal_is_the_truth_bundle_with_a_late_gps():
     of this simulator."""
     for k, msgs in enumerate(run("ideal", 80)):
         ref = state_messages(truth(k / HZ), (0.0, 0.0, 9.81), k * 4000, HOME, k, HZ, False)
-        assert wire([m for m in msgs if m.get_type() != "HIL_GPS"]) == wire(ref)
+        assert wire([m for m in msgs if m.get_type() != "HIL_GPS"]) == wire(imu_last(ref))
         gps = [m for m in msgs if m.get_type() == "HIL_GPS"]
         assert len(gps) == (k % 25 == 0)
         if gps:
@@ -62,7 +68,7 @@ def test_mocap_sends_imu_and_a_noisy_pose_10_ms_old():
         err_v.append(v_ned[1] - 1.0)
     assert abs(np.mean(err_x)) < 1e-4 and np.std(err_x) == pytest.approx(1e-3, rel=0.1)
     assert np.std(err_v) == pytest.approx(0.01, rel=0.1)
-    gyro = [msgs[0].zgyro for msgs in ticks]
+    gyro = [imu(msgs).zgyro for msgs in ticks]
     assert np.std(gyro) > 1e-3  # white noise of the IMU
     again = run("mocap", 50)
     assert wire(again[-1]) == wire(ticks[49])
@@ -86,7 +92,7 @@ def test_an_unknown_preset_is_refused_by_name():
 def test_the_accelerometer_noise_is_in_the_sensor_frame():
     """At rest (-g on z, FRD) the noisy mean stays -g: noise and biases are zero-mean
     around it (a sign slip between FLU and FRD would move the mean by 2 g)."""
-    zs = [msgs[0].zacc for msgs in run("mocap", 500)]
+    zs = [imu(msgs).zacc for msgs in run("mocap", 500)]
     assert np.mean(zs) == pytest.approx(-9.81, abs=0.8)  # a turn-on bias of 0.2 m/s^2 sigma
     assert not math.isnan(np.mean(zs))
 
@@ -103,21 +109,21 @@ def test_px4_gazebo_noise_statistics_match_their_nominal_values():
     s = Sensors("px4_gazebo", np.random.default_rng(3), HZ)
     gyro, acc, baro, mag = [], [], [], []
     for k in range(n):
-        (m, *_) = s.messages([0.0] * 12, (0.0, 0.0, 9.81), k * 4000, HOME, k)
+        m = imu(s.messages([0.0] * 12, (0.0, 0.0, 9.81), k * 4000, HOME, k))
         gyro.append((m.xgyro, m.ygyro, m.zgyro))
         acc.append((m.xacc, m.yacc, m.zacc))
         if m.fields_updated & (1 << 11):
             baro.append(m.pressure_alt)
         if m.fields_updated & (0b111 << 6) == 0b111 << 6:
             mag.append((m.xmag, m.ymag, m.zmag))
-    imu = ImuNoise()
-    for series, density in ((gyro, imu.gyro_density), (acc, imu.acc_density)):
+    noise = ImuNoise()
+    for series, density in ((gyro, noise.gyro_density), (acc, noise.acc_density)):
         white = np.std(np.diff(np.array(series), axis=0), axis=0) / math.sqrt(2.0)
         assert np.allclose(white, density / math.sqrt(dt), rtol=0.10), white
     assert np.std(baro) == pytest.approx(MagBaroNoise().baro_sigma_m, rel=0.10)
     mag_white = np.std(np.diff(np.array(mag), axis=0), axis=0) / math.sqrt(2.0)
     assert np.allclose(mag_white, MagBaroNoise().mag_density * 10.0, rtol=0.10), mag_white
-    for walk, tau in ((imu.gyro_walk, imu.gyro_tau_s), (imu.acc_walk, imu.acc_tau_s)):
+    for walk, tau in ((noise.gyro_walk, noise.gyro_tau_s), (noise.acc_walk, noise.acc_tau_s)):
         gm = GaussMarkov(np.random.default_rng(4), walk, tau, dt, 0.0)
         steps = np.diff(np.array([gm.step().copy() for _ in range(20000)]), axis=0)
         assert np.allclose(np.std(steps, axis=0) / math.sqrt(dt), walk, rtol=0.10)

@@ -146,10 +146,13 @@ def test_the_simulator_instances_draw_their_own_noise_and_leave_instance_0_alone
     for tick in range(60):
         if tick == 30:  # (garbage draws from the run's generator: instance 0's identity
             three.failures = {(0, 1): GARBAGE, (4, 1): STUCK}  # is checked before)
-        a = one.messages(x, (0.0, 0.0, 9.81), tick * 4000, HOME, tick)
-        b = three.messages(x, (0.0, 0.0, 9.81), tick * 4000, HOME, tick)
-        kinds = [(m.get_type(), m.id) for m in b if m.get_type() in ("HIL_SENSOR", "HIL_GPS")]
-        assert kinds[:3] == [("HIL_SENSOR", 0), ("HIL_SENSOR", 1), ("HIL_SENSOR", 2)]
+        a = {m.id: m for m in one.messages(x, (0.0, 0.0, 9.81), tick * 4000, HOME, tick)
+             if m.get_type() == "HIL_SENSOR"}
+        bundle = three.messages(x, (0.0, 0.0, 9.81), tick * 4000, HOME, tick)
+        kinds = [(m.get_type(), m.id) for m in bundle if m.get_type() in ("HIL_SENSOR", "HIL_GPS")]
+        # (id 0 last: the autopilot's estimator ticks on it, once the rest is read)
+        assert kinds[-3:] == [("HIL_SENSOR", 2), ("HIL_SENSOR", 1), ("HIL_SENSOR", 0)]
+        b = {m.id: m for m in bundle if m.get_type() == "HIL_SENSOR"}
         if tick < 30:
             assert (a[0].xgyro, a[0].xacc, a[0].xmag) == (b[0].xgyro, b[0].xacc, b[0].xmag)
             continue
