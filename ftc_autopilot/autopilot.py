@@ -54,11 +54,10 @@ class Autopilot:
             opts.state_source, opts.home_from_sim)), self.core.pred)
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         self.counters = Counters()
-        now = clock
         self.telemetry = TelemetryService(self.core, self._sensors,
                                           lambda: sum(self.counters.ignored.values()))
-        self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready, now)
-        self.params = ParamService(self.core, self.hil, now)
+        self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready)
+        self.params = ParamService(self.core, self.hil)
         self.missions = MissionService(self.core.mission)
         self.signing = SigningService(self.gcs_codec, opts.signing_key, opts.signing_key_file)
         self.failsafes = Failsafes(self.core)
@@ -67,7 +66,8 @@ class Autopilot:
         self.logs = LogService(opts.log_dir, self.logger)
         self._hil_handlers: dict[str, Callable[[mavlink.MAVLink_message], object]] = {  # once
             self.state_type: self._on_state, "PARAM_VALUE": self.params.on_sim_value,
-            "COMMAND_ACK": self.commands.on_sim_ack, "TIMESYNC": self.hil.on_timesync_msg,
+            "COMMAND_ACK": lambda m: self.commands.on_sim_ack(m, self.clock()),
+            "TIMESYNC": self.hil.on_timesync_msg,
             "STATUSTEXT": self._relay_text, "HIL_GPS": self._home_from_gps}
         if self.ekf is not None:
             ekf = self.ekf  # the pose message each estimator source fuses
@@ -232,9 +232,9 @@ class Autopilot:
 
     def _dispatch(self, t: str, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
         if t in ("COMMAND_LONG", "COMMAND_INT"):
-            return self.commands.handle(msg, addr) + self._drain_core()
+            return self.commands.handle(msg, addr, self.clock()) + self._drain_core()
         if t.startswith("PARAM_"):
-            return self.params.handle(msg, addr)
+            return self.params.handle(msg, addr, self.clock())
         if t in MISSION_MSGS:
             clear_ok = not (self.core.nav.mode == Mode.MISSION and self.core.nav.flying)
             return list(self.missions.handle(msg, addr, self.clock(), clear_allowed=clear_ok))

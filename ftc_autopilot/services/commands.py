@@ -23,26 +23,26 @@ M = mavlink
 
 
 class CommandService:
-    """not_ready: the pre-arm checks' verdict ("" when ready); now: the wall clock of the
-    ground station's retries."""
+    """not_ready: the pre-arm checks' verdict ("" when ready). The time every method takes
+    (now_s) is the clock of the ground station's retries; the service reads none."""
 
     def __init__(self, core: FlightCore, telemetry: TelemetryService, hil: HilLink,
-                 not_ready: Callable[[], str], now: Callable[[], float]) -> None:
+                 not_ready: Callable[[], str]) -> None:
         self.core, self.telemetry, self.hil = core, telemetry, hil
-        self.not_ready, self.now = not_ready, now
+        self.not_ready = not_ready
         self.ledger = CommandLedger()
         self.errors = 0  # commands whose parameters no handler should have seen
 
-    def handle(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
+    def handle(self, msg: mavlink.MAVLink_message, addr: Addr, now_s: float) -> list[Out]:
         if msg.get_type() == "COMMAND_INT":
             p = [msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z]
         else:
             p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
                  msg.param7]
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        return self.command(msg.command, p, addr, src, int(getattr(msg, "confirmation", 0)))
+        return self.command(msg.command, p, addr, src, now_s, int(getattr(msg, "confirmation", 0)))
 
-    def command(self, cmd: int, p: list[float], addr: Addr, src: tuple[int, int],
+    def command(self, cmd: int, p: list[float], addr: Addr, src: tuple[int, int], now_s: float,
                 confirmation: int = 0) -> list[Out]:
         entry = COMMANDS.get(cmd)
         if entry is None:
@@ -52,27 +52,27 @@ class CommandService:
         # needs); infinity never means anything
         if any(math.isinf(v) for v in p) or any(math.isnan(v) for v in p[:needs]):
             return ack(cmd, M.MAV_RESULT_DENIED, addr, src, "command refused: non-finite parameter")
-        repeat = self._repeat(cmd, p, src, confirmation)
+        repeat = self._repeat(cmd, p, src, confirmation, now_s)
         if repeat is not None:
             return ack(cmd, repeat, addr, src)
         try:
-            result = handler(self, p, addr, src)
+            result = handler(self, p, addr, src, now_s)
         except (ValueError, OverflowError) as exc:  # a parameter no handler should have seen
             self.errors += 1
             return ack(cmd, M.MAV_RESULT_DENIED, addr, src, f"command refused: {exc}"[:50])
         if isinstance(result, list):
             return result  # forwarded: the simulator's ACK is relayed
-        self.ledger.record(src, cmd, p, result[0], self.now())
+        self.ledger.record(src, cmd, p, result[0], now_s)
         after: list[Out] = result[2] if len(result) > 2 else []  # type: ignore[misc]
         return ack(cmd, result[0], addr, src, result[1]) + after
 
-    def _repeat(self, cmd: int, p: list[float], src: tuple[int, int], confirmation: int
-                ) -> int | None:
+    def _repeat(self, cmd: int, p: list[float], src: tuple[int, int], confirmation: int,
+                now_s: float) -> int | None:
         """The answer to a retry of a command already answered (None: carry it out as new;
         a refused command may succeed now, a message request is sent again)."""
         if self.hil.is_pending(cmd, src):
             return M.MAV_RESULT_IN_PROGRESS  # the first copy is at the simulator
-        rep = self.ledger.repeat_of(src, cmd, p, confirmation, self.now())
+        rep = self.ledger.repeat_of(src, cmd, p, confirmation, now_s)
         if rep is None or rep.result != M.MAV_RESULT_ACCEPTED or not self.effect_holds(cmd, p):
             return None
         self.ledger.repeats += 1
@@ -95,12 +95,12 @@ class CommandService:
         }
         return cmd in holds and holds[cmd]()
 
-    def on_sim_ack(self, msg: mavlink.MAVLink_message) -> list[Out]:
+    def on_sim_ack(self, msg: mavlink.MAVLink_message, now_s: float) -> list[Out]:
         """The simulator's COMMAND_ACK of a forwarded command: relayed to who asked."""
         pend = self.hil.on_command_ack(msg)
         if pend is None:
             return []
-        self.ledger.record(pend.src, pend.command, pend.params, msg.result, self.now())
+        self.ledger.record(pend.src, pend.command, pend.params, msg.result, now_s)
         return ack(msg.command, msg.result, pend.reply_to, pend.src)
 
     def on_timer(self, now: float) -> list[Out]:
@@ -110,20 +110,21 @@ class CommandService:
         return out
 
     # -- handlers ---------------------------------------------------------------------------
-    def arm(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def arm(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         if p[0] not in (0.0, 1.0):
             return M.MAV_RESULT_DENIED, f"arm: param1 must be 0 or 1, got {p[0]:g}"
         if p[0] == 1.0:
             return self.core.arm("" if self.core.armed else self.not_ready())
         return self.core.disarm(p[1])
 
-    def takeoff(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def takeoff(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         return self.core.takeoff(p[6])
 
-    def mission_start(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def mission_start(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
+                      ) -> Result:
         return self.core.mission_start(int(p[0]) if p[0] > 0 else 0)
 
-    def set_mode(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def set_mode(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return M.MAV_RESULT_DENIED, "Mode denied: only custom (PX4) modes"
         mode = decode_custom_mode(int(p[1]), int(p[2]))
@@ -131,13 +132,13 @@ class CommandService:
             return M.MAV_RESULT_DENIED, f"Mode denied: PX4 mode {int(p[1])}.{int(p[2])} not flown here"
         return self.core.switch(mode)
 
-    def land(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def land(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         return self.core.switch(Mode.LAND)
 
-    def rtl(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def rtl(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         return self.core.switch(Mode.RTL)
 
-    def inject_failure(self, p: list[float], addr: Addr, src: tuple[int, int]
+    def inject_failure(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
                        ) -> Result | list[Out]:
         refused = inject_refusal(p[0], p[1], p[2])
         if refused is not None:
@@ -147,28 +148,30 @@ class CommandService:
             return M.MAV_RESULT_FAILED, "no simulator link"
         if self.hil.failure_set(p[0], ftype, inst):
             return M.MAV_RESULT_ACCEPTED, ""  # already so (a second STUCK would re-latch)
-        return [ToSim(self.hil.forward_failure(p, addr, src, self.now()))]
+        return [ToSim(self.hil.forward_failure(p, addr, src, now_s))]
 
-    def request_message(self, p: list[float], addr: Addr, src: tuple[int, int]
+    def request_message(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
                         ) -> tuple[int, str, list[Out]] | Result:
         mid = int(p[0])
         if not self.telemetry.can_send(mid):
             return M.MAV_RESULT_DENIED, f"message {mid} cannot be requested"
         return M.MAV_RESULT_ACCEPTED, "", self.telemetry.requested(mid, addr)
 
-    def capabilities(self, p: list[float], addr: Addr, src: tuple[int, int]
+    def capabilities(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
                      ) -> tuple[int, str, list[Out]]:
         return (M.MAV_RESULT_ACCEPTED, "",
                 self.telemetry.requested(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr))
 
-    def home(self, p: list[float], addr: Addr, src: tuple[int, int]) -> tuple[int, str, list[Out]]:
+    def home(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
+             ) -> tuple[int, str, list[Out]]:
         return (M.MAV_RESULT_ACCEPTED, "",
                 self.telemetry.requested(M.MAVLINK_MSG_ID_HOME_POSITION, addr))
 
-    def set_interval(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def set_interval(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
+                     ) -> Result:
         return self.telemetry.set_interval(p[0], p[1])
 
-    def set_current(self, p: list[float], addr: Addr, src: tuple[int, int]) -> Result:
+    def set_current(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         return self.core.set_current(int(p[0]))
 
 

@@ -20,8 +20,10 @@ REBUILDS = ("_C", "_ETA", "_G1", "_G2")
 
 
 class ParamService:
-    def __init__(self, core: FlightCore, hil: HilLink, now: Callable[[], float]) -> None:
-        self.core, self.hil, self.now = core, hil, now
+    """The time its methods take (now_s) is the clock of the forwards' deadlines; it reads none."""
+
+    def __init__(self, core: FlightCore, hil: HilLink) -> None:
+        self.core, self.hil = core, hil
         self.table = core.params
         # told every value taken (name, value, is_integer): the flight log's parameter changes
         self.on_change: Callable[[str, float, bool], None] | None = None
@@ -45,7 +47,7 @@ class ParamService:
         return value_msg(name, self.hil.values[name], simparams.BY_NAME[name].is_int,
                          self.names())
 
-    def handle(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
+    def handle(self, msg: mavlink.MAVLink_message, addr: Addr, now_s: float) -> list[Out]:
         t = msg.get_type()
         if t == "PARAM_REQUEST_LIST":
             return [Reply(self.value_msg(n), addr) for n in self.names()]
@@ -53,7 +55,7 @@ class ParamService:
             return self._read(msg, addr)
         if t == "PARAM_SET":
             return self._set(param_name(msg.param_id), float(msg.param_value), msg.param_type,
-                             addr)
+                             addr, now_s)
         return []
 
     def _read(self, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
@@ -62,9 +64,9 @@ class ParamService:
             return [Notice(why[:50], WARN)]
         return [Reply(self.value_msg(name), addr)]
 
-    def _set(self, name: str, value: float, ptype: int, addr: Addr) -> list[Out]:
+    def _set(self, name: str, value: float, ptype: int, addr: Addr, now_s: float) -> list[Out]:
         if name in simparams.BY_NAME:
-            return self._set_sim(name, value, ptype, addr)
+            return self._set_sim(name, value, ptype, addr, now_s)
         if name not in self.table:
             return [Notice(f"unknown parameter {name!r}"[:50], WARN)]
         try:
@@ -86,7 +88,8 @@ class ParamService:
             self.on_change(name, self.table.values[name], self.table.defs[name].is_int)
         return out + [Reply(self.value_msg(name), addr)]
 
-    def _set_sim(self, name: str, value: float, ptype: int, addr: Addr) -> list[Out]:
+    def _set_sim(self, name: str, value: float, ptype: int, addr: Addr, now_s: float
+                 ) -> list[Out]:
         try:
             simparams.validate(name, value)
         except simparams.ParamError as exc:
@@ -95,7 +98,7 @@ class ParamService:
             return [Notice(f"{name}: no simulator link; kept", WARN),
                     Reply(self.value_msg(name), addr)]
         # the simulator's PARAM_VALUE is the answer (on_sim_value)
-        return [ToSim(self.hil.forward_param(name, value, ptype, addr, self.now()))]
+        return [ToSim(self.hil.forward_param(name, value, ptype, addr, now_s))]
 
     def on_sim_value(self, msg: mavlink.MAVLink_message) -> list[Out]:
         """The simulator's PARAM_VALUE: to the ground station that set it, if one did."""

@@ -73,9 +73,8 @@ class Vehicle:
         self.sim_rx = Codec(1, 1)
         self.ready = ""
         self.telemetry = TelemetryService(self.core, lambda: (0, 0, 0), lambda: 0)
-        self.commands = CommandService(self.core, self.telemetry, self.hil, lambda: self.ready,
-                                       self.clock)
-        self.params = ParamService(self.core, self.hil, self.clock)
+        self.commands = CommandService(self.core, self.telemetry, self.hil, lambda: self.ready)
+        self.params = ParamService(self.core, self.hil)
         self.t = 0.0
         self.step(11 * DT)  # the simulator's tick measured (10 intervals), as arming needs
 
@@ -92,7 +91,8 @@ class Vehicle:
 
     def cmd(self, command: int, *p: float, confirmation: int = 0) -> int:
         params = list(p) + [0.0] * (7 - len(p))
-        out = self.deliver(self.commands.command(command, params, GCS, SRC, confirmation))
+        out = self.deliver(self.commands.command(command, params, GCS, SRC, self.clock(),
+                                                 confirmation))
         acks = [o.msg for o in out if isinstance(o, Reply) and o.msg.get_type() == "COMMAND_ACK"]
         return acks[-1].result if acks else -1
 
@@ -122,10 +122,12 @@ def test_arming_waits_for_the_pre_arm_checks_and_says_why():
     ACCEPTED, and a second ARM (a retry) is ACCEPTED without re-arming."""
     v = Vehicle()
     v.ready = "sensors only, no ODOMETRY/HIL_STATE"
-    out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC)
+    out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC,
+                             v.clock())
     assert [o.msg.result for o in out if isinstance(o, Reply)] == [M.MAV_RESULT_DENIED]
     v.ready = "retry: simulator parameters pending"
-    out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC)
+    out = v.commands.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0] + [0.0] * 6, GCS, SRC,
+                             v.clock())
     assert [o.msg.result for o in out if isinstance(o, Reply)] == [M.MAV_RESULT_TEMPORARILY_REJECTED]
     assert texts(out) == ["Arming denied: retry: simulator parameters pending"]
     assert not v.core.armed
@@ -232,7 +234,7 @@ def test_inject_failure_is_forwarded_and_a_retry_meanwhile_is_in_progress():
     assert fwd.get_type() == "COMMAND_LONG" and fwd.param3 == 2.0
     assert v.cmd(*inj, confirmation=1) == M.MAV_RESULT_IN_PROGRESS
     sim_ack = M.MAVLink_command_ack_message(M.MAV_CMD_INJECT_FAILURE, M.MAV_RESULT_ACCEPTED)
-    (relayed,) = [o.msg for o in v.commands.on_sim_ack(sim_ack)]
+    (relayed,) = [o.msg for o in v.commands.on_sim_ack(sim_ack, v.clock())]
     assert relayed.result == M.MAV_RESULT_ACCEPTED and relayed.target_system == SRC[0]
     assert v.cmd(*inj, confirmation=2) == M.MAV_RESULT_ACCEPTED
     assert v.to_sim() == []
@@ -276,15 +278,15 @@ def test_parameters_refuse_bad_values_and_keep_the_old_one():
     set is forwarded and answered with the simulator's value; one it never confirms is
     answered with the old value after a second."""
     v = Vehicle()
-    out = v.params._set("FTC_TKO_ALT", 1000.0, M.MAV_PARAM_TYPE_REAL32, GCS)
+    out = v.params._set("FTC_TKO_ALT", 1000.0, M.MAV_PARAM_TYPE_REAL32, GCS, v.clock())
     assert texts(out) and out[-1].msg.param_value == 2.5
-    assert v.deliver(v.params._set("SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, GCS)) == []
+    assert v.deliver(v.params._set("SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, GCS, v.clock())) == []
     (fwd,) = v.to_sim()
     assert fwd.get_type() == "PARAM_SET" and fwd.param_value == pytest.approx(1.3)
     echo = M.MAVLink_param_value_message(b"SIM_MASS_MUL", 1.3, M.MAV_PARAM_TYPE_REAL32, 1, 0)
     (ans,) = v.params.on_sim_value(echo)
     assert ans.to == GCS and ans.msg.param_value == pytest.approx(1.3)
-    v.params._set("SIM_GUST_ENA", 1.0, M.MAV_PARAM_TYPE_INT32, GCS)
+    v.params._set("SIM_GUST_ENA", 1.0, M.MAV_PARAM_TYPE_INT32, GCS, v.clock())
     out = v.params.on_timer(v.clock.t + 2.0)
     assert "SIM_GUST_ENA: simulator did not confirm; kept" in texts(out)
     assert [o.msg.param_value for o in out if isinstance(o, Reply)] == [0.0]
