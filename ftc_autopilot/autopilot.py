@@ -267,8 +267,8 @@ class Autopilot:
                 self.on_hil(m)
             except GCS_ERRORS:
                 self.counters.bump(f"hil_error:{m.get_type()}")
-        if not self.hil.mid_bundle():  # the IMU tick waits for its bundle's last message
-            self._fly_due()
+        if self._tick_due is not None and not self.hil.mid_bundle():
+            self._fly_due()  # the IMU tick waits for its bundle's last message
         return True
 
     def _fly_due(self) -> None:

@@ -33,8 +33,8 @@ from ftc_core.vehicle import load_profile
 from ftc_sitl.flightlog import FlightLog
 from ftc_sitl.gcs import helix_mission
 from ftc_sitl.scenario import Scenario
-from ftc_sitl.sitl import (HOLD_STEP_S, FlightRecord, SitlError, rotor_loss_params,
-                           truth_to_log, write_schedule)
+from ftc_sitl.sitl import (HOLD_STEP_S, FlightRecord, SitlError, is_fault_event,
+                           rotor_loss_params, truth_to_log, write_schedule)
 from sim_vehicle.__main__ import load_events
 from sim_vehicle.sensors import ekf2_params
 from sim_vehicle.server import ServerOptions, SimServer
@@ -132,8 +132,7 @@ class OneProcess:
             return False
         if not data:
             raise SitlError("the autopilot closed the simulator link")
-        self.answered = any([self.srv._handle(m, self.sim_end) for m in self.srv.codec.feed(data)]
-                            ) or self.answered
+        self.answered = self.srv.receive(self.sim_end, data) or self.answered
         return True
 
     def _ap_reads(self) -> bool:
@@ -226,7 +225,7 @@ class OneProcess:
             self._pump()
             if self.answered:
                 break
-            srv._send_state(self.sim_end, resend=True)
+            srv.resend(self.sim_end)
         else:
             raise SitlError(f"the autopilot did not answer the tick at t={srv.sim.t_s:.3f} s")
         srv.advance(row, math.nan)
@@ -296,7 +295,7 @@ class TruthDiff:
 def _faults(z: Any) -> tuple[tuple[float, str], ...]:
     """The faults the simulator applied (as truth_to_log reads them), with their times."""
     return tuple((float(t), str(e)) for t, e in zip(z["event_t"], z["event_text"])
-                 if str(e).startswith(("SIM_", "INJECT")))
+                 if is_fault_event(e))
 
 
 def truth_diff(a: Path, b: Path) -> TruthDiff:

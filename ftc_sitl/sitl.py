@@ -398,6 +398,12 @@ def _events_due(gcs: Gcs, sc: Scenario, t0: float, events: list[Event], schedule
     return events
 
 
+def is_fault_event(text: object) -> bool:
+    """An event the simulator applied to the plant (a SIM_* schedule entry or an injection),
+    as the truth log names it: what a flight's fault onset is read from."""
+    return str(text).startswith(("SIM_", "INJECT"))
+
+
 def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
                  ) -> tuple[FlightLog, float | None]:
     """Score-ready FlightLog over [T0, T0 + duration] and the onset the simulator logged."""
@@ -437,8 +443,7 @@ def truth_to_log(truth: Path, rec: FlightRecord, sc: Scenario, controller: str
     if lost:  # the spinning mode engaged, as the autopilot said it (metrics.rotor_loss_figures)
         log.meta["rotor_loss_rotor"] = lost[0][1].split()[1]
         log.meta["rotor_loss_t_s"] = f"{lost[0][0] - rec.t0:.3f}"
-    fault_t = [float(a) for a, txt in zip(ev_t, ev_text) if str(txt).startswith(("SIM_", "INJECT"))
-               and a >= rec.t0]
+    fault_t = [float(a) for a, txt in zip(ev_t, ev_text) if is_fault_event(txt) and a >= rec.t0]
     late = [str(txt) for txt in ev_text if "late by" in str(txt)]
     if late:  # an event due before T0 was known (a t_s near 0): said, not hidden
         log.meta["events_late"] = "; ".join(late)

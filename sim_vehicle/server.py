@@ -407,10 +407,18 @@ class SimServer:
             return None
         if not data:
             return None
+        return self.receive(conn, data)
+
+    def receive(self, conn: socket.socket, data: bytes) -> bool:
+        """Handle bytes read from the autopilot; True if this tick's command was among them."""
         answered = False
         for msg in self.codec.feed(data):
             answered = self._handle(msg, conn) or answered
         return answered
+
+    def resend(self, conn: socket.socket) -> None:
+        """The tick's state again, as sent (its answer was lost or late)."""
+        self._send_state(conn, resend=True)
 
     def _await_answer(self, conn: socket.socket, sent_wall: float, deadline: float | None
                       ) -> tuple[float, float | None] | None:
@@ -448,7 +456,7 @@ class SimServer:
             # case it (or its answer) was lost or swallowed by garbage on the link; the
             # autopilot answers a repeated tick with the command it already computed.
             self.counters["resent"] = self.counters.get("resent", 0) + 1
-            self._send_state(conn, resend=True)
+            self.resend(conn)
             resend_at = time.monotonic() + RESEND_S
 
     def _run_connection(self, conn: socket.socket) -> None:

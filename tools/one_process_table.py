@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -44,7 +45,6 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.missions.split(","):
         sc = load_scenario(MISSIONS / f"{name}.yaml")
         if args.sensors:
-            from dataclasses import replace
             sc = replace(sc, sensors=args.sensors)
         for ctl in args.controllers.split(","):
             with tempfile.TemporaryDirectory(prefix="ftc-table-") as d:
