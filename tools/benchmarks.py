@@ -74,12 +74,13 @@ def median_run(cmd: list[str], cwd: Path, n: int) -> tuple[float, int]:
     return float(np.median([g[0] for g in got])), max(g[2] for g in got)
 
 
-def sitl_armed_factor(cwd: Path, sensors: str, mission: str) -> tuple[float, float, int, int]:
+def sitl_armed_factor(cwd: Path, sensors: str, mission: str, env: dict | None = None
+                      ) -> tuple[float, float, int, int]:
     """Fly a mission through SITL; (armed lockstep x real time, whole command wall, peak
     RSS MiB, mean armed tick us) from its truth log."""
     with tempfile.TemporaryDirectory() as d:
         wall, _, rss = run([sys.executable, "-m", "ftc_sitl.cli", "run", mission, "--sensors",
-                            sensors, "--out", d], cwd)
+                            sensors, "--out", d], cwd, env)
         with np.load(Path(d) / "truth.npz") as z:
             armed = z["armed"] > 0.5
             t, w = z["t_s"][armed], z["wall_s"][armed]

@@ -15,6 +15,16 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from ftc_core.mavlink.wire import HotWire  # noqa: E402
+
+# every lockstep tick's messages: packed and parsed by ftc_core.mavlink.wire, not pymavlink
+HOT_IDS = frozenset({mavlink.MAVLINK_MSG_ID_HIL_SENSOR, mavlink.MAVLINK_MSG_ID_HIL_GPS,
+                     mavlink.MAVLINK_MSG_ID_ODOMETRY,
+                     mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS})
+_WIRE = HotWire(mavlink, HOT_IDS)
+# FTC_WIRE=pymavlink: every frame to pymavlink, in every process (the benchmark's baseline)
+HOT_DEFAULT = os.environ.get("FTC_WIRE", "") != "pymavlink"
+
 
 def _stamp_now() -> int:
     """MAVLink 2 signing timestamp: 10 us units since 2015-01-01 UTC."""
@@ -30,9 +40,14 @@ class Codec:
     messages of which the autopilot reads one; decoding the rest cost a fifth of its tick).
     Everything else, including anything that is not a well-formed MAVLink 2 frame, goes to
     pymavlink's parser.
+
+    ``hot``: the HOT_IDS frames are packed and parsed by ftc_core.mavlink.wire (the same
+    bytes and message objects, a third of the time); False leaves every frame to pymavlink
+    (the benchmark's baseline); None: HOT_DEFAULT.
     """
 
-    def __init__(self, sysid: int, compid: int, skip_ids: frozenset[int] = frozenset()) -> None:
+    def __init__(self, sysid: int, compid: int, skip_ids: frozenset[int] = frozenset(),
+                 hot: bool | None = None) -> None:
         self.tx = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.rx = mavlink.MAVLink(None)
         self.rx.robust_parsing = True  # skip garbage instead of raising
@@ -41,6 +56,7 @@ class Codec:
         self.skip_ids = skip_ids
         self.skipped_ids: set[int] = set()  # ids seen and dropped undecoded
         self._pending = b""
+        self._hot = HOT_IDS if (HOT_DEFAULT if hot is None else hot) else frozenset()
 
     @property
     def mid_frame(self) -> bool:
@@ -133,7 +149,7 @@ class Codec:
             # pymavlink only adds 1 per frame; keep the stamp on the wall clock, or a ground
             # station joining later finds this stream "more than a minute old" and drops it
             sg.timestamp = max(sg.timestamp + 1, _stamp_now())
-        data = msg.pack(self.tx)
+        data = _WIRE.pack(msg, self.tx) if type(msg).id in self._hot else msg.pack(self.tx)
         # pymavlink advances the packet sequence in MAVLink.send(), not in pack(): without
         # this every frame went out as seq 0, and a ground station's link-loss count (QGC,
         # MAVProxy) or a receiver's duplicate detection had nothing to go on
@@ -156,6 +172,15 @@ class Codec:
             rx.expected_length = mavlink.HEADER_LEN_V1 + 2
             rx.have_prefix_error = False
 
+    def _decode(self, fr: bytes, msgid: int) -> mavlink.MAVLink_message | None:
+        """One whole MAVLink 2 frame; None when it is not one after all (a bad CRC)."""
+        if msgid in self._hot and not fr[2] & 0x01 and self.rx.signing.secret_key is None:
+            return _WIRE.decode(fr)  # (a signed frame, or a signed link: pymavlink checks it)
+        try:
+            return self.rx.decode(bytearray(fr))
+        except (mavlink.MAVError, struct.error, IndexError, ValueError):
+            return None
+
     def feed(self, data: bytes) -> list[mavlink.MAVLink_message]:
         """Decode bytes; returns complete, CRC-valid messages. Bad frames are counted.
 
@@ -173,10 +198,7 @@ class Codec:
                     self.skipped += 1
                     self.skipped_ids.add(msgid)
                     continue
-                try:
-                    m = self.rx.decode(bytearray(fr))
-                except (mavlink.MAVError, struct.error, IndexError, ValueError):
-                    m = None
+                m = self._decode(fr, msgid)
                 if m is None or m.get_type() == "BAD_DATA" or isinstance(m, mavlink.MAVLink_unknown):
                     # not a frame after all (bad CRC, bogus length): let the stream parser
                     # resynchronise from the next byte, so no good frame inside is lost
