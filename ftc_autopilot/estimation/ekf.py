@@ -9,24 +9,40 @@ Prediction integrates one IMU sample (body rates and specific force, FLU); each 
 linear(ised) measurement of the error state with its innovation gate. The filter itself has
 no notion of delay: `estimation.estimator` runs it at the delayed horizon, as PX4's EKF2.
 
-Pure numpy: the state is 15 long and every step is a handful of 15x15 products; filterpy's
-ExtendedKalmanFilter is a total-state filter (its update adds K y to x, which a quaternion
-cannot take), so the error-state bookkeeping would have to sit beside it anyway.
+The state is 15 long and every step is a handful of 15x15 products. ``compiled`` (the
+default) runs the prediction, the update and the injection as the numba kernels of
+estimation.kernels; ``compiled=False`` runs the numpy below, the reference they are tested
+against. filterpy's ExtendedKalmanFilter is a total-state filter (its update adds K y to
+x, which a quaternion cannot take), so the error-state bookkeeping would have to sit beside
+it anyway.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_autopilot.estimation import kernels
 from ftc_core import frames as fr
 from ftc_core.defaults import STANDARD_GRAVITY
 
 G_ENU = np.array([0.0, 0.0, -STANDARD_GRAVITY])  # EKF2's: the world's own g is not told it
 N = 15
 ATT, POS, VEL, BG, BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
+
+
+def _rows(cols: slice) -> np.ndarray:
+    """The Jacobian of a measurement of one 3-block of the error state (read-only)."""
+    H = np.zeros((3, N))
+    H[:, cols] = np.eye(3)
+    H.setflags(write=False)
+    return H
+
+
+H_POS, H_VEL, H_ATT = _rows(POS), _rows(VEL), _rows(ATT)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -99,8 +115,13 @@ class Fusion:
 
 
 class ErrorStateEkf:
-    def __init__(self, noise: ImuNoise = ImuNoise()) -> None:
+    def __init__(self, noise: ImuNoise = ImuNoise(), compiled: bool = True) -> None:
         self.noise = noise
+        self.compiled = compiled
+        n = noise  # the process noise per second, on the diagonal
+        self._qd_rate = np.concatenate([np.full(3, n.gyro ** 2), np.zeros(3),
+                                        np.full(3, n.acc ** 2), np.full(3, n.gyro_walk ** 2),
+                                        np.full(3, n.acc_walk ** 2)])
         self.q = np.array([1.0, 0.0, 0.0, 0.0])
         self.p = np.zeros(3)
         self.v = np.zeros(3)
@@ -120,6 +141,12 @@ class ErrorStateEkf:
     # -- prediction -------------------------------------------------------------------------------
     def predict(self, gyro: np.ndarray, acc: np.ndarray, dt: float) -> None:
         """One IMU sample held over dt: body rates (rad/s) and specific force (m/s^2), FLU."""
+        if self.compiled:
+            self.q, self.p, self.v, self.P = kernels.predict(
+                self.q, self.p, self.v, self.bg, self.ba, self.P, gyro, acc, dt, G_ENU,
+                self._qd_rate)
+            self.t_s += dt
+            return
         w = gyro - self.bg
         f = acc - self.ba
         R = rot(self.q)
@@ -154,6 +181,8 @@ class ErrorStateEkf:
         spare GPS receiver's)."""
         H = np.vstack([h for _, h, _ in parts])
         r = np.concatenate([rv for _, _, rv in parts])
+        if self.compiled:
+            return self._update_compiled(parts, H, r, gate, test_only)
         PHt = self.P @ H.T
         var = np.einsum("ij,ji->i", H, PHt) + r
         out: list[Fusion] = []
@@ -179,25 +208,35 @@ class ErrorStateEkf:
         self._inject(K @ y_all)
         return out
 
+    def _update_compiled(self, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                         H: np.ndarray, r: np.ndarray, gate: float, test_only: bool
+                         ) -> list[Fusion]:
+        ys = [y for y, _, _ in parts]
+        bounds = list(itertools.accumulate(len(y) for y in ys))
+        ratio, ok, var, P, dx = kernels.update(self.P, H, r, np.concatenate(ys), gate,
+                                               np.array(bounds), test_only)
+        oks, ratios = ok.tolist(), ratio.tolist()
+        out = [Fusion(oks[k], ratios[k], y, var[end - len(y):end])
+               for k, (y, end) in enumerate(zip(ys, bounds))]
+        if not test_only and any(oks):
+            self.P = P
+            self.q, self.p, self.v, self.bg, self.ba = kernels.inject(
+                self.q, self.p, self.v, self.bg, self.ba, dx)
+        return out
+
     def position_part(self, z: np.ndarray, sigma: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        H = np.zeros((3, N))
-        H[:, POS] = np.eye(3)
-        return z - self.p, H, np.asarray(sigma, dtype=float) ** 2
+        return z - self.p, H_POS, np.asarray(sigma, dtype=float) ** 2
 
     def velocity_part(self, z: np.ndarray, sigma: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        H = np.zeros((3, N))
-        H[:, VEL] = np.eye(3)
-        return z - self.v, H, np.asarray(sigma, dtype=float) ** 2
+        return z - self.v, H_VEL, np.asarray(sigma, dtype=float) ** 2
 
     def attitude_part(self, q_meas: np.ndarray, sigma: float
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A whole attitude (vision): the innovation is the world-frame rotation from the
         estimate to the measurement."""
-        H = np.zeros((3, N))
-        H[:, ATT] = np.eye(3)
-        return quat_log(quat_mul(q_meas, quat_conj(self.q))), H, np.full(3, sigma * sigma)
+        return quat_log(quat_mul(q_meas, quat_conj(self.q))), H_ATT, np.full(3, sigma * sigma)
 
     def _inject(self, dx: np.ndarray) -> None:
         self.q = quat_mul(quat_exp(dx[ATT]), self.q)

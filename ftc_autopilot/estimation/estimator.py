@@ -35,6 +35,8 @@ from ftc_core.defaults import CONTROL_DT_S, EARTH_FIELD_NED_GAUSS
 from ftc_autopilot.estimation.ekf import (
     ATT, G_ENU, ErrorStateEkf, Fusion, euler_of, quat_conj, quat_exp, quat_mul,
     quat_of_euler, rot)
+from ftc_autopilot.estimation import kernels
+from ftc_autopilot.estimation.kernels import TAU_OUTPUT_S
 from ftc_autopilot.estimation.voter import GpsVoter
 from ftc_core import frames as fr
 from ftc_core.state import State12
@@ -59,7 +61,6 @@ def coherent(hist: np.ndarray, sigma: float, with_vel: bool) -> bool:
     rate = coef[1]  # m/s: how fast the position innovation drifts
     return float(np.max(np.abs(rate - np.mean(hist[:, 4:7], axis=0)))) < 0.15
 SILENT_S = 1.0  # a source that has said nothing this long is lost
-TAU_OUTPUT_S = 0.25  # EKF2_TAU_VEL, EKF2_TAU_POS: how fast the output predictor is corrected
 # the measurement groups a user hears about, and the fusion sources of each
 GROUPS = {"GPS": ("gps_pos",), "mag": ("mag",), "baro": ("baro",), "vision": ("ev_pos",)}
 
@@ -141,9 +142,12 @@ class _Measurement:
 
 
 class OutputBuffer:
-    """The output predictor's past: time, attitude, position, velocity per IMU sample."""
+    """The output predictor's past: time, attitude, position, velocity per IMU sample.
+    ``compiled``: its step and tracking run as estimation.kernels' (the numpy here is the
+    reference)."""
 
-    def __init__(self, size: int = 64) -> None:
+    def __init__(self, size: int = 64, compiled: bool = True) -> None:
+        self.compiled = compiled
         self.t = np.zeros(size)
         self.q = np.zeros((size, 4))
         self.p = np.zeros((size, 3))
@@ -182,6 +186,11 @@ class OutputBuffer:
         each step with a torque swing (a fifth of the main job's chattering came at the
         fusion tick alone, most of the rest in the ringing after it).
         """
+        if self.compiled:
+            self.n = kernels.track(self.t, self.q, self.p, self.v, self.n, t_h, q_e, p_e, v_e,
+                                   delay_s, dt_s, self._vel_integ, self._pos_integ,
+                                   self.ang_corr)
+            return
         k = min(int(np.searchsorted(self.t[:self.n], t_h - 1e-7)), self.n - 1)
         if k > 0:
             self._drop(k)
@@ -229,10 +238,16 @@ class _Align:
 
 
 class Estimator:
-    def __init__(self, cfg: EstimatorConfig = EstimatorConfig()) -> None:
+    """``compiled`` (the default): the filter's and the output predictor's arithmetic as
+    estimation.kernels' numba kernels; False: the numpy reference they are tested against."""
+
+    def __init__(self, cfg: EstimatorConfig = EstimatorConfig(), compiled: bool = True) -> None:
         self.cfg = cfg
-        self.ekf = ErrorStateEkf()
-        self.out = OutputBuffer()
+        self.compiled = compiled
+        if compiled:
+            kernels.warm()
+        self.ekf = ErrorStateEkf(compiled=compiled)
+        self.out = OutputBuffer(compiled=compiled)
         self.imu: collections.deque[tuple[float, np.ndarray, np.ndarray, float]] = collections.deque()
         self.meas: list[_Measurement] = []
         self._order = 0
@@ -337,14 +352,18 @@ class Estimator:
         if not self.aligned:
             self._collect(t_s, gyro_flu, acc_flu)
             return
-        e = self.ekf
+        e, o = self.ekf, self.out
         self.rates = gyro_flu - e.bg
-        q, p, v = self.out.latest()
-        f = acc_flu - e.ba
-        a_w = rot(q) @ f + G_ENU
-        q_next = quat_mul(q, quat_exp(self.rates * dt + self.out.ang_corr))
-        self.out.append(t_s, q_next / math.sqrt(float(q_next @ q_next)),
-                        p + v * dt + 0.5 * a_w * dt * dt, v + a_w * dt)
+        if self.compiled:
+            o.n = kernels.output_step(o.t, o.q, o.p, o.v, o.n, t_s, self.rates, acc_flu, e.ba,
+                                      o.ang_corr, dt, G_ENU)
+        else:
+            q, p, v = o.latest()
+            f = acc_flu - e.ba
+            a_w = rot(q) @ f + G_ENU
+            q_next = quat_mul(q, quat_exp(self.rates * dt + o.ang_corr))
+            o.append(t_s, q_next / math.sqrt(float(q_next @ q_next)),
+                     p + v * dt + 0.5 * a_w * dt * dt, v + a_w * dt)
         self.imu.append((t_s, gyro_flu, acc_flu, dt))
         resets = self.resets
         while self.imu and self.imu[0][0] <= t_s - self.horizon_s + 1e-7:
@@ -395,7 +414,7 @@ class Estimator:
                         0.1, 0.1, 0.1, 0.002, 0.002, 0.002, 0.2, 0.2, 0.2])
         t_h = t_s - self.horizon_s
         self.ekf.reset(q, p, np.zeros(3), bg, sig, t_h)
-        self.out = OutputBuffer()
+        self.out = OutputBuffer(compiled=self.compiled)
         self.out.append(t_s, q, p, np.zeros(3))
         if al.baro:
             self.baro_ref_m = float(np.mean(al.baro[-25:])) - float(p[2])

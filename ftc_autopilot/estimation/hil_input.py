@@ -79,8 +79,8 @@ class HilEstimator:
     (ids 1..) of the same time follow it in the bundle. Once the bundle is read, `imu_tick`
     votes (voter.py) and steps the filter on the chosen gyro and accelerometer readings."""
 
-    def __init__(self, cfg: EstimatorConfig = EstimatorConfig()) -> None:
-        self.est = Estimator(cfg)
+    def __init__(self, cfg: EstimatorConfig = EstimatorConfig(), compiled: bool = True) -> None:
+        self.est = Estimator(cfg, compiled)
         self.t_s: float | None = None
         self.bad = 0  # messages with non-finite fields, dropped
         # the latest IMU sample as HIL_SENSOR gave it (FRD): acc xyz, gyro xyz (the log's)
@@ -99,7 +99,7 @@ class HilEstimator:
     def reset(self) -> None:
         """A new simulator: align anew."""
         enabled = self.gyro.enabled
-        self.est = Estimator(self.est.cfg)
+        self.est = Estimator(self.est.cfg, self.est.compiled)
         self.t_s = None
         self._last_t = {}
         self.gyro, self.accel = Voter(GYRO), Voter(ACCEL)
