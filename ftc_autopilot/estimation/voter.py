@@ -53,6 +53,19 @@ LPF_ALPHA = 0.08  # the inconsistency filter: tau about 50 ms at 250 Hz
 OFFSET_ALPHA = 0.02  # the offsets' filter at rest: tau about 0.2 s
 
 
+def _finite(v: np.ndarray) -> bool:
+    """np.all(np.isfinite(v)) of a 3-vector, without numpy's per-call cost (every tick)."""
+    a, b, c = v.tolist()
+    return math.isfinite(a) and math.isfinite(b) and math.isfinite(c)
+
+
+def _absmax(v: np.ndarray) -> float:
+    """float(np.max(np.abs(v))) of a 3-vector (the voter's only kind), in floats; a NaN
+    anywhere gives NaN, as numpy's max does (Python's max would depend on where it is)."""
+    a, b, c = v.tolist()
+    return max(abs(a), abs(b), abs(c)) if a == a and b == b and c == c else math.nan
+
+
 @dataclass(frozen=True, slots=True)
 class VoterConfig:
     name: str  # "gyro" / "accel", as the messages say it
@@ -132,19 +145,19 @@ class Voter:
         ref = samples.get(0)
         for k, v in samples.items():
             st = self.inst[k]
-            if v is None or not np.all(np.isfinite(v)):
+            if v is None or not _finite(v):
                 continue
             if st.last_raw is not None:
-                st.changing = st.changing + 1 if np.any(v != st.last_raw) else 0
+                st.changing = st.changing + 1 if v.tolist() != st.last_raw.tolist() else 0
                 st.noisy = st.noisy or st.changing >= NOISY_RUN
-            if k and ref is not None and np.all(np.isfinite(ref)):
+            if k and ref is not None and _finite(ref):
                 st.offset += OFFSET_ALPHA * ((v - ref) - st.offset)
 
     def _check(self, samples: dict[int, np.ndarray | None]) -> dict[int, np.ndarray]:
         """Each instance's checks on this tick; the corrected readings that passed."""
         c = self.cfg
         corrected = {k: v - self.inst[k].offset for k, v in samples.items()
-                     if v is not None and np.all(np.isfinite(v))}
+                     if v is not None and _finite(v)}
         usable = [k for k in corrected if not self.inst[k].rejected]
         med = np.median([corrected[k] for k in usable], axis=0) if len(usable) >= 3 else None
         # each instance's change since its own last reading; a change every other instance
@@ -161,8 +174,8 @@ class Voter:
                     self._reject(k, "timeout")
                 continue
             st.missing = 0
-            bad = k not in corrected or float(np.max(np.abs(v))) > c.range
-            if not bad and st.last_raw is not None and np.array_equal(v, st.last_raw):
+            bad = k not in corrected or _absmax(v) > c.range
+            if not bad and st.last_raw is not None and v.tolist() == st.last_raw.tolist():
                 st.equal += 1
                 bad = st.noisy and st.equal >= STALE_SAMPLES  # (rejected in _judge)
             else:
@@ -170,13 +183,13 @@ class Voter:
             st.last_raw = v
             if k in corrected:
                 st.last_corr = corrected[k]
-            if not bad and k in steps and float(np.max(np.abs(steps[k]))) > c.jump:
-                bad = not any(float(np.max(np.abs(steps[j] - steps[k]))) < 0.5 * c.jump
+            if not bad and k in steps and _absmax(steps[k]) > c.jump:
+                bad = not any(_absmax(steps[j] - steps[k]) < 0.5 * c.jump
                               for j in steps if j != k and not self.inst[j].rejected)
             if not bad and med is not None:
                 st.diff += LPF_ALPHA * ((corrected[k] - med) - st.diff)
-                bad = (float(np.max(np.abs(st.diff))) > c.inconsistent
-                       or float(np.max(np.abs(corrected[k] - med))) > c.instant)
+                bad = (_absmax(st.diff) > c.inconsistent
+                       or _absmax(corrected[k] - med) > c.instant)
             if bad:
                 st.density += 1
                 st.clean = 0
@@ -198,7 +211,7 @@ class Voter:
                 self._reject(k, "stuck")
             elif not st.rejected and st.density >= REJECT_DENSITY:
                 why = "stuck" if st.equal >= STALE_SAMPLES else (
-                    "inconsistent" if float(np.max(np.abs(st.diff))) > self.cfg.inconsistent
+                    "inconsistent" if _absmax(st.diff) > self.cfg.inconsistent
                     else "implausible")
                 self._reject(k, why)
             elif st.rejected and st.clean >= RECOVER_TICKS:
@@ -215,7 +228,7 @@ class Voter:
             return
         a, b = (self.inst[k] for k in usable)
         va, vb = a.last_raw - a.offset, b.last_raw - b.offset  # type: ignore[operator]
-        far = float(np.max(np.abs(va - vb))) > 2.0 * self.cfg.inconsistent
+        far = _absmax(va - vb) > 2.0 * self.cfg.inconsistent
         if far and not a.said_disagree:
             a.said_disagree = True
             self.events.append((True, f"IMU: {self.cfg.name} {usable[0] + 1} and "
@@ -269,7 +282,7 @@ class Voter:
         return None
 
     def _agrees(self, v: np.ndarray, k: int | None, in_use: list[int]) -> bool:
-        return any(float(np.max(np.abs(v - self.inst[j].last_corr))) < self.cfg.instant  # type: ignore[operator]
+        return any(_absmax(v - self.inst[j].last_corr) < self.cfg.instant  # type: ignore[operator]
                    for j in in_use if j != k)
 
     # -- what it says ---------------------------------------------------------------------------
