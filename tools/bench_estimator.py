@@ -10,7 +10,11 @@ autopilot's estimator twice per round, compiled (estimation.kernels) and numpy
 estimator's whole tick (messages read, IMU vote, filter) and of the filter alone
 (Estimator.on_imu: the output predictor, the delayed horizon's prediction and fusions),
 the largest difference between the two estimates over the flight, and the process's peak
-RSS. Asserts nothing: a shared machine, compare the ratios.
+RSS. --sitl N: the main job as the README types it (`ftc-sitl run
+missions/motor_degraded.yaml --sensors S`) N times on ideal and on px4_gazebo, alternating:
+the armed lockstep tick of each (the issue's figure: px4_gazebo's against ideal's) and the
+whole command; with --before REV, REV checked out beside this one (a git worktree) and
+flown alternately with it. Asserts nothing: a shared machine, compare the ratios.
 """
 
 from __future__ import annotations
@@ -126,7 +130,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--preset", default="px4_gazebo", choices=("px4_gazebo", "mocap"))
+    ap.add_argument("--sitl", type=int, default=0, help="main-job flights per preset")
+    ap.add_argument("--before", default=None, help="with --sitl: a revision flown beside this")
     args = ap.parse_args(argv)
+    if args.sitl:
+        sitl_ticks(args.sitl, args.before)
     mid = args.seconds / 2
     rec = record(args.preset, args.seconds, faults={mid: {(4, 0): WRONG}, mid + 3: {}})
     n = len(rec.ticks)
@@ -154,6 +162,45 @@ def main(argv: list[str] | None = None) -> int:
     print(f"largest difference of the final estimates: {diff:.1e}; resets {a.resets} / "
           f"{b.resets}; peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024} MiB")
     return 0
+
+
+def sitl_ticks(flights: int, before: str | None) -> None:
+    import subprocess
+    import tempfile
+
+    from tools.benchmarks import ROOT, sitl_armed_factor
+
+    trees = {"this": ROOT}
+    tmp = Path(tempfile.mkdtemp()) if before else None
+    if tmp is not None:
+        subprocess.run(["git", "worktree", "add", "-q", "--detach", str(tmp / "b"), before],
+                       cwd=ROOT, check=True)
+        trees = {before: tmp / "b", "this": ROOT}
+    got: dict[tuple[str, str], list[tuple[float, float, int, int]]] = {}
+    try:
+        for _ in range(flights):
+            for tree, cwd in trees.items():
+                for preset in ("ideal", "px4_gazebo"):
+                    r = sitl_armed_factor(cwd, preset, "missions/motor_degraded.yaml")
+                    got.setdefault((tree, preset), []).append(r)
+                    print(f"  {tree:8s} {preset:10s} armed tick {r[3]} us ({r[0]:.1f}x real "
+                          f"time), whole command {r[1]:.1f} s, peak RSS {r[2]} MiB", flush=True)
+    finally:
+        if tmp is not None:
+            subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "b")], cwd=ROOT,
+                           check=False)
+    print(f"the main job, medians of {flights}:")
+    print("| revision | armed tick ideal (us) | armed tick px4_gazebo (us) | ratio | whole "
+          "command ideal / px4_gazebo (s) | peak RSS (MiB) |")
+    print("|---|---|---|---|---|---|")
+    for tree in trees:
+        tick = {p: statistics.median(r[3] for r in got[(tree, p)]) for p in ("ideal", "px4_gazebo")}
+        wall = {p: statistics.median(r[1] for r in got[(tree, p)]) for p in ("ideal", "px4_gazebo")}
+        rss = max(r[2] for p in ("ideal", "px4_gazebo") for r in got[(tree, p)])
+        print(f"| {tree} | {tick['ideal']:.0f} | {tick['px4_gazebo']:.0f} | "
+              f"{tick['px4_gazebo'] / tick['ideal']:.2f}x | {wall['ideal']:.1f} / "
+              f"{wall['px4_gazebo']:.1f} | {rss} |")
+    print()
 
 
 if __name__ == "__main__":
