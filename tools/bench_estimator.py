@@ -133,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sitl", type=int, default=0, help="main-job flights per preset")
     ap.add_argument("--before", default=None, help="with --sitl: a revision flown beside this")
     args = ap.parse_args(argv)
+    if args.before and not args.sitl:
+        ap.error("--before compares main-job flights: give --sitl N as well")
     if args.sitl:
         sitl_ticks(args.sitl, args.before)
     mid = args.seconds / 2
@@ -165,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def sitl_ticks(flights: int, before: str | None) -> None:
+    import shutil
     import subprocess
     import tempfile
 
@@ -189,6 +192,7 @@ def sitl_ticks(flights: int, before: str | None) -> None:
         if tmp is not None:
             subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "b")], cwd=ROOT,
                            check=False)
+            shutil.rmtree(tmp, ignore_errors=True)
     print(f"the main job, medians of {flights}:")
     print("| revision | armed tick ideal (us) | armed tick px4_gazebo (us) | ratio | whole "
           "command ideal / px4_gazebo (s) | peak RSS (MiB) |")

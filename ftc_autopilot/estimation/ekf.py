@@ -118,10 +118,8 @@ class ErrorStateEkf:
     def __init__(self, noise: ImuNoise = ImuNoise(), compiled: bool = True) -> None:
         self.noise = noise
         self.compiled = compiled
-        n = noise  # the process noise per second, on the diagonal
-        self._qd_rate = np.concatenate([np.full(3, n.gyro ** 2), np.zeros(3),
-                                        np.full(3, n.acc ** 2), np.full(3, n.gyro_walk ** 2),
-                                        np.full(3, n.acc_walk ** 2)])
+        self._qd_of: ImuNoise | None = None  # the noise _qd_rate was made from
+        self._qd_rate = np.zeros(N)  # its process noise per second, on the diagonal
         self.q = np.array([1.0, 0.0, 0.0, 0.0])
         self.p = np.zeros(3)
         self.v = np.zeros(3)
@@ -142,6 +140,11 @@ class ErrorStateEkf:
     def predict(self, gyro: np.ndarray, acc: np.ndarray, dt: float) -> None:
         """One IMU sample held over dt: body rates (rad/s) and specific force (m/s^2), FLU."""
         if self.compiled:
+            if self._qd_of is not self.noise:
+                n = self._qd_of = self.noise
+                self._qd_rate = np.concatenate([
+                    np.full(3, n.gyro ** 2), np.zeros(3), np.full(3, n.acc ** 2),
+                    np.full(3, n.gyro_walk ** 2), np.full(3, n.acc_walk ** 2)])
             self.q, self.p, self.v, self.P = kernels.predict(
                 self.q, self.p, self.v, self.bg, self.ba, self.P, gyro, acc, dt, G_ENU,
                 self._qd_rate)

@@ -134,10 +134,15 @@ def update(P: np.ndarray, H: np.ndarray, r: np.ndarray, y: np.ndarray, gate: flo
     g2 = gate * gate
     for k in range(nparts):
         worst = -np.inf
+        nan = False  # a NaN row makes the part's ratio NaN (rejected), as numpy's max does
         for i in range(start, ends[k]):
-            worst = max(worst, y[i] * y[i] / (g2 * var[i]))
-        ratio[k] = worst
-        ok[k] = worst <= 1.0
+            v = y[i] * y[i] / (g2 * var[i])
+            if math.isnan(v):
+                nan = True
+            elif v > worst:
+                worst = v
+        ratio[k] = math.nan if nan else worst
+        ok[k] = ratio[k] <= 1.0
         if ok[k]:
             keep[start:ends[k]] = True
         start = ends[k]

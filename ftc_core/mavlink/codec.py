@@ -42,8 +42,8 @@ class Codec:
     pymavlink's parser.
 
     ``hot``: the HOT_IDS frames are packed and parsed by ftc_core.mavlink.wire (the same
-    bytes and message objects, a third of the time); False leaves every frame to pymavlink
-    (the benchmark's baseline); None: HOT_DEFAULT.
+    bytes and message objects, about half the time per tick); False leaves every frame to
+    pymavlink (the benchmark's baseline); None: HOT_DEFAULT.
     """
 
     def __init__(self, sysid: int, compid: int, skip_ids: frozenset[int] = frozenset(),

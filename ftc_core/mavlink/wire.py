@@ -7,8 +7,9 @@ of a SITL tick. ``HotWire`` does the same job from the same generated tables (fi
 ``struct`` format, CRC extra), so its frames are pymavlink's byte for byte (MAVLink 2 payload
 truncation, CRC-16/MCRF4XX with the CRC extra, signing) and its messages are pymavlink's own
 message objects with the same fields and header (tests/unit/test_wire.py checks both on
-random messages). Every other message, and every frame it cannot take (signed input, a
-link with a signing key), stays with pymavlink.
+random messages). It signs what it packs on a signing link, as pymavlink would. Every
+other message stays with pymavlink, and so does the parsing of a signed frame and of any
+frame on a link with a signing key (pymavlink checks the signature).
 """
 
 from __future__ import annotations
@@ -83,7 +84,9 @@ class HotWire:
         """The frame pymavlink's ``msg.pack(mav)`` gives, for a message of ``ids``.
 
         Like pymavlink it does not advance ``mav.seq`` (the caller does) and it advances the
-        signing timestamp by one after signing.
+        signing timestamp by one after signing. Unlike pymavlink it leaves ``msg`` as it was
+        (pymavlink's pack also sets its header, buffer and CRC; nothing here reads a sent
+        message's).
         """
         lay = self.layouts[type(msg).id]  # (HIL_SENSOR and HIL_GPS have an `id` field)
         payload = lay.unpacker.pack(*lay.values(msg)).rstrip(b"\x00") or b"\x00"

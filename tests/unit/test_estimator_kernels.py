@@ -129,3 +129,9 @@ def test_the_compiled_update_gates_as_the_numpy_update_at_the_gate():
             assert np.allclose(getattr(ekfs[0], name), getattr(ekfs[1], name), rtol=0,
                                atol=1e-12), name
     assert near > 20  # the edge was really tried
+    # a NaN innovation is rejected by both (numpy's max is NaN; the kernel must say so too)
+    for e in ekfs:
+        y, H, r = e.position_part(np.array([math.nan, 0.0, 0.0]), np.full(3, 0.4))
+        f = e.update_many([(y, H, r), e.velocity_part(np.zeros(3), np.full(3, 0.2))], 5.0)
+        assert not f[0].accepted and math.isnan(f[0].ratio), (e.compiled, f[0])
+        assert np.all(np.isfinite(e.P)) and np.all(np.isfinite(e.p))
