@@ -16,14 +16,16 @@ tick the autopilot handles it at; the onset used for scoring is the one the simu
 
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -57,6 +59,23 @@ class SitlError(RuntimeError):
     """The SITL flight could not be run (a process died, a link never came up)."""
 
 
+def cpu_lock(cpus: Iterable[int]) -> tuple[int, int] | None:
+    """The first of `cpus` no other flight on this machine holds, and the descriptor whose
+    exclusive lock holds it (closing it, or the process ending, frees the core); None when
+    every one is held."""
+    folder = Path(tempfile.gettempdir()) / f"ftc-sitl-cpus-{os.getuid()}"
+    folder.mkdir(exist_ok=True)
+    for cpu in cpus:
+        fd = os.open(folder / f"cpu{cpu}.lock", os.O_RDWR | os.O_CREAT, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        return cpu, fd
+    return None
+
+
 @dataclass
 class Processes:
     """The two children, started on free loopback ports and always ended by their PID."""
@@ -79,6 +98,7 @@ class Processes:
     # sim port -> port the autopilot connects to (a proxy in between); None: direct
     hil_via: Callable[[int], int] | None = None
     _own_affinity: set[int] | None = None
+    _cpu_lock: int | None = None  # the descriptor whose lock holds the children's core
     # each child's output in workdir/sim-vehicle.log and ftc-autopilot.log (else inherited)
     log_files: bool = False
     _copiers: list[threading.Thread] = field(default_factory=list)
@@ -159,18 +179,25 @@ class Processes:
         self._copiers.append(t)
 
     def _pin(self) -> None:
-        """Put both lockstep children on one CPU and this ground station on the others.
+        """Put both lockstep children on one CPU of their own and this ground station on the
+        others.
 
         In lockstep the two never compute at the same time, and handing the CPU over on one
         core is much cheaper than waking a process on another (measured here: 10.4x real
-        time pinned against 7.8x unpinned, tools/bench_sitl.py).
+        time pinned against 7.8x unpinned, tools/bench_sitl.py). Several flights at once (a
+        user's CI under pytest-xdist, this suite's workers) each take a different core: a
+        core is held by a lock file (`cpu_lock`) for as long as its flight runs, and when
+        every core is held the children are left to the scheduler.
         """
         if not hasattr(os, "sched_setaffinity"):
             return
         cpus = sorted(os.sched_getaffinity(0))
         if len(cpus) < 2:
             return
-        core = cpus[-1]
+        got = cpu_lock(reversed(cpus))
+        if got is None:
+            return
+        core, self._cpu_lock = got
         try:
             for proc in (self.sim, self.ap):
                 if proc is not None:
@@ -224,6 +251,9 @@ class Processes:
         if self._own_affinity is not None:
             os.sched_setaffinity(0, self._own_affinity)
             self._own_affinity = None
+        if self._cpu_lock is not None:
+            os.close(self._cpu_lock)  # the core is free for the next flight
+            self._cpu_lock = None
 
 
 def set_params(gcs: Gcs, params: dict[str, float]) -> None:
