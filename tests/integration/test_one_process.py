@@ -108,7 +108,7 @@ class _Resent(OneProcess):
         self._pump()
         controls = list(srv.controls)
         self.answered = False
-        srv._send_state(self.sim_end, resend=True)
+        srv.resend(self.sim_end)
         self._pump()
         assert self.answered, "a re-sent tick was not answered"
         assert list(srv.controls) == controls  # the same command, not a new one

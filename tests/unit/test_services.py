@@ -418,7 +418,7 @@ def test_under_a_playout_a_lost_command_acts_from_the_next_frame():
     channels 5-8 (only under a playout: a PX4 simulator never sees them), and the simulator
     plays a command whose own frame was lost at its due tick, from the next frame; a frame
     that arrives after all changes nothing, nor does a repetition for a tick begun."""
-    from sim_vehicle.server import ServerOptions, SimServer
+    from sim_vehicle.server.actuators import Actuators
 
     hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
     a = hil.actuator(0.0, (0.1, 0.2, 0.3, 0.4), True)
@@ -428,21 +428,23 @@ def test_under_a_playout_a_lost_command_acts_from_the_next_frame():
     c = hil.actuator(2 * DT, (0.6, 0.6, 0.6, 0.6), True)
     assert list(c.controls[4:8]) == pytest.approx([0.5] * 4)
 
-    srv = SimServer(load_profile("quad_tw5"), ServerOptions(lockstep=False, sensors="ideal"))
-    srv.values["SIM_ACT_DLY"] = 3.0
+    acts = Actuators(lockstep=False, dt_s=DT, events=[])  # the simulator's, in real time
     us = round(DT * 1e6)
-    srv._tick_us = 0  # noqa: SLF001
-    srv._on_actuator(a)  # noqa: SLF001
-    srv._on_actuator(c)  # b, the command for the state of tick 1, was lost  # noqa: SLF001
-    due = {d: ctl for d, ctl in srv._playout}  # noqa: SLF001
+    acts.take(a, 0, 0.0, 3.0)
+    acts.take(c, 0, 0.0, 3.0)  # b, the command for the state of tick 1, was lost
+    due = {d: ctl for d, ctl in acts.playout}
     assert sorted(due) == [3 * us, 4 * us, 5 * us]
     assert due[4 * us] == pytest.approx([0.5] * 4)  # b's command, from c's frame
-    srv._on_actuator(b)  # late, but before its tick: the same command again  # noqa: SLF001
-    assert [ctl for d, ctl in srv._playout if d == 4 * us] == [pytest.approx([0.5] * 4)] * 2
-    srv._playout.clear()  # noqa: SLF001
-    srv._tick_us = 10 * us  # noqa: SLF001
-    srv._on_actuator(c)  # a repetition for a tick long begun is not played  # noqa: SLF001
-    assert [d for d, _ in srv._playout] == [5 * us]  # noqa: SLF001
+    assert acts.counters["commands_refilled"] == 1
+    acts.take(b, 0, 0.0, 3.0)  # late, but before its tick: the same command again
+    assert [ctl for d, ctl in acts.playout if d == 4 * us] == [pytest.approx([0.5] * 4)] * 2
+    # each command acts at its own due tick, the newest due by the tick's start
+    assert acts.acting(3 * us, 3 * DT) == pytest.approx([0.1, 0.2, 0.3, 0.4])
+    assert acts.acting(4 * us, 4 * DT) == pytest.approx([0.5] * 4)
+    assert acts.acting(5 * us, 5 * DT) == pytest.approx([0.6] * 4)
+    assert acts.playout == []
+    acts.take(c, 10 * us, 10 * DT, 3.0)  # a repetition for a tick long begun is not played
+    assert [d for d, _ in acts.playout] == [5 * us]
 
 
 def test_the_autopilots_own_stall_is_not_a_lost_simulator():
