@@ -239,7 +239,7 @@ class Autopilot:
             clear_ok = not (self.core.nav.mode == Mode.MISSION and self.core.nav.flying)
             return list(self.missions.handle(msg, addr, self.clock(), clear_allowed=clear_ok))
         if t == "MISSION_SET_CURRENT":
-            res, why = self.core.set_current(msg.seq)
+            why = self.core.set_current(msg.seq).text
             extra: list[Out] = [Reply(self.core.mission_current_msg())] if why else []
             return [Notice(why, M.MAV_SEVERITY_WARNING)] * bool(why) + extra + self._drain_core()
         if t == "SETUP_SIGNING":

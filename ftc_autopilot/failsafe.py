@@ -89,9 +89,9 @@ class Failsafes:
     def _switch(self, mode: Mode, text: str) -> list[Out]:
         """A failsafe's mode change, made by the one owner of the modes (FlightCore.switch,
         as a ground station's DO_SET_MODE is), and said; a refusal is said instead."""
-        res, why = self.core.switch(mode)
-        if res != M.MAV_RESULT_ACCEPTED:
-            return [Notice(f"{text}: refused ({why or res})"[:50], CRIT)]
+        res = self.core.switch(mode)
+        if not res.ok:
+            return [Notice(f"{text}: refused ({res.text or res.code})"[:50], CRIT)]
         return [Notice(text, CRIT)]
 
     @staticmethod

@@ -29,7 +29,7 @@ from ftc_autopilot.navigator import NavParams, Navigator
 from ftc_autopilot.params import ParamTable
 from ftc_autopilot.reference import ResetShift, Setpoint
 from ftc_autopilot.services.mission import MissionStore
-from ftc_autopilot.services.out import Notice, Out, Reply, Result
+from ftc_autopilot.services.out import OK, Notice, Out, Reply, Result
 from ftc_core import frames as fr
 from ftc_core.defaults import CONTROL_HZ
 from ftc_core.mavlink.codec import mavlink
@@ -42,7 +42,6 @@ IDLE_FRAC = 0.1  # rotor command while armed on the ground (props spinning, no l
 TICK_RANGE_S = (0.001, 0.0105)  # the simulator ticks the controller can run at: 95-1000 Hz
 LAND_RAMP_S = 0.5  # ground contact: the rotors' thrust ramps to idle over this long
 FORCE_DISARM = 21196.0  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
-OK: Result = (M.MAV_RESULT_ACCEPTED, "")
 
 
 class FlightCore:
@@ -392,7 +391,7 @@ class FlightCore:
         if not_ready:  # "retry: ..." will pass by waiting: MAVLink's TEMPORARILY_REJECTED
             res = M.MAV_RESULT_TEMPORARILY_REJECTED if not_ready.startswith("retry") \
                 else M.MAV_RESULT_DENIED
-            return res, f"Arming denied: {not_ready}"
+            return Result(res, f"Arming denied: {not_ready}")
         self.armed = True
         self.emergency = False
         self.build_controller()
@@ -402,14 +401,14 @@ class FlightCore:
             err = self.start_mission()
             if err:
                 self.armed = False
-                return M.MAV_RESULT_DENIED, f"Arming denied: {err}"
+                return Result(M.MAV_RESULT_DENIED, f"Arming denied: {err}")
         return OK
 
     def disarm(self, force: float) -> Result:
         if not self.armed:
             return OK
         if self.nav.flying and force != FORCE_DISARM:  # (NaN: not forced)
-            return M.MAV_RESULT_DENIED, "Disarm denied: flying (force with 21196)"
+            return Result(M.MAV_RESULT_DENIED, "Disarm denied: flying (force with 21196)")
         self.armed = False
         self.nav.flying = False
         self.nav.mode = Mode.READY if self.nav.mode != Mode.MISSION else Mode.MISSION
@@ -419,17 +418,18 @@ class FlightCore:
     def takeoff(self, alt_param: float) -> Result:
         """MAV_CMD_NAV_TAKEOFF param7: altitude above home (NaN or 0: FTC_TKO_ALT)."""
         if not self.armed:
-            return M.MAV_RESULT_DENIED, "Takeoff denied: disarmed"
+            return Result(M.MAV_RESULT_DENIED, "Takeoff denied: disarmed")
         if math.isinf(alt_param):
-            return M.MAV_RESULT_DENIED, "Takeoff denied: infinite altitude"
+            return Result(M.MAV_RESULT_DENIED, "Takeoff denied: infinite altitude")
         alt = alt_param if math.isfinite(alt_param) and alt_param > 0.0 else None
         if self.nav.flying:
             target = self.nav.params.tko_alt if alt is None else alt
             if self.nav.mode == Mode.TAKEOFF and abs(target - self.nav.takeoff_alt) < 0.01:
                 return OK  # already climbing there: not started twice
-            return M.MAV_RESULT_DENIED, "Takeoff denied: already flying"
+            return Result(M.MAV_RESULT_DENIED, "Takeoff denied: already flying")
         if alt is not None and not 0.3 <= alt <= 100.0:
-            return M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]"
+            return Result(M.MAV_RESULT_DENIED,
+                          f"Takeoff denied: altitude {alt:g} m outside [0.3, 100]")
         self.build_controller()
         self.nav.takeoff(self.t_s, self.pos, self.yaw, alt)
         return OK
@@ -450,16 +450,17 @@ class FlightCore:
     def mission_start(self, first: int) -> Result:
         """MAV_CMD_MISSION_START from item `first`: now if armed, else on arming."""
         if not self.mission.items:
-            return M.MAV_RESULT_DENIED, "Mission start denied: no mission"
+            return Result(M.MAV_RESULT_DENIED, "Mission start denied: no mission")
         if not 0 <= first < len(self.mission.items):
-            return M.MAV_RESULT_DENIED, f"Mission start denied: item {first} does not exist"
+            return Result(M.MAV_RESULT_DENIED,
+                          f"Mission start denied: item {first} does not exist")
         self.mission.current = first
         if not self.armed:
             self.nav.mode = Mode.MISSION
-            return M.MAV_RESULT_ACCEPTED, "Mission mode: arm to start"
+            return Result(M.MAV_RESULT_ACCEPTED, "Mission mode: arm to start")
         err = self.start_mission()
         if err:
-            return M.MAV_RESULT_FAILED, f"Mission start failed: {err}"
+            return Result(M.MAV_RESULT_FAILED, f"Mission start failed: {err}")
         return OK
 
     def switch(self, mode: Mode) -> Result:
@@ -474,30 +475,30 @@ class FlightCore:
             if mode in (Mode.LOITER, Mode.READY):
                 self.nav.mode = Mode.READY if not self.armed else mode
                 return OK
-            return M.MAV_RESULT_DENIED, f"{mode.name} denied: not flying"
+            return Result(M.MAV_RESULT_DENIED, f"{mode.name} denied: not flying")
         if mode == self.nav.mode:
             return OK  # already so: a hold point or a descent kept
         go = {Mode.LOITER: self.nav.hold, Mode.LAND: self.nav.land, Mode.RTL: self.nav.rtl}
         if mode not in go:
-            return M.MAV_RESULT_DENIED, f"{mode.name} denied while flying"
+            return Result(M.MAV_RESULT_DENIED, f"{mode.name} denied while flying")
         go[mode](self.t_s, self.pos, self.yaw)
         return OK
 
     def _switch_mission(self) -> Result:
         if not self.mission.items:
-            return M.MAV_RESULT_DENIED, "Mission mode denied: no mission"
+            return Result(M.MAV_RESULT_DENIED, "Mission mode denied: no mission")
         if self.armed and self.nav.flying and self.nav.mode == Mode.MISSION:
             return OK  # flying it already: not restarted
         if not self.armed:
             self.nav.mode = Mode.MISSION
             return OK
         err = self.start_mission()
-        return (M.MAV_RESULT_FAILED, f"Mission failed: {err}") if err else OK
+        return Result(M.MAV_RESULT_FAILED, f"Mission failed: {err}") if err else OK
 
     def set_current(self, seq: int) -> Result:
         """DO_SET_MISSION_CURRENT / MISSION_SET_CURRENT: fly on from item seq."""
         if not 0 <= seq < len(self.mission.items):
-            return M.MAV_RESULT_DENIED, f"mission item {seq} does not exist"
+            return Result(M.MAV_RESULT_DENIED, f"mission item {seq} does not exist")
         self.mission.current = seq
         self.mission.complete = False
         if self.nav.mode == Mode.MISSION and self.armed and self.nav.flying:

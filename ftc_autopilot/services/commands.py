@@ -13,7 +13,7 @@ from collections.abc import Callable
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.services.ledger import CommandLedger
-from ftc_autopilot.services.out import Addr, Notice, Out, Reply, Result, ToSim
+from ftc_autopilot.services.out import OK, Addr, Forwarded, Notice, Out, Reply, Result, ToSim
 from ftc_autopilot.services.telemetry import TelemetryService
 from ftc_core.faults import inject_refusal
 from ftc_core.mavlink.codec import mavlink
@@ -60,11 +60,10 @@ class CommandService:
         except (ValueError, OverflowError) as exc:  # a parameter no handler should have seen
             self.errors += 1
             return ack(cmd, M.MAV_RESULT_DENIED, addr, src, f"command refused: {exc}"[:50])
-        if isinstance(result, list):
-            return result  # forwarded: the simulator's ACK is relayed
-        self.ledger.record(src, cmd, p, result[0], now_s)
-        after: list[Out] = result[2] if len(result) > 2 else []  # type: ignore[misc]
-        return ack(cmd, result[0], addr, src, result[1]) + after
+        if isinstance(result, Forwarded):
+            return [result.to_sim]  # the simulator's ACK is relayed when it comes
+        self.ledger.record(src, cmd, p, result.code, now_s)
+        return ack(cmd, result.code, addr, src, result.text) + list(result.then)
 
     def _repeat(self, cmd: int, p: list[float], src: tuple[int, int], confirmation: int,
                 now_s: float) -> int | None:
@@ -112,7 +111,7 @@ class CommandService:
     # -- handlers ---------------------------------------------------------------------------
     def arm(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         if p[0] not in (0.0, 1.0):
-            return M.MAV_RESULT_DENIED, f"arm: param1 must be 0 or 1, got {p[0]:g}"
+            return Result(M.MAV_RESULT_DENIED, f"arm: param1 must be 0 or 1, got {p[0]:g}")
         if p[0] == 1.0:
             return self.core.arm("" if self.core.armed else self.not_ready())
         return self.core.disarm(p[1])
@@ -126,10 +125,11 @@ class CommandService:
 
     def set_mode(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
         if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return M.MAV_RESULT_DENIED, "Mode denied: only custom (PX4) modes"
+            return Result(M.MAV_RESULT_DENIED, "Mode denied: only custom (PX4) modes")
         mode = decode_custom_mode(int(p[1]), int(p[2]))
         if mode is None:
-            return M.MAV_RESULT_DENIED, f"Mode denied: PX4 mode {int(p[1])}.{int(p[2])} not flown here"
+            return Result(M.MAV_RESULT_DENIED,
+                          f"Mode denied: PX4 mode {int(p[1])}.{int(p[2])} not flown here")
         return self.core.switch(mode)
 
     def land(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
@@ -139,33 +139,33 @@ class CommandService:
         return self.core.switch(Mode.RTL)
 
     def inject_failure(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
-                       ) -> Result | list[Out]:
+                       ) -> Result | Forwarded:
         refused = inject_refusal(p[0], p[1], p[2])
         if refused is not None:
-            return (M.MAV_RESULT_UNSUPPORTED if refused[0] else M.MAV_RESULT_DENIED), refused[1]
+            return Result(M.MAV_RESULT_UNSUPPORTED if refused[0] else M.MAV_RESULT_DENIED,
+                          refused[1])
         ftype, inst = p[1], p[2]
         if not self.hil.up:
-            return M.MAV_RESULT_FAILED, "no simulator link"
+            return Result(M.MAV_RESULT_FAILED, "no simulator link")
         if self.hil.failure_set(p[0], ftype, inst):
-            return M.MAV_RESULT_ACCEPTED, ""  # already so (a second STUCK would re-latch)
-        return [ToSim(self.hil.forward_failure(p, addr, src, now_s))]
+            return OK  # already so (a second STUCK would re-latch)
+        return Forwarded(ToSim(self.hil.forward_failure(p, addr, src, now_s)))
 
     def request_message(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
-                        ) -> tuple[int, str, list[Out]] | Result:
+                        ) -> Result:
         mid = int(p[0])
         if not self.telemetry.can_send(mid):
-            return M.MAV_RESULT_DENIED, f"message {mid} cannot be requested"
-        return M.MAV_RESULT_ACCEPTED, "", self.telemetry.requested(mid, addr)
+            return Result(M.MAV_RESULT_DENIED, f"message {mid} cannot be requested")
+        return Result(M.MAV_RESULT_ACCEPTED, then=tuple(self.telemetry.requested(mid, addr)))
 
     def capabilities(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
-                     ) -> tuple[int, str, list[Out]]:
-        return (M.MAV_RESULT_ACCEPTED, "",
-                self.telemetry.requested(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr))
+                     ) -> Result:
+        return Result(M.MAV_RESULT_ACCEPTED, then=tuple(
+            self.telemetry.requested(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, addr)))
 
-    def home(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
-             ) -> tuple[int, str, list[Out]]:
-        return (M.MAV_RESULT_ACCEPTED, "",
-                self.telemetry.requested(M.MAVLINK_MSG_ID_HOME_POSITION, addr))
+    def home(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float) -> Result:
+        return Result(M.MAV_RESULT_ACCEPTED, then=tuple(
+            self.telemetry.requested(M.MAVLINK_MSG_ID_HOME_POSITION, addr)))
 
     def set_interval(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
                      ) -> Result:

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from ftc_core.mavlink.codec import mavlink
 
 Addr = tuple[str, int]
-Result = tuple[int, str]  # (MAV_RESULT, what the ground station is told; "" nothing)
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,3 +38,28 @@ class ToSim:
 
 
 Out = Reply | Notice | ToSim
+
+
+@dataclass(frozen=True, slots=True)
+class Result:
+    """A command's outcome: its MAV_RESULT, what the ground station is told ("": nothing; a
+    refusal's reason goes out as a STATUSTEXT), and what follows the COMMAND_ACK (the
+    message a MAV_CMD_REQUEST_MESSAGE asked for)."""
+
+    code: int
+    text: str = ""
+    then: tuple[Out, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.code == mavlink.MAV_RESULT_ACCEPTED
+
+
+OK = Result(mavlink.MAV_RESULT_ACCEPTED)
+
+
+@dataclass(frozen=True, slots=True)
+class Forwarded:
+    """A command handed on to the simulator: its ACK is relayed when the simulator's comes."""
+
+    to_sim: ToSim

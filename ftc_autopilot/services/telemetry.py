@@ -202,17 +202,17 @@ class TelemetryService:
         """MAV_CMD_SET_MESSAGE_INTERVAL: us > 0 the interval, 0 the default, -1 off."""
         name = ID_TO_NAME.get(int(msg_id))
         if name is None or name not in self.intervals:
-            return M.MAV_RESULT_DENIED, f"message {int(msg_id)} has no stream here"
+            return Result(M.MAV_RESULT_DENIED, f"message {int(msg_id)} has no stream here")
         if us == -1:
             self.intervals[name] = 0.0
         elif us == 0:
             self.intervals[name] = DEFAULT_INTERVALS_S[name]
         elif us < 1000:
-            return M.MAV_RESULT_DENIED, f"interval {us:g} us invalid (>= 1000, 0 default, -1 off)"
+            return Result(M.MAV_RESULT_DENIED, f"interval {us:g} us invalid (>= 1000, 0 default, -1 off)")
         else:
             self.intervals[name] = us * 1e-6
         self.next_due[name] = self.core.t_s
-        return M.MAV_RESULT_ACCEPTED, ""
+        return Result(M.MAV_RESULT_ACCEPTED, "")
 
     def can_send(self, mid: int) -> bool:
         return mid in (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, M.MAVLINK_MSG_ID_HOME_POSITION,

@@ -67,8 +67,8 @@ def test_vehicle_hovering_10_cm_above_the_ground_is_not_landed():
     for k in range(int(16.0 / DT)):
         t = k * DT
         if k == 11:  # once the simulator's tick is measured (10 intervals)
-            assert core.arm("") == (0, "")
-            assert core.takeoff(0.5)[0] == 0
+            assert core.arm("").ok
+            assert core.takeoff(0.5).ok
         if k == int(6.0 / DT):  # down to 10 cm and hold there
             core.nav.pieces = [Piece(Hold((0.0, 0.0, 0.1), 0.0))]
             core.nav.piece_t0 = t

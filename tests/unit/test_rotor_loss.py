@@ -196,7 +196,7 @@ def test_the_autopilot_says_it_and_an_rtl_is_flown_spinning():
     for k in range(int(40.0 / dt)):
         t = k * dt
         if k == 11:  # once the simulator's tick is measured (10 intervals)
-            assert core.arm("") == (0, "") and core.takeoff(3.0)[0] == 0
+            assert core.arm("").ok and core.takeoff(3.0).ok
         if abs(t - t_loss) < 1e-9:
             sim.set_faults(set_motor(FaultState(), 1, "off"))
         if abs(t - t_rtl) < 1e-9:
@@ -212,6 +212,6 @@ def test_the_autopilot_says_it_and_an_rtl_is_flown_spinning():
             break
     crit = [n.text for n in said if n.severity == M.MAV_SEVERITY_CRITICAL]
     assert crit and crit[0].startswith("Rotor 1 lost"), [n.text for n in said]
-    assert rtl == (0, "") and followed == 1.0
+    assert rtl is not None and rtl.ok and followed == 1.0
     assert not core.armed, "not landed and disarmed within 40 s"
     assert math.hypot(sim.x[0], sim.x[2]) < 0.5  # home
