@@ -92,6 +92,7 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
 
 
 @pytest.mark.realtime
+@pytest.mark.alone  # a second worker's flight beside it starved the link proxy (1 run in 5)
 def test_helix_flown_through_a_lossy_slow_jittery_link_in_real_time(tmp_path):
     """10 % of the HIL frames dropped both ways, each delayed 20 ms plus up to 10 ms of jitter
     (so they reorder), real-time mode (tools/link_impair.py): the autopilot measures the
