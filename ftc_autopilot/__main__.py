@@ -99,8 +99,9 @@ def main(argv: list[str] | None = None) -> int:
                             exit_on_hil_close=args.exit_on_sim_close, signing_key=key,
                             signing_key_file=args.signing_key,
                             log_dir=None if args.log_dir == "none" else Path(args.log_dir))
+    ap_ = Autopilot(params, opts)  # binds nothing: open() (or run()) binds the GCS sockets
     try:
-        ap_ = Autopilot(params, opts)
+        ap_.open()
     except PortInUse as exc:
         print(f"ftc-autopilot: {exc}", file=sys.stderr)
         return 2

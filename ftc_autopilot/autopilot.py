@@ -1,11 +1,9 @@
 """ftc-autopilot's loop and dispatch: the HIL link in, the FlightCore ticked, the services answering.
 
-Clocks: simulated time (time_usec) drives control, telemetry rates, mission legs, failsafe delays
-and the log; timers whose peer lives on the wall clock run on `clock` (the GCS heartbeat loss: 1 Hz
-of wall time, that lockstep at 15x would outrun; the protocols' retries; real time's simulator link
-loss). Lockstep waits for a slow tick however long (as PX4 does); a simulator answering no PARAM
-request (PX4's) is taken as lockstep after 2 s. The services take the time as an argument. One
-process flying both halves (ftc_sitl.lockstep) injects `clock` (simulated time) and `links`."""
+Simulated time (time_usec) drives control, telemetry rates, mission legs, failsafe delays and the
+log; `clock` times what lives on the wall (the GCS heartbeat loss, the protocols' retries, real
+time's simulator loss). Both halves in one process (ftc_sitl.lockstep) inject `clock` (simulated
+time) and `links`; else run() binds the ground-station sockets. No service holds the HIL link."""
 
 from __future__ import annotations
 
@@ -20,7 +18,7 @@ from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.failsafe import Failsafes
 from ftc_autopilot.flight_core import FlightCore
 from ftc_autopilot.links.gcs import GcsLink, GcsLinks
-from ftc_autopilot.links.hil import EKF_POSE, STATE_MSG, HilLink, ekf_inputs, unread_ids
+from ftc_autopilot.links.hil import EKF_POSE, STATE_MSG, HilLink, flown_ids, unread_ids
 from ftc_autopilot.options import AutopilotOptions, Counters
 from ftc_autopilot.params import ParamTable, definitions
 from ftc_autopilot.services.commands import CommandService, ack
@@ -29,6 +27,7 @@ from ftc_autopilot.services.mission import MissionService
 from ftc_autopilot.services.out import Addr, Notice, Out, Reply, ToSim
 from ftc_autopilot.services.params import ParamService
 from ftc_autopilot.services.signing import SigningService
+from ftc_autopilot.services.sim_mirror import SimMirror
 from ftc_autopilot.services.telemetry import TelemetryService
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.modes import Mode
@@ -48,16 +47,16 @@ class Autopilot:
         table.values["FTC_CTRL"] = float(CONTROLLERS.index(opts.controller))
         self.core = FlightCore(params, table, shapes=opts.shapes, home_geo=opts.home)
         self.state_type = "HIL_SENSOR" if opts.state_source in EKF_POSE else STATE_MSG[opts.state_source]
-        self.state_id = getattr(M, f"MAVLINK_MSG_ID_{self.state_type}")
         self.ekf = HilEstimator() if opts.state_source in EKF_POSE else None
+        self.sim = SimMirror()  # what the simulator said: the services read it, not the link
         self.hil = HilLink(opts.hil, Codec(opts.sysid, opts.compid, unread_ids(
-            opts.state_source, opts.home_from_sim)), self.core.pred)
+            opts.state_source, opts.home_from_sim)), self.core.pred, self.sim)
         self.gcs_codec = Codec(opts.sysid, opts.compid)
         self.counters = Counters()
         self.telemetry = TelemetryService(self.core, self._sensors,
                                           lambda: sum(self.counters.ignored.values()))
-        self.commands = CommandService(self.core, self.telemetry, self.hil, self.not_ready)
-        self.params = ParamService(self.core, self.hil)
+        self.commands = CommandService(self.core, self.telemetry, self.sim, self.not_ready)
+        self.params = ParamService(self.core, self.sim)
         self.missions = MissionService(self.core.mission)
         self.signing = SigningService(self.gcs_codec, opts.signing_key, opts.signing_key_file)
         self.failsafes = Failsafes(self.core)
@@ -76,11 +75,9 @@ class Autopilot:
             self.hil.on_connect = self.ekf.reset
             self.telemetry.estimator = self.failsafes.estimator = self.ekf
         self._tick_due: float | None = None  # an IMU sample came: tick once the bytes are read
-        self.hil_lost = False
         self.last_state_wall: float | None = None
-        self.links = links or GcsLinks.open((opts.gcs_bind, opts.gcs_target), None if
-                                            opts.api_target is None else (opts.api_bind, opts.api_target))
-        self.stop, self._last_checks = False, 0.0
+        self.links = GcsLinks([]) if links is None else links  # bound in run(), not here
+        self._to_bind, self._last_checks, self.stop, self.hil_lost = links is None, 0.0, False, False
 
     def send(self, outs: Iterable[Out]) -> None:
         for o in outs:
@@ -110,7 +107,8 @@ class Autopilot:
             self.clock(), self._compensate())
 
     def _sensors(self) -> tuple[int, int, int]:
-        used = ({self.state_id} if self.ekf is None else self.hil.seen_ids & ekf_inputs(self.o.state_source))
+        fly = flown_ids(self.o.state_source)
+        used = fly if self.ekf is None else self.hil.seen_ids & fly
         return TelemetryService.sensor_masks(self.hil.seen_ids, used, self.hil.up and not self.hil_lost,
                                              not self.not_ready(), self.ekf.unhealthy_mask() if self.ekf else 0)
 
@@ -123,7 +121,7 @@ class Autopilot:
         if not self.hil_lost:
             self.hil_lost = True
             self.core.cut_motors(why)
-            self.send(self._drain_core())
+            self.send(self.core.drain())
 
     def on_hil(self, msg: mavlink.MAVLink_message) -> None:
         t = msg.get_type()
@@ -168,10 +166,6 @@ class Autopilot:
             self.o.home_from_sim = False
             self.text(f"Home from GPS: {home[0]:.7f} {home[1]:.7f} {home[2]:.1f} m")
 
-    def _drain_core(self) -> list[Out]:
-        out, self.core.outbox = self.core.outbox, []
-        return out
-
     # -- the control tick -------------------------------------------------------------------------
     def tick(self, t: float, x: Sequence[float] | None) -> None:
         """One control tick on the state x at t (None: no estimate yet, the motors stay off)."""
@@ -181,7 +175,7 @@ class Autopilot:
             self.text("Simulator link back: disarmed, ready", M.MAV_SEVERITY_NOTICE)
         comp = self._compensate()
         sends = self.hil.timers(now, comp, self.core.armed)
-        self.core.pred.ticks = self.hil.delay_ticks
+        self.core.pred.ticks = self.sim.delay_ticks
         if x is None:
             self.send(ToSim(m) for m in [*sends, self.hil.actuator(t, (0.0,) * 4, False)])
             self.send(self.telemetry.on_tick(t, now))
@@ -191,15 +185,15 @@ class Autopilot:
         self.send(ToSim(m) for m in [*sends, self.hil.actuator(t, rotors, self.core.armed)])
         self.links.batch()
         try:
-            self.send([*self._drain_core(), *self.telemetry.on_tick(t, now),
+            self.send([*self.core.drain(), *self.telemetry.on_tick(t, now),
                        *self.failsafes.on_tick(t, now)])
-            self.send(self._drain_core())
+            self.send(self.core.drain())
         finally:
             self.links.flush()
         self.logger.on_tick(t, self.core, self.ekf, comp)
 
     def wall_checks(self) -> None:
-        now, to, rt = self.clock(), self.core.params.values["FTC_HIL_TO"], self.hil.realtime()
+        now, to, rt = self.clock(), self.core.params.values["FTC_HIL_TO"], self.sim.realtime()
         if Failsafes.hil_stale(rt, self.last_state_wall, now, to, rt and self.hil.waiting()):
             self._hil_failsafe(f"no simulator state for {to:g} s", close=False)
         self.send(self.telemetry.on_wall(now))
@@ -232,7 +226,7 @@ class Autopilot:
 
     def _dispatch(self, t: str, msg: mavlink.MAVLink_message, addr: Addr) -> list[Out]:
         if t in ("COMMAND_LONG", "COMMAND_INT"):
-            return self.commands.handle(msg, addr, self.clock()) + self._drain_core()
+            return self.commands.handle(msg, addr, self.clock()) + self.core.drain()
         if t.startswith("PARAM_"):
             return self.params.handle(msg, addr, self.clock())
         if t in MISSION_MSGS:
@@ -241,7 +235,7 @@ class Autopilot:
         if t == "MISSION_SET_CURRENT":
             why = self.core.set_current(msg.seq).text
             extra: list[Out] = [Reply(self.core.mission_current_msg())] if why else []
-            return [Notice(why, M.MAV_SEVERITY_WARNING)] * bool(why) + extra + self._drain_core()
+            return [Notice(why, M.MAV_SEVERITY_WARNING)] * bool(why) + extra + self.core.drain()
         if t == "SETUP_SIGNING":
             return self.signing.handle(msg, addr)
         if t.startswith("LOG_"):
@@ -276,21 +270,27 @@ class Autopilot:
             t, self._tick_due = self._tick_due, None
             self.tick(t, self.ekf.imu_tick())  # type: ignore[union-attr]
 
+    def open(self) -> None:
+        """Bind the ground-station sockets (run() does, if not yet done): PortInUse if taken."""
+        if self._to_bind:
+            self.links, self._to_bind = GcsLinks.open(*self.o.gcs_links()), False
+
     def run(self, max_wall_s: float | None = None) -> int:
+        self.open()
         print(f"ftc-autopilot: connecting to simulator tcp:{self.o.hil[0]}:{self.o.hil[1]}; "
               + "; ".join(lk.describe() for lk in self.links), flush=True)
         if not self.hil.connect(30.0, self):
             print("ftc-autopilot: simulator not reachable", flush=True)
             return 1
-        end = None if max_wall_s is None else time.monotonic() + max_wall_s
-        while not self.stop and (end is None or time.monotonic() < end):
+        end = None if max_wall_s is None else self.clock() + max_wall_s
+        while not self.stop and (end is None or self.clock() < end):
             hil = [self.hil.sock] if self.hil.sock is not None else []
             r, _, _ = select.select([lk.sock for lk in self.links] + hil, [], [], 0.05)
             if hil and hil[0] in r and not self._read_hil() and self.o.exit_on_hil_close:
                 return 0
             for link in (lk for lk in self.links if lk.sock in r):
                 self._read_gcs(link)
-            now = time.monotonic()
+            now = self.clock()
             if now - self._last_checks >= 0.01:  # wall-clock timers need no finer grain
                 self._last_checks = now
                 self.wall_checks()

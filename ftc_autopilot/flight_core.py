@@ -145,6 +145,11 @@ class FlightCore:
         frozen parameters are made again from the table."""
         self.nav.params = NavParams.of(self.params.values)
 
+    def drain(self) -> list[Out]:
+        """What the core has said since the last drain, for the caller to send."""
+        out, self.outbox = self.outbox, []
+        return out
+
     def text(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
         self.outbox.append(Notice(text, severity))
 

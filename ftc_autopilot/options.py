@@ -28,6 +28,12 @@ class AutopilotOptions:
     signing_key_file: str | None = None  # where SETUP_SIGNING stores a new key
     log_dir: Path | None = None  # the ULog folder (PX4 SITL's log/); None: no logs
 
+    def gcs_links(self) -> tuple[tuple[tuple[str, int], tuple[str, int] | None],
+                                 tuple[tuple[str, int], tuple[str, int] | None] | None]:
+        """(bind, target) of PX4's GCS instance and of its API instance (None: off)."""
+        api = None if self.api_target is None else (self.api_bind, self.api_target)
+        return (self.gcs_bind, self.gcs_target), api
+
 
 @dataclass
 class Counters:

@@ -1,10 +1,11 @@
 """The HIL link to the simulator: PX4's simulator API over TCP, as its client.
 
-`HilLink` owns the socket and what the simulator has told us: its SIM_* parameters (an
-optional extension: a plain PX4-style simulator answers no PARAM request and is flown as
-lockstep after SIM_PARAMS_WAIT_S), the round trip (TIMESYNC, in simulated seconds), the
-playout delay asked for (SIM_ACT_DLY), and the INJECT_FAILURE state it confirmed. Requests
-forwarded for a ground station wait here for the simulator's answer.
+`HilLink` owns the socket, the round trip (TIMESYNC, in simulated seconds) and the playout
+delay asked for (SIM_ACT_DLY). What the simulator has told us (its SIM_* parameters, the
+INJECT_FAILURE state it confirmed) and the ground stations' requests waiting for its answer
+are in the `SimMirror` it keeps up to date (`self.sim`), which the services read without
+holding the link. A simulator that answers no PARAM request is flown as lockstep after
+SIM_PARAMS_WAIT_S.
 
 Wall clock: only for the peer that lives on it (the TIMESYNC round trip, the answer
 deadlines); callers pass `now` in.
@@ -16,13 +17,10 @@ import select
 import socket
 from collections.abc import Callable, Collection
 import time
-from dataclasses import dataclass
 
 from ftc_autopilot.control.predictor import MIN_SAMPLES, DelayPredictor
-from ftc_autopilot.services.out import Addr
+from ftc_autopilot.services.sim_mirror import SimMirror
 from ftc_core import frames as fr
-from ftc_core import simparams
-from ftc_core.faults import SENSOR_UNITS, motor_indices, sensor_indices, sensor_param
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.hil import STATE_STREAMS, StateError, x12_from_hil_state, x12_from_odometry
 from ftc_core.model import Vec
@@ -30,18 +28,6 @@ from ftc_core.state import State12
 
 M = mavlink
 SIM_PARAMS_WAIT_S = 2.0  # a simulator that answers no PARAM_REQUEST_LIST by then has no SIM_*
-ANSWER_S = 1.0  # the simulator's answer to a forwarded request is awaited this long (wall)
-
-
-@dataclass
-class Pending:
-    """A request forwarded to the simulator, waiting for its answer (wall-clock deadline)."""
-
-    reply_to: Addr
-    deadline: float
-    command: int = 0
-    src: tuple[int, int] = (0, 0)
-    params: tuple[float, ...] = ()
 
 
 STATE_MSG = {"odometry": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION", "ekf": "HIL_SENSOR"}
@@ -51,7 +37,11 @@ STATE_MSG = {"odometry": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION", "ekf":
 EKF_POSE = {"ekf": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION"}
 
 
-def ekf_inputs(state_source: str) -> frozenset[int]:
+def flown_ids(state_source: str) -> frozenset[int]:
+    """The simulator's messages a state source flies on: the estimator's IMU, GPS and pose
+    message; a truth source's own state message."""
+    if state_source not in EKF_POSE:
+        return frozenset({getattr(M, f"MAVLINK_MSG_ID_{STATE_MSG[state_source]}")})
     return frozenset({M.MAVLINK_MSG_ID_HIL_SENSOR, M.MAVLINK_MSG_ID_HIL_GPS,
                       getattr(M, f"MAVLINK_MSG_ID_{EKF_POSE[state_source]}")})
 
@@ -72,14 +62,11 @@ def unread_ids(state_source: str, home_from_sim: bool) -> frozenset[int]:
 
 
 class HilLink:
-    def __init__(self, endpoint: tuple[str, int], codec: Codec, pred: DelayPredictor) -> None:
+    def __init__(self, endpoint: tuple[str, int], codec: Codec, pred: DelayPredictor,
+                 sim: SimMirror | None = None) -> None:
         self.endpoint, self.codec, self.pred = endpoint, codec, pred
+        self.sim = SimMirror() if sim is None else sim
         self.sock: socket.socket | None = None
-        self.values = simparams.defaults()
-        self.confirmed: set[str] = set()  # SIM_* names the simulator has reported
-        self.pending_params: dict[str, Pending] = {}
-        self.pending_cmds: list[Pending] = []
-        self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # INJECT_FAILURE state it confirmed
         self.connected_wall = 0.0
         self.last_state_us: int | None = None
         self.last_actuator: mavlink.MAVLink_message | None = None
@@ -113,9 +100,8 @@ class HilLink:
         self.pred.rtts.clear()  # a new link: its round trip is measured anew
         self.pred.slow = 0
         self._sync_prev, self.sim_speed = None, 1.0
-        self.confirmed.clear()
+        self.sim.connected()  # a new simulator says anew what it has, and starts healthy
         self.connected_wall = time.monotonic() if now is None else now
-        self.motor_failure = [M.FAILURE_TYPE_OK] * 4  # a new simulator starts healthy
         self.decoded_ids.clear()  # and says anew what it sends
         self.codec.skipped_ids.clear()
         self.send(M.MAVLink_param_request_list_message(0, 0))
@@ -164,6 +150,7 @@ class HilLink:
         if self.sock is not None:
             self.sock.close()
         self.sock = None
+        self.sim.up = False
 
     def send(self, msg: mavlink.MAVLink_message) -> bool:
         """False: the link broke (the caller runs the failsafe)."""
@@ -180,28 +167,18 @@ class HilLink:
         return self.sock is not None
 
     # -- what the simulator said ----------------------------------------------------------------
-    def realtime(self) -> bool:
-        """The simulator said it runs free (SIM_LOCKSTEP 0). One that says nothing is a plain
-        PX4-style simulator: lockstep, as PX4's are by default."""
-        return "SIM_LOCKSTEP" in self.confirmed and self.values["SIM_LOCKSTEP"] < 0.5
-
-    @property
-    def delay_ticks(self) -> int:
-        """The loop delay the simulator imposes (its playout, confirmed by its PARAM_VALUE)."""
-        return int(self.values.get("SIM_ACT_DLY", 0.0))
-
     def not_ready(self, now: float, compensate: bool) -> str:
         """The pre-arm check of the link: what is missing, or ""."""
-        if "SIM_LOCKSTEP" not in self.confirmed and now - self.connected_wall < SIM_PARAMS_WAIT_S:
+        if "SIM_LOCKSTEP" not in self.sim.confirmed and now - self.connected_wall < SIM_PARAMS_WAIT_S:
             return "retry: simulator parameters pending"
-        if compensate and self.values.get("SIM_LOCKSTEP", 1.0) < 0.5:
+        if compensate and self.sim.values.get("SIM_LOCKSTEP", 1.0) < 0.5:
             need = self.pred.needed_ticks()  # real time: fly only with the delay known
             if need is None:
                 # (fits a STATUSTEXT after "Arming denied: ": what the measurement has so far)
                 slow = min(self.pred.slow, 999)
                 return (f"retry: link measured {len(self.pred.rtts)}/{MIN_SAMPLES}"
                         + (f", {slow} >1s" if slow else ""))
-            if need > self.delay_ticks:
+            if need > self.sim.delay_ticks:
                 return "retry: setting the playout delay"
         return ""
 
@@ -227,28 +204,6 @@ class HilLink:
             return "retry: no simulator state yet"
         return "no simulator state"
 
-    def on_param_value(self, msg: mavlink.MAVLink_message) -> tuple[str, Addr] | None:
-        """Take the simulator's value; (name, the ground station that set it) if one did."""
-        name = msg.param_id.rstrip("\x00")
-        if name not in self.values:
-            return None
-        self.values[name] = float(msg.param_value)
-        self.confirmed.add(name)
-        pend = self.pending_params.pop(name, None)
-        return None if pend is None else (name, pend.reply_to)
-
-    def on_command_ack(self, msg: mavlink.MAVLink_message) -> Pending | None:
-        """The simulator's answer to a forwarded command: the request it answers."""
-        for pend in list(self.pending_cmds):
-            if pend.command == msg.command:
-                self.pending_cmds.remove(pend)
-                if (msg.command == M.MAV_CMD_INJECT_FAILURE and msg.result == M.MAV_RESULT_ACCEPTED
-                        and int(pend.params[0]) not in SENSOR_UNITS):
-                    for i in motor_indices(int(pend.params[2])):
-                        self.motor_failure[i] = int(pend.params[1])
-                return pend
-        return None
-
     def on_timesync_msg(self, msg: mavlink.MAVLink_message) -> None:
         if msg.tc1 != 0:  # the simulator's answer to ours: ts1 is our send time
             self.on_timesync(msg.tc1, msg.ts1, time.monotonic_ns())
@@ -265,26 +220,6 @@ class HilLink:
             if 0.01 <= factor <= 1000.0:
                 self.sim_speed = 0.8 * self.sim_speed + 0.2 * factor
         self.pred.add_rtt((now_ns - ts1_ns) * 1e-9 * self.sim_speed)
-
-    def failure_set(self, unit: float, ftype: float, instance: float) -> bool:
-        """Whether INJECT_FAILURE of this type is in force on this unit, as the simulator
-        last confirmed it: a sensor's from its SIM_*_FAIL parameter; the rotors' from its
-        SIM_MOT_* parameters when it has them (a rotor degraded by parameter is not OK),
-        else from its ACKs."""
-        if int(unit) in SENSOR_UNITS:
-            names = [sensor_param(int(unit), i) for i in sensor_indices(int(unit), int(instance))]
-            return all(n in self.confirmed and int(self.values[n]) == int(ftype) for n in names)
-        idx, ft = motor_indices(int(instance)), int(ftype)
-        if "SIM_MOT_EFF1" not in self.confirmed:
-            return all(self.motor_failure[i] == ft for i in idx)
-        v = self.values
-        stuck = int(v["SIM_MOT_STUCK"])
-        if ft == M.FAILURE_TYPE_OFF:
-            return all(v[f"SIM_MOT_EFF{i + 1}"] == 0.0 for i in idx)
-        if ft == M.FAILURE_TYPE_STUCK:
-            return all(stuck & (1 << i) for i in idx)
-        return all(v[f"SIM_MOT_EFF{i + 1}"] == 1.0 and not stuck & (1 << i)
-                   and not int(v["SIM_ENGINE_FAIL"]) & (1 << i) for i in idx)
 
     def accept_state(self, msg: mavlink.MAVLink_message, kind: str,
                      home: tuple[float, float, float]) -> tuple[State12 | None, str]:
@@ -337,7 +272,7 @@ class HilLink:
         through a lossy link. Without the repetition, 10 % loss at 20 ticks of playout
         destabilised the loop (measured: tools/link_impair.py)."""
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        prev = (list(self.last_actuator.controls[:4]) if self.delay_ticks > 0
+        prev = (list(self.last_actuator.controls[:4]) if self.sim.delay_ticks > 0
                 and self.last_actuator is not None else [0.0] * 4)
         self.last_actuator = M.MAVLink_hil_actuator_controls_message(
             int(round(t_s * 1e6)), list(rotors) + prev + [0.0] * 8, mode, 1)
@@ -353,11 +288,11 @@ class HilLink:
             out.append(M.MAVLink_timesync_message(0, time.monotonic_ns()))
         if now < self.next_playout_wall or self.sock is None:
             return out
-        if "SIM_LOCKSTEP" not in self.confirmed:  # its answer to the list was lost
+        if "SIM_LOCKSTEP" not in self.sim.confirmed:  # its answer to the list was lost
             self.next_playout_wall = now + 0.5
             return out + [M.MAVLink_param_request_read_message(0, 0, b"SIM_LOCKSTEP", -1)]
         need = self.pred.needed_ticks() if compensate else 0
-        cur = self.delay_ticks
+        cur = self.sim.delay_ticks
         if need is None or need == cur or (need < cur and armed):
             return out
         if armed:  # each step up holds the last command for that many ticks: go gently
@@ -367,36 +302,3 @@ class HilLink:
         self.next_playout_wall = now + (1.0 if armed else 0.25)
         return out + [M.MAVLink_param_set_message(0, 0, b"SIM_ACT_DLY", float(need),
                                                   M.MAV_PARAM_TYPE_INT32)]
-
-    def expired_params(self, now: float) -> list[tuple[str, Addr]]:
-        """Forwarded parameter sets the simulator did not answer in time."""
-        names = [(n, pd.reply_to) for n, pd in self.pending_params.items() if now > pd.deadline]
-        for n, _ in names:
-            del self.pending_params[n]
-        return names
-
-    def expired_cmds(self, now: float) -> list[Pending]:
-        """Forwarded commands the simulator did not answer in time."""
-        cmds = [pd for pd in self.pending_cmds if now > pd.deadline]
-        for pd in cmds:
-            self.pending_cmds.remove(pd)
-        return cmds
-
-    def forward_param(self, name: str, value: float, ptype: int, reply_to: Addr, now: float
-                      ) -> mavlink.MAVLink_message:
-        """A ground station's SIM_* write for the simulator: its answer awaited (pending), the
-        PARAM_SET returned for the caller to send as ToSim (the one send path, whose failure
-        runs the link-loss failsafe)."""
-        self.pending_params[name] = Pending(reply_to, now + ANSWER_S)
-        return M.MAVLink_param_set_message(0, 0, name.encode(), value, ptype)
-
-    def forward_failure(self, p: list[float], reply_to: Addr, src: tuple[int, int], now: float
-                        ) -> mavlink.MAVLink_message:
-        """INJECT_FAILURE for the simulator, as forward_param: pending, returned to send."""
-        self.pending_cmds.append(Pending(reply_to, now + ANSWER_S, command=M.MAV_CMD_INJECT_FAILURE,
-                                         src=src, params=tuple(p)))
-        return M.MAVLink_command_long_message(0, 0, M.MAV_CMD_INJECT_FAILURE, 0,
-                                              p[0], p[1], p[2], 0, 0, 0, 0)
-
-    def is_pending(self, cmd: int, src: tuple[int, int]) -> bool:
-        return any(pd.command == cmd and pd.src == src for pd in self.pending_cmds)

@@ -11,9 +11,9 @@ import math
 from collections.abc import Callable
 
 from ftc_autopilot.flight_core import FlightCore
-from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.services.ledger import CommandLedger
 from ftc_autopilot.services.out import OK, Addr, Forwarded, Notice, Out, Reply, Result, ToSim
+from ftc_autopilot.services.sim_mirror import SimMirror
 from ftc_autopilot.services.telemetry import TelemetryService
 from ftc_core.faults import inject_refusal
 from ftc_core.mavlink.codec import mavlink
@@ -26,9 +26,9 @@ class CommandService:
     """not_ready: the pre-arm checks' verdict ("" when ready). The time every method takes
     (now_s) is the clock of the ground station's retries; the service reads none."""
 
-    def __init__(self, core: FlightCore, telemetry: TelemetryService, hil: HilLink,
+    def __init__(self, core: FlightCore, telemetry: TelemetryService, sim: SimMirror,
                  not_ready: Callable[[], str]) -> None:
-        self.core, self.telemetry, self.hil = core, telemetry, hil
+        self.core, self.telemetry, self.sim = core, telemetry, sim
         self.not_ready = not_ready
         self.ledger = CommandLedger()
         self.errors = 0  # commands whose parameters no handler should have seen
@@ -69,7 +69,7 @@ class CommandService:
                 now_s: float) -> int | None:
         """The answer to a retry of a command already answered (None: carry it out as new;
         a refused command may succeed now, a message request is sent again)."""
-        if self.hil.is_pending(cmd, src):
+        if self.sim.is_pending(cmd, src):
             return M.MAV_RESULT_IN_PROGRESS  # the first copy is at the simulator
         rep = self.ledger.repeat_of(src, cmd, p, confirmation, now_s)
         if rep is None or rep.result != M.MAV_RESULT_ACCEPTED or not self.effect_holds(cmd, p):
@@ -90,13 +90,13 @@ class CommandService:
             M.MAV_CMD_MISSION_START: lambda: nav.mode == Mode.MISSION,
             # done once; again would jump back to an item already passed
             M.MAV_CMD_DO_SET_MISSION_CURRENT: lambda: True,
-            M.MAV_CMD_INJECT_FAILURE: lambda: self.hil.failure_set(p[0], p[1], p[2]),
+            M.MAV_CMD_INJECT_FAILURE: lambda: self.sim.failure_set(p[0], p[1], p[2]),
         }
         return cmd in holds and holds[cmd]()
 
     def on_sim_ack(self, msg: mavlink.MAVLink_message, now_s: float) -> list[Out]:
         """The simulator's COMMAND_ACK of a forwarded command: relayed to who asked."""
-        pend = self.hil.on_command_ack(msg)
+        pend = self.sim.on_command_ack(msg)
         if pend is None:
             return []
         self.ledger.record(pend.src, pend.command, pend.params, msg.result, now_s)
@@ -104,7 +104,7 @@ class CommandService:
 
     def on_timer(self, now: float) -> list[Out]:
         out: list[Out] = []
-        for pend in self.hil.expired_cmds(now):
+        for pend in self.sim.expired_cmds(now):
             out += ack(pend.command, M.MAV_RESULT_FAILED, pend.reply_to, pend.src)
         return out
 
@@ -145,11 +145,11 @@ class CommandService:
             return Result(M.MAV_RESULT_UNSUPPORTED if refused[0] else M.MAV_RESULT_DENIED,
                           refused[1])
         ftype, inst = p[1], p[2]
-        if not self.hil.up:
+        if not self.sim.up:
             return Result(M.MAV_RESULT_FAILED, "no simulator link")
-        if self.hil.failure_set(p[0], ftype, inst):
+        if self.sim.failure_set(p[0], ftype, inst):
             return OK  # already so (a second STUCK would re-latch)
-        return Forwarded(ToSim(self.hil.forward_failure(p, addr, src, now_s)))
+        return Forwarded(ToSim(self.sim.forward_failure(p, addr, src, now_s)))
 
     def request_message(self, p: list[float], addr: Addr, src: tuple[int, int], now_s: float
                         ) -> Result:

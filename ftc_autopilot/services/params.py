@@ -6,9 +6,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from ftc_autopilot.flight_core import FlightCore
-from ftc_autopilot.links.hil import HilLink
 from ftc_autopilot.params import ParamRefused
 from ftc_autopilot.services.out import Addr, Notice, Out, Reply, ToSim
+from ftc_autopilot.services.sim_mirror import SimMirror
 from ftc_core import simparams
 from ftc_core.mavlink.codec import mavlink
 from ftc_core.mavlink.param_service import param_name, requested, value_msg
@@ -22,8 +22,8 @@ REBUILDS = ("_C", "_ETA", "_G1", "_G2")
 class ParamService:
     """The time its methods take (now_s) is the clock of the forwards' deadlines; it reads none."""
 
-    def __init__(self, core: FlightCore, hil: HilLink) -> None:
-        self.core, self.hil = core, hil
+    def __init__(self, core: FlightCore, sim: SimMirror) -> None:
+        self.core, self.sim = core, sim
         self.table = core.params
         # told every value taken (name, value, is_integer): the flight log's parameter changes
         self.on_change: Callable[[str, float, bool], None] | None = None
@@ -33,7 +33,7 @@ class ParamService:
         defaults until it has."""
         t = self.table
         out = {k: (t.values[k], t.defs[k].is_int) for k in t.order}
-        out.update({k: (v, simparams.BY_NAME[k].is_int) for k, v in self.hil.values.items()
+        out.update({k: (v, simparams.BY_NAME[k].is_int) for k, v in self.sim.values.items()
                     if k in simparams.BY_NAME})
         return out
 
@@ -44,7 +44,7 @@ class ParamService:
         if name in self.table:
             return value_msg(name, self.table.values[name], self.table.defs[name].is_int,
                              self.names())
-        return value_msg(name, self.hil.values[name], simparams.BY_NAME[name].is_int,
+        return value_msg(name, self.sim.values[name], simparams.BY_NAME[name].is_int,
                          self.names())
 
     def handle(self, msg: mavlink.MAVLink_message, addr: Addr, now_s: float) -> list[Out]:
@@ -94,23 +94,23 @@ class ParamService:
             simparams.validate(name, value)
         except simparams.ParamError as exc:
             return [Notice(f"refused: {exc}"[:50], WARN), Reply(self.value_msg(name), addr)]
-        if not self.hil.up:
+        if not self.sim.up:
             return [Notice(f"{name}: no simulator link; kept", WARN),
                     Reply(self.value_msg(name), addr)]
         # the simulator's PARAM_VALUE is the answer (on_sim_value)
-        return [ToSim(self.hil.forward_param(name, value, ptype, addr, now_s))]
+        return [ToSim(self.sim.forward_param(name, value, ptype, addr, now_s))]
 
     def on_sim_value(self, msg: mavlink.MAVLink_message) -> list[Out]:
         """The simulator's PARAM_VALUE: to the ground station that set it, if one did."""
         name = msg.param_id.rstrip("\x00")
-        old = self.hil.values.get(name)
-        got = self.hil.on_param_value(msg)
-        if self.on_change is not None and name in simparams.BY_NAME and self.hil.values[name] != old:
-            self.on_change(name, self.hil.values[name], simparams.BY_NAME[name].is_int)
+        old = self.sim.values.get(name)
+        got = self.sim.on_param_value(msg)
+        if self.on_change is not None and name in simparams.BY_NAME and self.sim.values[name] != old:
+            self.on_change(name, self.sim.values[name], simparams.BY_NAME[name].is_int)
         return [] if got is None else [Reply(self.value_msg(got[0]), got[1])]
 
     def on_timer(self, now: float) -> list[Out]:
-        names = self.hil.expired_params(now)
+        names = self.sim.expired_params(now)
         out: list[Out] = []
         for name, addr in names:
             out += [Notice(f"{name}: simulator did not confirm; kept", WARN),

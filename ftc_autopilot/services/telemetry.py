@@ -4,7 +4,7 @@ MAV_CMD_REQUEST_MESSAGE; built from the FlightCore's state."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Set
 
 from ftc_autopilot.estimation.hil_input import HilEstimator
 from ftc_autopilot.flight_core import FlightCore
@@ -75,7 +75,7 @@ class TelemetryService:
                                                   self.errors() & 0xFFFF, 0, 0, 0, 0))
 
     @staticmethod
-    def sensor_masks(seen_ids: set[int], used_ids: set[int], link_ok: bool,
+    def sensor_masks(seen_ids: Set[int], used_ids: Set[int], link_ok: bool,
                      prearm_ok: bool = False, failing: int = 0) -> tuple[int, int, int]:
         """What SYS_STATUS says, truthfully: present what the simulator sends, enabled what
         the controller flies on (the state source, or what the estimator fuses) and the motor

@@ -2,8 +2,10 @@
 scenario per test, the docstring says what a user would see.
 
 Time is injected (a `Clock` the test moves), the plant is the simulator's model stepped in
-the test, and the HIL transport is a socket pair: what the services forward to the
-simulator is read back from its other end as MAVLink frames. No process, no port.
+the test, and the services hold no link: they read the simulator's side from a `SimMirror`
+and return what is for it as `ToSim`, which the test sends over a socket pair, as the
+autopilot's loop does, and reads back from its other end as MAVLink frames. No process, no
+port.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ftc_autopilot.services.mission import MissionService
 from ftc_autopilot.services.out import Notice, Reply, ToSim
 from ftc_autopilot.services.params import ParamService
 from ftc_autopilot.services.signing import SigningService
+from ftc_autopilot.services.sim_mirror import SimMirror
 from ftc_autopilot.services.telemetry import TelemetryService
 from ftc_core.mavlink.codec import Codec, mavlink
 from ftc_core.mavlink.mission_items import MissionItem
@@ -65,16 +68,15 @@ class Vehicle:
         self.core = FlightCore(self.p, ParamTable(definitions(load_gains()[0])))
         self.sim = Simulator(self.p, np.random.default_rng(0),
                              InitialState((0.0, 0.0, 0.0), 0.0, airborne=not on_ground))
-        self.sim_end, ours = socket.socketpair()
-        ours.setblocking(False)
-        OPEN.extend((self.sim_end, ours))
-        self.hil = HilLink(("127.0.0.1", 0), Codec(1, 1), self.core.pred)
-        self.hil.sock = ours
-        self.sim_rx = Codec(1, 1)
+        self.sim_end, self.ours = socket.socketpair()
+        OPEN.extend((self.sim_end, self.ours))
+        self.mirror = SimMirror()  # what the simulator said, as the HIL link keeps it
+        self.mirror.connected()
+        self.codec, self.sim_rx = Codec(1, 1), Codec(1, 1)
         self.ready = ""
         self.telemetry = TelemetryService(self.core, lambda: (0, 0, 0), lambda: 0)
-        self.commands = CommandService(self.core, self.telemetry, self.hil, lambda: self.ready)
-        self.params = ParamService(self.core, self.hil)
+        self.commands = CommandService(self.core, self.telemetry, self.mirror, lambda: self.ready)
+        self.params = ParamService(self.core, self.mirror)
         self.t = 0.0
         self.step(11 * DT)  # the simulator's tick measured (10 intervals), as arming needs
 
@@ -101,7 +103,7 @@ class Vehicle:
         (ToSim); the rest returned."""
         for o in outs:
             if isinstance(o, ToSim):
-                assert self.hil.send(o.msg)
+                self.ours.sendall(self.codec.pack(o.msg))
         return [o for o in outs if not isinstance(o, ToSim)]
 
     def to_sim(self) -> list[mavlink.MAVLink_message]:
@@ -398,8 +400,8 @@ def test_arming_over_a_real_time_link_says_how_far_the_measurement_is():
     """A real-time simulator: arming waits for five round trips under 1 s, and the refusal
     says how many there are and how many were too slow to count."""
     hil = HilLink(("127.0.0.1", 0), Codec(1, 1), DelayPredictor(load_profile("quad_tw5"), DT))
-    hil.values["SIM_LOCKSTEP"] = 0.0
-    hil.confirmed.add("SIM_LOCKSTEP")
+    hil.sim.values["SIM_LOCKSTEP"] = 0.0
+    hil.sim.confirmed.add("SIM_LOCKSTEP")
     assert hil.not_ready(100.0, True) == "retry: link measured 0/5"
     for rtt in (0.03, 0.04, 1.5):
         hil.pred.add_rtt(rtt)
@@ -424,7 +426,7 @@ def test_under_a_playout_a_lost_command_acts_from_the_next_frame():
     a = hil.actuator(0.0, (0.1, 0.2, 0.3, 0.4), True)
     b = hil.actuator(DT, (0.5, 0.5, 0.5, 0.5), True)
     assert list(b.controls[4:8]) == [0.0] * 4  # no playout confirmed: nothing repeated
-    hil.values["SIM_ACT_DLY"] = 3.0
+    hil.sim.values["SIM_ACT_DLY"] = 3.0
     c = hil.actuator(2 * DT, (0.6, 0.6, 0.6, 0.6), True)
     assert list(c.controls[4:8]) == pytest.approx([0.5] * 4)
 
@@ -470,3 +472,33 @@ def test_what_a_flight_uses_is_imported_before_it_flies():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120)
     assert out.stdout.strip() == "", f"imported only in flight: {out.stdout.strip()}"
+
+
+def test_the_autopilot_binds_nothing_until_it_runs_and_says_which_port_is_taken():
+    """Two autopilots on one ground-station port can both be built (a test builds one in
+    process, with its transport and clock injected, and binds nothing); the second to open
+    the port is refused with PortInUse naming it, and the first keeps it."""
+    from ftc_autopilot.autopilot import Autopilot
+    from ftc_autopilot.links.gcs import PortInUse
+    from ftc_autopilot.options import AutopilotOptions
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    opts = AutopilotOptions(gcs_bind=("127.0.0.1", port), gcs_target=None, state_source="odometry")
+    p = load_profile("quad_tw5")
+    first, second = Autopilot(p, opts), Autopilot(p, opts)
+    assert list(first.links) == [] and list(second.links) == []
+    free = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    free.bind(("127.0.0.1", port))  # (nothing holds the port yet)
+    free.close()
+    first.open()
+    OPEN.extend(lk.sock for lk in first.links)
+    assert [lk.port for lk in first.links] == [port]
+    with pytest.raises(PortInUse, match=str(port)):
+        second.open()
+    first.open()  # (bound once: a second open changes nothing)
+    assert [lk.port for lk in first.links] == [port]
+    assert not hasattr(first.commands, "hil") and not hasattr(first.params, "hil")
+    assert first.commands.sim is first.params.sim is first.hil.sim
