@@ -25,10 +25,9 @@ from typing import Any
 import numpy as np
 
 from ftc_core.defaults import PHYSICS_HZ
-from ftc_autopilot.control.cascade import A_RL, A_ROTOR, A_SAT, A_WRENCH, CascadeConfig, \
-    CascadeController, cascade_update
-from ftc_autopilot.control.rotor_loss import L_MODE, L_ROTOR, L_T, NORMAL
-from ftc_autopilot.control.channel import S_E, S_ED, S_FNOM, S_GNOM, S_U, S_W
+from ftc_autopilot.control.cascade import (CascadeConfig, CascadeController, cascade_update,
+                                           outputs, stack)
+from ftc_autopilot.control.channel import terms
 from ftc_core.faults import FaultState
 from ftc_core.jit import njit
 from ftc_core import rigid
@@ -111,8 +110,9 @@ def _rotor_command(cas: np.ndarray, w_max: float, w_cmd: np.ndarray, w_prev: np.
     """The simulator's input: rotor commands clipped to [0, 1] of W_max, held over the
     tick; a NaN command holds the last one (Simulator.step)."""
     nan = False
+    rotor = outputs(cas)[0]
     for j in range(4):
-        w_cmd[j] = min(max(cas[A_ROTOR + j], 0.0), 1.0) * w_max
+        w_cmd[j] = min(max(rotor[j], 0.0), 1.0) * w_max
         if w_cmd[j] != w_cmd[j]:
             nan = True
     if nan:
@@ -129,15 +129,13 @@ def _log_tick(i: int, k: int, x12: np.ndarray, ref: np.ndarray, st: np.ndarray,
     log_x[i, k] = x12
     log_ref[i, k, 0], log_ref[i, k, 1], log_ref[i, k, 2], log_ref[i, k, 3] = (
         ref[0], ref[1], ref[2], ref[9])
-    log_wcmd[i, k] = cas[A_WRENCH:A_WRENCH + 4]
-    log_rotor[i, k] = cas[A_ROTOR:A_ROTOR + 4]
-    log_sat[i, k] = (cas[A_SAT] + cas[A_SAT + 1] + cas[A_SAT + 2] + cas[A_SAT + 3]) > 0.0
+    rotor, wrench, sat = outputs(cas)
+    log_wcmd[i, k] = wrench
+    log_rotor[i, k] = rotor
+    log_sat[i, k] = sat
     for c in range(6):
-        log_chan[i, k, c, 0] = st[c, S_E]
-        log_chan[i, k, c, 1] = st[c, S_ED]
-        log_chan[i, k, c, 2] = st[c, S_U]
-        log_chan[i, k, c, 3] = st[c, S_FNOM]
-        log_chan[i, k, c, 4] = st[c, S_GNOM]
+        (log_chan[i, k, c, 0], log_chan[i, k, c, 1], log_chan[i, k, c, 2], log_chan[i, k, c, 3],
+         log_chan[i, k, c, 4]) = terms(st[c])
     log_wtrue[i, k] = wt
 
 
@@ -254,22 +252,14 @@ def _rotor_loss(fl: Flight, plant: int) -> dict:
                 rl_action=rl.action, rl_hold_s=rl.hold_s, rl_switch_eff=rl.switch_eff)
 
 
-def _controllers(flights: list[Flight], profiles: list, plant: int) -> tuple[np.ndarray, ...]:
-    """Each flight's cascade, packed side by side: cfg (F, 6, w), st (F, 6, w'), cas (F, .);
-    on Eq. 29 without the spin-up lead it does not have (cascade.spin_up_lead_s)."""
+def _controllers(flights: list[Flight], profiles: list, plant: int
+                 ) -> tuple[list[CascadeController], Any]:
+    """Each flight's cascade, and their arrays side by side (cascade.stack); on Eq. 29
+    without the spin-up lead it does not have (cascade.spin_up_lead_s)."""
     lead = None if plant == RIGID else 0.0
     ctls = [CascadeController(p, fl.cfg, lead, **_rotor_loss(fl, plant))
             for p, fl in zip(profiles, flights)]
-    w_cfg = max(c.cfg_rows.shape[1] for c in ctls)
-    mw = max((c.st.shape[1] - S_W) // 2 for c in ctls)
-    cfg = np.zeros((len(ctls), 6, w_cfg))
-    st = np.zeros((len(ctls), 6, S_W + 2 * mw))
-    for i, ctl in enumerate(ctls):
-        m = (ctl.st.shape[1] - S_W) // 2
-        cfg[i, :, :ctl.cfg_rows.shape[1]] = ctl.cfg_rows
-        st[i, :, :S_W + m] = ctl.st[:, :S_W + m]  # the terms and W; V sits mw further on
-        st[i, :, S_W + mw:S_W + mw + m] = ctl.st[:, S_W + m:]
-    return cfg, st, np.stack([ctl.cas for ctl in ctls])
+    return ctls, stack(ctls)
 
 
 def _plants(flights: list[Flight], profiles: list, n: int, dt: float, n_sub: int, plant: int
@@ -332,7 +322,7 @@ def _fly_group(flights: list[Flight], n: int, dt: float, hz: float, keep: bool, 
             trajs.append(fl.scenario.helix)
         sp_of[i] = trajs.index(fl.scenario.helix)
     sp = np.stack([reference(t, n, dt) for t in trajs])
-    cfg, st, cas = _controllers(flights, profiles, plant)
+    ctls, pk = _controllers(flights, profiles, plant)
     pp = np.stack([pack_params(p) for p in profiles])
     x0, cond0, ev_tick, ev_cond, ev_gust, n_ev, draws = _plants(flights, profiles, n, dt, n_sub,
                                                                 plant)
@@ -344,26 +334,26 @@ def _fly_group(flights: list[Flight], n: int, dt: float, hz: float, keep: bool, 
     code, ticks_out = np.zeros(f, dtype=np.int64), np.zeros(f, dtype=np.int64)
     t_out, x_out, away, loc = np.zeros(f), np.zeros((f, 16)), np.zeros(f), np.zeros(f)
     fly_batch(plant, n, dt, n_sub, k_half, k_full, sp, sp_of, x0, pp, cond0, ev_tick, ev_cond,
-              ev_gust, n_ev, draws, gust_ab.a, gust_ab.b, cfg, st, cas, keep, *logs, code,
-              ticks_out, t_out, x_out, away, loc)
-    return _results(flights, dt, keep, logs, code, ticks_out, t_out, x_out, away, loc, cas)
+              ev_gust, n_ev, draws, gust_ab.a, gust_ab.b, pk.cfg, pk.st, pk.cas, keep, *logs,
+              code, ticks_out, t_out, x_out, away, loc)
+    for i, ctl in enumerate(ctls):  # each controller as its flight left it
+        ctl.from_packed(pk.row(i))
+    return _results(flights, dt, keep, logs, code, ticks_out, t_out, x_out, away, loc, ctls)
 
 
-def _switched(cas: np.ndarray, m: int, dt: float) -> tuple[int, float | None]:
-    """The rotor the spinning mode engaged for (0: none) and when, from the cascade's last
-    state: the mode counts its own time since."""
-    rl = cas[A_RL:]
-    if rl[L_MODE] == NORMAL:
-        return 0, None
-    return int(rl[L_ROTOR]), round(m * dt - rl[L_T], 9)
+def _switched(ctl: CascadeController, m: int, dt: float) -> tuple[int, float | None]:
+    """The rotor the spinning mode engaged for (0: none) and when, from the controller's
+    last state after m ticks: the mode counts its own time since."""
+    rotor, since = ctl.spinning()
+    return (rotor, round(m * dt - since, 9)) if rotor else (0, None)
 
 
 def _results(flights: list[Flight], dt: float, keep: bool, logs: tuple, code: np.ndarray,
              ticks_out: np.ndarray, t_out: np.ndarray, x_out: np.ndarray, away: np.ndarray,
-             loc: np.ndarray, cas: np.ndarray) -> list:
+             loc: np.ndarray, ctls: list[CascadeController]) -> list:
     results: list = []
     for i, fl in enumerate(flights):
-        rotor, t_sw = _switched(cas[i], int(ticks_out[i]), dt)
+        rotor, t_sw = _switched(ctls[i], int(ticks_out[i]), dt)
         crash = (f"fly-away: {away[i]:.0f} m from the reference at t={t_out[i]:.3f} s"
                  if code[i] == FLYAWAY else crash_text(int(code[i]), x_out[i], float(t_out[i])))
         m = int(ticks_out[i])

@@ -20,10 +20,10 @@ import numpy as np
 from ftc_autopilot.control.allocation import Allocation, allocate_into
 from ftc_autopilot.control.channel import (S_GHAT, S_SAT, ChannelGains, Robustness,
                                            SlidingModeChannel, cfg_width, channel_step,
-                                           state_width)
+                                           narrow_into, neurons_of, state_width, widen)
 from ftc_autopilot.control import rotor_loss
 from ftc_autopilot.control.filters import coefficients, filter_step
-from ftc_autopilot.control.rotor_loss import NORMAL, L_MODE, detect, spin_step
+from ftc_autopilot.control.rotor_loss import NORMAL, L_MODE, L_ROTOR, L_T, detect, spin_step
 from ftc_autopilot.control.rbf import RbfShape
 from ftc_autopilot.reference import Setpoint
 from ftc_core.defaults import CONTROL_DT_S, CONTROLLERS
@@ -31,7 +31,8 @@ from ftc_core.jit import loaded, njit
 from ftc_core.model import (P_B, P_G, P_IR, P_IXX, P_IYY, P_IZZ, P_KPHI, P_KPSI, P_KTH, P_KX,
                             P_KY, P_KZ, P_MASS, P_WMAX, Vec, pack_params)
 from ftc_core.vehicle import VehicleParams
-__all__ = ["CHANNELS", "CONTROLLERS", "CascadeConfig", "CascadeController"]
+__all__ = ["CHANNELS", "CONTROLLERS", "CascadeConfig", "CascadeController", "Packed", "outputs",
+           "stack"]
 
 CHANNELS = ("z", "x", "y", "phi", "theta", "psi")
 
@@ -167,6 +168,35 @@ def cascade_update(x: np.ndarray, sp: np.ndarray, pp: np.ndarray, cfg: np.ndarra
 
 
 @njit
+def outputs(cas: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """A tick's answer in the cascade's array: the rotor fractions (4,) and the wrench asked
+    (4,), as views, and whether an attitude or thrust channel saturated."""
+    sat = cas[A_SAT] + cas[A_SAT + 1] + cas[A_SAT + 2] + cas[A_SAT + 3] > 0.0
+    return cas[A_ROTOR:A_ROTOR + 4], cas[A_WRENCH:A_WRENCH + 4], sat
+
+
+@dataclass(frozen=True)
+class Packed:
+    """The arrays cascade_update steps: the six channels' configuration and state rows and
+    the cascade's own array; one controller's, or a batch's with a leading axis (stack)."""
+
+    cfg: np.ndarray
+    st: np.ndarray
+    cas: np.ndarray
+
+    def row(self, i: int) -> Packed:
+        return Packed(self.cfg[i], self.st[i], self.cas[i])
+
+
+def stack(ctls: list[CascadeController]) -> Packed:
+    """Controllers side by side for one compiled loop, each laid out for the widest network."""
+    m = max(c.neurons for c in ctls)
+    parts = [c.packed(m) for c in ctls]
+    return Packed(np.stack([p.cfg for p in parts]), np.stack([p.st for p in parts]),
+                  np.stack([p.cas for p in parts]))
+
+
+@njit
 def _clip1(v: float) -> float:
     return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
 
@@ -248,6 +278,28 @@ class CascadeController:
         cas[A_SAT:A_SAT + 8] = 0.0
         cas[A_YAW] = cas[A_YAWU] = 0.0
         rotor_loss.reset_block(self.rl)
+
+    @property
+    def neurons(self) -> int:
+        """The widest channel network's neurons (the width its rows are laid out for)."""
+        return neurons_of(self.st)
+
+    def packed(self, m_max: int | None = None) -> Packed:
+        """Copies of the arrays the compiled tick steps, laid out for m_max neurons (None:
+        this controller's own width): what a batch engine steps in its own loop."""
+        cfg, st = widen(self.cfg_rows, self.st, self.neurons if m_max is None else m_max)
+        return Packed(cfg, st, self.cas.copy())
+
+    def from_packed(self, pk: Packed) -> None:
+        """Take the state stepped elsewhere (packed()'s layout, any width) as this one's."""
+        self.cas[:] = pk.cas
+        narrow_into(pk.st, self.st)
+
+    def spinning(self) -> tuple[int, float]:
+        """The rotor the spinning mode flies without (0: none) and how long it has (s)."""
+        if self.rl[L_MODE] == NORMAL:
+            return 0, 0.0
+        return int(self.rl[L_ROTOR]), float(self.rl[L_T])
 
     @property
     def rotor_frac(self) -> tuple[float, ...]:

@@ -100,6 +100,41 @@ def state_width(m_max: int) -> int:
     return S_W + 2 * m_max
 
 
+def neurons_of(st: np.ndarray) -> int:
+    """The network width a state row (or rows) is laid out for."""
+    return (st.shape[-1] - S_W) // 2
+
+
+def widen(cfg: np.ndarray, st: np.ndarray, m_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of a channel's rows (or of several, along the last axis) laid out for networks
+    of m_max neurons, as a batch of controllers of different widths is stepped side by side:
+    the configuration padded with zeros (a channel reads its own K_N neurons), W where it was
+    and V m_max on from S_W."""
+    m = neurons_of(st)
+    if m_max < m:
+        raise ValueError(f"a {m}-neuron channel cannot be laid out for {m_max}")
+    wide_cfg = np.zeros((*cfg.shape[:-1], cfg_width(m_max)))
+    wide_cfg[..., :cfg.shape[-1]] = cfg
+    wide_st = np.zeros((*st.shape[:-1], state_width(m_max)))
+    wide_st[..., :S_W + m] = st[..., :S_W + m]
+    wide_st[..., S_W + m_max:S_W + m_max + m] = st[..., S_W + m:]
+    return wide_cfg, wide_st
+
+
+def narrow_into(wide_st: np.ndarray, st: np.ndarray) -> None:
+    """widen's state back into a channel's own rows (st, in place)."""
+    m, m_max = neurons_of(st), neurons_of(wide_st)
+    st[..., :S_W + m] = wide_st[..., :S_W + m]
+    st[..., S_W + m:] = wide_st[..., S_W + m_max:S_W + m_max + m]
+
+
+@njit
+def terms(st: np.ndarray) -> tuple[float, float, float, float, float]:
+    """What a channel's state row shows of its last tick: e, ed, u, f_nom, g_nom (the flight
+    log's per-channel record)."""
+    return st[S_E], st[S_ED], st[S_U], st[S_FNOM], st[S_GNOM]
+
+
 @njit
 def channel_step(cfg: np.ndarray, st: np.ndarray, q: float, qd: float, q_d: float,
                  qd_d: float, qdd_d: float, f_nom: float, g_nom: float, dt: float) -> float:

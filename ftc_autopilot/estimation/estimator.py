@@ -181,6 +181,13 @@ class OutputBuffer:
         delay), the velocity and position by a correction of the whole past with time
         constants EKF2_TAU_VEL = EKF2_TAU_POS = 0.25 s and a small integral term.
 
+        One departure from EKF2: the attitude error, found in the body axes at the horizon,
+        is added to the present samples in the present body axes (through the world). EKF2
+        adds it as found, which is the same while the body turns little over the delay. The
+        spinning mode turns it 2.3 rad (19 rad/s over px4_gazebo's 120 ms of GPS delay):
+        the correction then pushed roll and pitch away from the filter's, and the estimate
+        left the truth 3 s into the spin (rotor_off on px4_gazebo crashed at t = 34.7 s).
+
         A fusion's correction moved the present at once before: the 10 Hz GPS fusions
         stepped the estimate the controller flies on, and the sliding-mode channels answered
         each step with a torque swing (a fifth of the main job's chattering came at the
@@ -197,7 +204,9 @@ class OutputBuffer:
         n = self.n
         q_err = quat_mul(quat_conj(q_e), self.q[0])  # the output's attitude seen from the filter's
         d_ang = (-2.0 if q_err[0] >= 0.0 else 2.0) * q_err[1:]
-        self.ang_corr = d_ang * (0.5 * dt_s / max(delay_s, dt_s))
+        # in the horizon's body axes: taken into the world, then into the present's
+        d_now = rot(self.q[n - 1]).T @ (rot(q_e) @ d_ang)
+        self.ang_corr = d_now * (0.5 * dt_s / max(delay_s, dt_s))
         g = dt_s / TAU_OUTPUT_S
         vel_err, pos_err = v_e - self.v[0], p_e - self.p[0]
         self._vel_integ += vel_err

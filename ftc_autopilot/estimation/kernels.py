@@ -207,8 +207,12 @@ def track(tb: np.ndarray, qb: np.ndarray, pb: np.ndarray, vb: np.ndarray, n: int
     q_err = qmul(qc, qb[0])
     sign = -2.0 if q_err[0] >= 0.0 else 2.0
     gain = 0.5 * dt_s / max(delay_s, dt_s)
+    d_ang = np.empty(3)
     for i in range(3):
-        ang_corr[i] = sign * q_err[1 + i] * gain
+        d_ang[i] = sign * q_err[1 + i]
+    d_now = rot3(qb[n - 1]).T @ (rot3(q_e) @ d_ang)  # the horizon's body axes -> the present's
+    for i in range(3):
+        ang_corr[i] = d_now[i] * gain
     g = dt_s / TAU_OUTPUT_S
     vel_err = v_e - vb[0]
     pos_err = p_e - pb[0]

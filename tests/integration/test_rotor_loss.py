@@ -88,3 +88,23 @@ def test_the_rotor_loss_flight_is_the_one_process_flight(rotor_lost, tmp_path):
     assert d.events_a[:len(d.events_b)] == d.events_b
     assert one.meta["rotor_loss_rotor"] == log.meta["rotor_loss_rotor"] == "1"
     assert one.meta["rotor_loss_t_s"] == log.meta["rotor_loss_t_s"]
+
+
+@pytest.mark.slow
+def test_a_rotor_lost_on_px4_gazebo_sensing_is_flown_on_the_estimate(tmp_path):
+    """rotor_off on PX4-Gazebo sensing (IMU, mag, baro, a GPS 120 ms late; no truth) in one
+    process: the mission's criteria met and the estimate stays on the truth while the body
+    spins at 20 rad/s. It did not for 40 commits: the output predictor took its attitude
+    correction in the horizon's body axes, turned 2.3 rad from the present's, and the
+    estimate left the truth 3 s into the spin (a ground impact at 34.7 s)."""
+    import numpy as np
+
+    sc = replace(load_scenario(MISSIONS / "rotor_off.yaml"), sensors="px4_gazebo")
+    log = run_one_process(sc, "mpso_rbf", tmp_path)
+    onset = float(log.meta["onset_s"])
+    m = score(log, onset, planned_duration_s=sc.duration_s, hold_s=sc.rotor_loss.hold_s)
+    assert log.crash is None and check_criteria(m, sc) == [], (log.crash, check_criteria(m, sc))
+    assert m.rl_rotor == 1 and m.rl_spin_rad_s > 15.0
+    spin = (log.t_s >= onset) & (log.t_s <= log.t_s[-1] - 1.0)
+    est_err = np.linalg.norm(log.est_pos[spin] - log.x[spin][:, [0, 2, 4]], axis=1)
+    assert est_err.max() < 0.1, est_err.max()

@@ -212,3 +212,35 @@ def test_the_yaw_lead_filter_makes_the_rigid_bodys_yaw_torque_the_commanded_one(
     raw, comp = torques(False), torques(True)
     assert raw[0] > 5.0 * step  # the spin-up kick
     assert np.abs(comp - step).max() < 0.1 * step, comp[:5]
+
+
+def test_a_controller_stepped_packed_and_wider_is_the_controller_stepped_itself():
+    """packed(m) lays a controller's arrays out for a wider network (a batch's width), the
+    compiled tick steps them there, from_packed takes them back: the weights, the terms and
+    the cascade's state equal the same controller stepped on its own arrays, to the bit."""
+    from dataclasses import replace
+
+    from ftc_autopilot.config import build_config
+    from ftc_autopilot.control.cascade import (CascadeController, cascade_update, pack_setpoint,
+                                               stack)
+    from ftc_autopilot.reference import Setpoint
+
+    p = load_profile("quad_tw5")
+    cfg = build_config("mpso_rbf", "quad_tw5")
+    cfg = replace(cfg, gains={c: replace(g, gamma2=50.0) for c, g in cfg.gains.items()})  # V moves
+    own, wide = CascadeController(p, cfg), CascadeController(p, cfg)
+    small = CascadeController(p, build_config("smc", "quad_tw5"))
+    assert small.neurons < own.neurons
+    pk = stack([small, wide]).row(1)  # laid out as the batch's widest
+    assert pk.st.shape == own.st.shape  # (the widest is its own)
+    pk = wide.packed(own.neurons + 3)
+    assert pk.st.shape[1] == own.st.shape[1] + 6
+    sp = Setpoint((0.3, -0.2, 1.2), (0.1, 0.0, 0.05), (0.0, 0.0, 0.0), 0.2, 0.0, 0.0)
+    x = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.02, 0.0, -0.01, 0.0, 0.1, 0.0])
+    for k in range(200):
+        xs = x + 0.01 * math.sin(0.1 * k)
+        own.update(xs, sp)
+        cascade_update(xs, pack_setpoint(sp, np.zeros(12)), wide.pp, pk.cfg, pk.st, pk.cas)
+    wide.from_packed(pk)
+    assert np.abs(own.st).max() > 0.0 and np.any(own.st[:, -own.neurons:] != 0.0)
+    assert np.array_equal(wide.st, own.st) and np.array_equal(wide.cas, own.cas)

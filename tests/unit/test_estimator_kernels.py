@@ -135,3 +135,47 @@ def test_the_compiled_update_gates_as_the_numpy_update_at_the_gate():
         f = e.update_many([(y, H, r), e.velocity_part(np.zeros(3), np.full(3, 0.2))], 5.0)
         assert not f[0].accepted and math.isnan(f[0].ratio), (e.compiled, f[0])
         assert np.all(np.isfinite(e.P)) and np.all(np.isfinite(e.p))
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_output_predictor_converges_on_a_body_spinning_faster_than_its_delay(compiled):
+    """The spinning mode yaws at 19 rad/s: over px4_gazebo's 120 ms of GPS delay the body
+    turns 2.3 rad, so the attitude error the output predictor finds at the horizon is in axes
+    turned that far from the present's. Taken in the present's axes (through the world) a
+    3 deg roll error is gone within 2 s, compiled and numpy alike; taken as found (EKF2's
+    formula) the correction pushed the tilt away from the filter's (rotor_off on px4_gazebo
+    crashed) and the error grows."""
+    from ftc_autopilot.estimation import kernels
+    from ftc_autopilot.estimation.ekf import G_ENU, quat_conj, quat_exp, quat_mul, rot
+    from ftc_autopilot.estimation.estimator import OutputBuffer
+
+    dt, delay, r = 0.004, 0.12, 19.0
+    z3, gyro, acc = np.zeros(3), np.array([0.0, 0.0, r]), -G_ENU
+
+    def truth(t: float) -> np.ndarray:
+        return np.array([math.cos(0.5 * r * t), 0.0, 0.0, math.sin(0.5 * r * t)])
+
+    def err_deg(q_true: np.ndarray, q: np.ndarray) -> float:
+        e = quat_mul(quat_conj(q_true), q)
+        return math.degrees(2.0 * math.asin(min(1.0, float(np.linalg.norm(e[1:])))))
+
+    out = OutputBuffer(compiled=compiled)
+    tilt = quat_exp(np.array([math.radians(3.0), 0.0, 0.0]))
+    out.append(0.0, quat_mul(truth(0.0), tilt), z3.copy(), z3.copy())
+    errs = []
+    for k in range(1, 751):  # 3 s
+        t = k * dt
+        if compiled:
+            out.n = kernels.output_step(out.t, out.q, out.p, out.v, out.n, t, gyro, acc, z3,
+                                        out.ang_corr, dt, G_ENU)
+        else:
+            q, p, v = out.latest()
+            a_w = rot(q) @ acc + G_ENU
+            q_next = quat_mul(q, quat_exp(gyro * dt + out.ang_corr))
+            out.append(t, q_next / np.linalg.norm(q_next), p + v * dt + 0.5 * a_w * dt * dt,
+                       v + a_w * dt)
+        if t >= delay:  # the filter's state at the horizon: the truth there
+            out.track(t - delay, truth(t - delay), z3, z3, delay, dt)
+        errs.append(err_deg(truth(t), out.latest()[0]))
+    assert errs[0] > 2.5  # (the error is there to take out)
+    assert max(errs[500:]) < 0.05, (errs[0], max(errs[500:]))
