@@ -262,8 +262,7 @@ class OneProcess:
         finally:
             srv.log.save(self.truth_path, srv.sim.crash)
             self.sim_end.close()
-            if self.ap.hil.sock is not None:
-                self.ap.hil.sock.close()
+            self.ap.hil.close()
         log, onset = truth_to_log(self.truth_path, rec, sc, self.controller)
         log.meta["onset_s"] = "" if onset is None else repr(onset)
         return log

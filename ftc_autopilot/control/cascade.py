@@ -291,7 +291,7 @@ class CascadeController:
         return Packed(cfg, st, self.cas.copy())
 
     def from_packed(self, pk: Packed) -> None:
-        """Take the state stepped elsewhere (packed()'s layout, any width) as this one's."""
+        """Take the state stepped elsewhere (packed()'s layout, at least this one's width)."""
         self.cas[:] = pk.cas
         narrow_into(pk.st, self.st)
 

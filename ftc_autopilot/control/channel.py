@@ -124,6 +124,8 @@ def widen(cfg: np.ndarray, st: np.ndarray, m_max: int) -> tuple[np.ndarray, np.n
 def narrow_into(wide_st: np.ndarray, st: np.ndarray) -> None:
     """widen's state back into a channel's own rows (st, in place)."""
     m, m_max = neurons_of(st), neurons_of(wide_st)
+    if m_max < m:
+        raise ValueError(f"a {m_max}-neuron layout cannot hold a {m}-neuron channel")
     st[..., :S_W + m] = wide_st[..., :S_W + m]
     st[..., S_W + m:] = wide_st[..., S_W + m_max:S_W + m_max + m]
 

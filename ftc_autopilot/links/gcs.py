@@ -113,6 +113,8 @@ class GcsLinks:
         return iter(self.links)
 
     def send(self, data: bytes, to: Addr | None) -> None:
+        if not self.links:  # none bound yet (Autopilot.open): nobody to send to
+            return
         if to is not None:
             link = next((lk for lk in self.links if to in lk.peers), self.links[0])
             link.sendto(data, to)

@@ -3,8 +3,8 @@
 `HilLink` owns the socket, the round trip (TIMESYNC, in simulated seconds) and the playout
 delay asked for (SIM_ACT_DLY). What the simulator has told us (its SIM_* parameters, the
 INJECT_FAILURE state it confirmed) and the ground stations' requests waiting for its answer
-are in the `SimMirror` it keeps up to date (`self.sim`), which the services read without
-holding the link. A simulator that answers no PARAM request is flown as lockstep after
+are in a `SimMirror` (`self.sim`): the link marks it connected and closed, the services
+fill it from the simulator's answers and read it without holding the link. A simulator that answers no PARAM request is flown as lockstep after
 SIM_PARAMS_WAIT_S.
 
 Wall clock: only for the peer that lives on it (the TIMESYNC round trip, the answer

@@ -1,9 +1,10 @@
 """What the simulator has told the autopilot, and the ground stations' requests waiting for its
 answer: the one piece of the simulator's side the services read, with no socket in it.
 
-The HIL link (`ftc_autopilot.links.hil`) keeps it up to date (the connection's state, the
-simulator's PARAM_VALUEs and ACKs); the services read it and put their forwards in it. A
-forward is returned as the message for the caller to send as `ToSim` (the one send path,
+The HIL link (`ftc_autopilot.links.hil`) says when a simulator connects and when the link
+closes; the simulator's PARAM_VALUEs and COMMAND_ACKs reach it through the services that
+answer them (`ParamService.on_sim_value`, `CommandService.on_sim_ack`), which also put their
+forwards in it. A forward is returned as the message for the caller to send as `ToSim` (the one send path,
 whose failure runs the link-loss failsafe), its answer awaited here until a deadline on the
 clock the caller passes in.
 
@@ -37,7 +38,7 @@ class Pending:
 
 class SimMirror:
     def __init__(self) -> None:
-        self.up = False  # a simulator is connected (the link sets it)
+        self.up = False  # a simulator is connected (HilLink.attach and close set it)
         self.values = simparams.defaults()  # SIM_*: as last confirmed, else the defaults
         self.confirmed: set[str] = set()  # SIM_* names the simulator has reported
         self.pending_params: dict[str, Pending] = {}

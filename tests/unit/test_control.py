@@ -229,10 +229,11 @@ def test_a_controller_stepped_packed_and_wider_is_the_controller_stepped_itself(
     cfg = build_config("mpso_rbf", "quad_tw5")
     cfg = replace(cfg, gains={c: replace(g, gamma2=50.0) for c, g in cfg.gains.items()})  # V moves
     own, wide = CascadeController(p, cfg), CascadeController(p, cfg)
-    small = CascadeController(p, build_config("smc", "quad_tw5"))
+    smc = build_config("smc", "quad_tw5")
+    small_own, small = CascadeController(p, smc), CascadeController(p, smc)
     assert small.neurons < own.neurons
-    pk = stack([small, wide]).row(1)  # laid out as the batch's widest
-    assert pk.st.shape == own.st.shape  # (the widest is its own)
+    batch = stack([small, CascadeController(p, cfg)])  # the small one laid out as the widest
+    assert batch.st.shape[2] == own.st.shape[1] > small.st.shape[1]
     pk = wide.packed(own.neurons + 3)
     assert pk.st.shape[1] == own.st.shape[1] + 6
     sp = Setpoint((0.3, -0.2, 1.2), (0.1, 0.0, 0.05), (0.0, 0.0, 0.0), 0.2, 0.0, 0.0)
@@ -240,7 +241,12 @@ def test_a_controller_stepped_packed_and_wider_is_the_controller_stepped_itself(
     for k in range(200):
         xs = x + 0.01 * math.sin(0.1 * k)
         own.update(xs, sp)
+        small_own.update(xs, sp)
         cascade_update(xs, pack_setpoint(sp, np.zeros(12)), wide.pp, pk.cfg, pk.st, pk.cas)
+        row = batch.row(0)
+        cascade_update(xs, pack_setpoint(sp, np.zeros(12)), small.pp, row.cfg, row.st, row.cas)
     wide.from_packed(pk)
+    small.from_packed(batch.row(0))
+    assert np.array_equal(small.st, small_own.st) and np.array_equal(small.cas, small_own.cas)
     assert np.abs(own.st).max() > 0.0 and np.any(own.st[:, -own.neurons:] != 0.0)
     assert np.array_equal(wide.st, own.st) and np.array_equal(wide.cas, own.cas)

@@ -482,23 +482,43 @@ def test_the_autopilot_binds_nothing_until_it_runs_and_says_which_port_is_taken(
     from ftc_autopilot.links.gcs import PortInUse
     from ftc_autopilot.options import AutopilotOptions
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
-    opts = AutopilotOptions(gcs_bind=("127.0.0.1", port), gcs_target=None, state_source="odometry")
     p = load_profile("quad_tw5")
-    first, second = Autopilot(p, opts), Autopilot(p, opts)
-    assert list(first.links) == [] and list(second.links) == []
-    free = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    free.bind(("127.0.0.1", port))  # (nothing holds the port yet)
-    free.close()
+    first = Autopilot(p, AutopilotOptions(gcs_target=None, state_source="odometry"))  # port 0
+    assert list(first.links) == []
+    first.send_gcs(M.MAVLink_heartbeat_message(2, 0, 0, 0, 0, 3), GCS)  # (nobody to send to)
     first.open()
     OPEN.extend(lk.sock for lk in first.links)
-    assert [lk.port for lk in first.links] == [port]
+    port = first.links.links[0].port
+    opts = AutopilotOptions(gcs_bind=("127.0.0.1", port), gcs_target=None, state_source="odometry")
+    second = Autopilot(p, opts)  # built on the port the first holds: nothing bound yet
+    assert list(second.links) == []
     with pytest.raises(PortInUse, match=str(port)):
         second.open()
     first.open()  # (bound once: a second open changes nothing)
     assert [lk.port for lk in first.links] == [port]
     assert not hasattr(first.commands, "hil") and not hasattr(first.params, "hil")
     assert first.commands.sim is first.params.sim is first.hil.sim
+
+
+def test_with_the_simulator_link_closed_forwards_are_refused_and_the_old_value_kept():
+    """The HIL link closing marks the mirror the services read: INJECT_FAILURE is FAILED
+    with the reason and a SIM_* write is answered with the value kept, nothing forwarded."""
+    v = Vehicle()
+    a, b = socket.socketpair()
+    OPEN.extend((a, b))
+    hil = HilLink(("127.0.0.1", 0), Codec(1, 1), v.core.pred, sim=v.mirror)
+    hil.attach(b, now=0.0)
+    assert v.mirror.up
+    hil.close()
+    assert not v.mirror.up
+    out = v.deliver(v.commands.command(M.MAV_CMD_INJECT_FAILURE, [101.0, 1.0, 1.0, 0, 0, 0, 0],
+                                       GCS, SRC, v.clock()))
+    (ack_,) = [o.msg for o in out if isinstance(o, Reply)]
+    assert ack_.result == M.MAV_RESULT_FAILED and "no simulator link" in texts(out)
+    old = v.mirror.values["SIM_MOT_EFF1"]
+    out = v.deliver(v.params.handle(M.MAVLink_param_set_message(1, 1, b"SIM_MOT_EFF1", 0.5,
+                                                                M.MAV_PARAM_TYPE_REAL32), GCS,
+                                    v.clock()))
+    assert any("no simulator link; kept" in t for t in texts(out))
+    (val,) = [o.msg for o in out if isinstance(o, Reply)]
+    assert val.param_value == old and v.to_sim() == []
