@@ -1,6 +1,7 @@
 """The autopilot's flight logic: the mode machine, the navigator, the delay predictor and the
 cascade. (Offline runs, campaigns and tuning fly the compiled engine, ftc_sitl/engine.py: the
-same cascade_update on the raw reference, without this module's modes and navigator.)
+same cascade_update on the raw reference, without this module's modes and navigator; a
+campaign with --sensors, and --one-process, fly this module as SITL does, in one process.)
 
 `FlightCore.step(t_s, x)` turns a state into rotor commands; the mode machine's methods
 (arm, takeoff, switch, start_mission, ...) return a MAVLink result and the reason a ground

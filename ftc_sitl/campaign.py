@@ -179,26 +179,33 @@ def draws(spec: dict[str, Any], n: int | None = None) -> list[Draw]:
     return out
 
 
-def fly_draws(batch: list[tuple[dict[str, Any], str]]) -> list[dict[str, Any]]:
-    """Fly (mission, controller) pairs offline in one compiled call (ftc_sitl.engine), each
-    scored alone; JSON-ready result records in the same order. ``wall_s`` is the flight's
-    share of the batch's time.
+def fly_draws(batch: list[tuple[dict[str, Any], str]], sensors: str | None = None
+              ) -> list[dict[str, Any]]:
+    """Fly (mission, controller) pairs, each scored alone; JSON-ready result records in the
+    same order. ``wall_s`` is the flight's share of the batch's time.
+
+    sensors None: offline, all in one compiled call (ftc_sitl.engine: the cascade on the
+    reference, started in the air). A preset: each mission flown as SITL flies it, in this
+    process (ftc_sitl.lockstep: sim-vehicle's sensors, ftc-autopilot's estimator, navigator,
+    modes and cascade, the take-off from the ground and the landing), on that sensing.
 
     Runs in a worker process (local pool or Dask): imports and arguments are plain.
     """
-    from ftc_autopilot.config import build_config
-    from ftc_sitl.engine import Flight, fly
     from ftc_sitl.metrics import score
     from ftc_sitl.scenario import check_criteria
 
     t0 = time.perf_counter()
     scs = [scenario_from_dict(m, m["name"]) for m, _ in batch]
-    cfgs = {(c, sc.vehicle): build_config(c, sc.vehicle, shapes="tuned")
-            for sc, (_, c) in zip(scs, batch)}
-    logs = fly([Flight(sc, cfgs[(c, sc.vehicle)]) for sc, (_, c) in zip(scs, batch)])
+    logs = _fly_offline(scs, [c for _, c in batch]) if sensors is None else [
+        _fly_sitl(sc, c, sensors) for sc, (_, c) in zip(scs, batch)]
     share = round((time.perf_counter() - t0) / max(1, len(batch)), 4)
     out = []
     for sc, (_, c), log in zip(scs, batch, logs):
+        if isinstance(log, str):  # the SITL flight could not be flown to its end
+            out.append({"name": sc.name, "controller": c, "success": False, "failures": [log],
+                        "wall_s": share, "crashed": False, "crash_t_s": None,
+                        "recovery_pos_s": None, "rmse_pos_after": None})
+            continue
         m = score(log, sc.onset_s, planned_duration_s=sc.duration_s)  # type: ignore[arg-type]
         fails = check_criteria(m, sc)
         out.append({"name": sc.name, "controller": c, "success": not fails, "failures": fails,
@@ -206,32 +213,56 @@ def fly_draws(batch: list[tuple[dict[str, Any], str]]) -> list[dict[str, Any]]:
     return out
 
 
+def _fly_offline(scs: list[Any], controllers: list[str]) -> list[Any]:
+    from ftc_autopilot.config import build_config
+    from ftc_sitl.engine import Flight, fly
+
+    cfgs = {(c, sc.vehicle): build_config(c, sc.vehicle, shapes="tuned")
+            for sc, c in zip(scs, controllers)}
+    return fly([Flight(sc, cfgs[(c, sc.vehicle)]) for sc, c in zip(scs, controllers)])
+
+
+def _fly_sitl(sc: Any, controller: str, sensors: str) -> Any:
+    """One mission as SITL flies it, in this process; a log, or why it has none."""
+    from dataclasses import replace
+
+    from ftc_sitl.lockstep import run_one_process
+    from ftc_sitl.sitl import SitlError
+
+    try:
+        return run_one_process(replace(sc, sensors=sensors), controller)
+    except SitlError as exc:  # (never reached the helix, or never landed: not a pass)
+        return f"SITL: {exc}"
+
+
 # ---- executors ----------------------------------------------------------------------------
 
 Job = tuple[int, str, dict[str, Any]]  # (draw index, controller, mission)
-BATCH = 16  # flights per compiled call: the logs of 16 40 s flights are ~80 MB
+BATCH = 16  # flights per worker task (one engine.fly call, itself chunked by engine.CHUNK):
+# few enough that a task's logs stay ~80 MB and the workers finish together
+SITL_BATCH = 1  # SITL flights are flown one by one anyway: one per task balances the workers
 
 
 def batches(jobs: list[Job], size: int = BATCH) -> list[list[Job]]:
     return [jobs[i:i + size] for i in range(0, len(jobs), size)]
 
 
-def _fly_jobs(jobs: list[Job]) -> list[dict[str, Any]]:
-    return fly_draws([(j[2], j[1]) for j in jobs])
+def _fly_jobs(jobs: list[Job], sensors: str | None = None) -> list[dict[str, Any]]:
+    return fly_draws([(j[2], j[1]) for j in jobs], sensors)
 
 
-def _run_local(jobs: list[Job], workers: int, size: int = BATCH
+def _run_local(jobs: list[Job], workers: int, size: int = BATCH, sensors: str | None = None
                ) -> Iterator[tuple[Job, dict]]:
     if workers <= 1:
         for b in batches(jobs, size):
-            yield from zip(b, _fly_jobs(b))
+            yield from zip(b, _fly_jobs(b, sensors))
         return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     # spawn, not fork: the parent may hold threads (tqdm's monitor, a test runner)
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-        futs = {ex.submit(_fly_jobs, b): b for b in batches(jobs, size)}
+        futs = {ex.submit(_fly_jobs, b, sensors): b for b in batches(jobs, size)}
         try:
             for fut in as_completed(futs):
                 yield from zip(futs[fut], fut.result())
@@ -242,7 +273,8 @@ def _run_local(jobs: list[Job], workers: int, size: int = BATCH
 
 
 def _run_dask(jobs: list[Job], scheduler: str | None, size: int = BATCH,
-              workers: int | None = None) -> Iterator[tuple[Job, dict]]:
+              workers: int | None = None, sensors: str | None = None
+              ) -> Iterator[tuple[Job, dict]]:
     """On the Dask cluster at `scheduler`, or (None) on a LocalCluster of `workers`
     single-threaded worker processes started here and closed after."""
     try:
@@ -257,7 +289,8 @@ def _run_dask(jobs: list[Job], scheduler: str | None, size: int = BATCH,
         scheduler = cluster.scheduler_address
     try:
         with Client(scheduler, timeout=30) as client:
-            futs = {client.submit(_fly_jobs, b, pure=False): b for b in batches(jobs, size)}
+            futs = {client.submit(_fly_jobs, b, sensors, pure=False): b
+                    for b in batches(jobs, size)}
             for fut in as_completed(futs):
                 yield from zip(futs[fut], fut.result())
     finally:
@@ -290,8 +323,15 @@ def read_results(path: Path) -> dict[tuple[int, str], dict]:
 
 def run_campaign(spec: dict[str, Any], out: Path, executor: str = "process",
                  workers: int | None = None, scheduler: str | None = None,
-                 progress: bool = True) -> dict[str, Any]:
-    """Fly what is missing from OUT/results.jsonl, then write the report; returns the summary."""
+                 progress: bool = True, sensors: str | None = None) -> dict[str, Any]:
+    """Fly what is missing from OUT/results.jsonl, then write the report; returns the summary.
+
+    sensors None: the offline engine's flights; a preset: SITL's flights on it (fly_draws).
+    The preset is part of the campaign's identity: its results never mix with another's."""
+    if sensors is not None:
+        spec = {**spec, "sensors": sensors}
+    sensors = spec.get("sensors")
+    size = BATCH if sensors is None else SITL_BATCH
     out.mkdir(parents=True, exist_ok=True)
     meta_path, res_path = out / "campaign.json", out / "results.jsonl"
     h = spec_hash(spec)
@@ -317,10 +357,10 @@ def run_campaign(spec: dict[str, Any], out: Path, executor: str = "process",
     t0 = time.perf_counter()
     if jobs:
         if executor == "dask":  # no scheduler: a LocalCluster on this machine's cores
-            stream = _run_dask(jobs, scheduler or None, workers=workers)
+            stream = _run_dask(jobs, scheduler or None, size, workers, sensors)
         elif executor in ("process", "serial"):
             w = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
-            stream = _run_local(jobs, w)
+            stream = _run_local(jobs, w, size, sensors)
         else:
             raise CampaignError(f"unknown executor {executor!r} (process, serial, dask)")
         from tqdm import tqdm
@@ -399,9 +439,13 @@ def write_report(spec: dict, summary: dict, results: list[dict], by_index: dict[
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     worst_dir = out / "worst"
     worst_dir.mkdir(exist_ok=True)
+    how = ("offline (the compiled engine: the cascade on the reference, from the drawn "
+           "initial offset in the air)" if spec.get("sensors") is None else
+           f"each as SITL flies it (in one process: take-off from the ground, the mission, "
+           f"the landing; the autopilot on `{spec['sensors']}` sensing and its estimator)")
     lines = [f"# Campaign `{spec['name']}`", "",
              f"{summary['flights']} flights: {spec['draws']} randomised missions x "
-             f"{len(summary['controllers'])} controllers, offline, vehicle "
+             f"{len(summary['controllers'])} controllers, {how}, vehicle "
              f"{spec.get('vehicle', 'quad_tw5')}, {spec.get('duration_s', 40)} s each, seed "
              f"{spec.get('seed', 0)}. Success: no crash and the mission criteria "
              f"{spec.get('success', DEFAULT_SUCCESS)} (recovery to within 5 cm / 0.02 rad "
@@ -431,8 +475,11 @@ def write_report(spec: dict, summary: dict, results: list[dict], by_index: dict[
                          f"[{b['ci95'][0]:.0%}, {b['ci95'][1]:.0%}], {b['crashes']} crashed")
         lines.append(f"| {kind} | " + " | ".join(cells) + " |")
     lines += ["", f"## Worst cases (up to {n_worst} per controller), saved as missions", "",
-              "Replay one with `ftc-sitl run FILE --offline --controller C` (or without "
-              "`--offline` through SITL).", "", "| controller | mission | fault | result |",
+              ("Replay one with `ftc-sitl run FILE --offline --controller C` (or without "
+               "`--offline` through SITL)." if spec.get("sensors") is None else
+               "Replay one with `ftc-sitl run FILE --sensors "
+               f"{spec['sensors']} --controller C` (through SITL; `--one-process`: the very "
+               "flight of this campaign)."), "", "| controller | mission | fault | result |",
               "|---|---|---|---|"]
     for c in summary["controllers"]:
         rs = sorted((r for r in results if r["controller"] == c and not r["success"]),

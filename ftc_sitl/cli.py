@@ -168,7 +168,7 @@ def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
 
     plants = ("paper", "rigid") if args.plant == "both" else (args.plant,)
     path = reproduce(Path(args.out), names, sitl=args.sitl, duration_s=args.duration,
-                     command=command, progress=progress, plants=plants)
+                     command=command, progress=progress, plants=plants, sensors=args.sensors)
     print(f"report: {path}")
     for line in failed:
         print(f"FAIL {line}")
@@ -205,6 +205,10 @@ def _add_campaign_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://...); "
                    "none: --executor dask starts a LocalCluster of --workers processes")
     p.add_argument("--draws", type=int, default=None, help="override the spec's draw count")
+    p.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
+                   help="fly each draw as SITL does (in one process: sim-vehicle's sensors, "
+                        "the autopilot's estimator, the take-off and landing) on this preset; "
+                        "unset: the offline engine on truth")
     p.add_argument("--no-progress", dest="progress", action="store_false")
 
 
@@ -217,8 +221,10 @@ def _campaign(args: argparse.Namespace) -> int:
         if args.draws is not None:
             spec["draws"] = args.draws
             validate_spec(spec)
-        out = Path(args.out) if args.out else Path("out") / f"campaign_{spec['name']}"
-        s = run_campaign(spec, out, args.executor, args.workers, args.scheduler, args.progress)
+        tail = f"_{args.sensors}" if args.sensors else ""
+        out = Path(args.out) if args.out else Path("out") / f"campaign_{spec['name']}{tail}"
+        s = run_campaign(spec, out, args.executor, args.workers, args.scheduler, args.progress,
+                         args.sensors)
     except (CampaignError, ScenarioError) as exc:
         print(f"ftc-sitl campaign: {exc}", file=sys.stderr)
         return 2
@@ -287,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--scenarios", default=None, help="comma list (default: all eight)")
     rp.add_argument("--no-sitl", dest="sitl", action="store_false", help="offline flights only")
     rp.add_argument("--duration", type=float, default=None, help="override every duration_s")
+    rp.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
+                    help="what the SITL flights' simulator sends (default: each mission's, "
+                         "ideal); the offline flights fly on truth")
     rp.add_argument("--plant", choices=("paper", "rigid", "both"), default="both",
                     help="the paper's Eq. 29 (its claims are scored on it), the rigid body, or "
                          "both side by side")

@@ -35,7 +35,7 @@ from ftc_sitl.gcs import helix_mission
 from ftc_sitl.scenario import Scenario
 from ftc_sitl.sitl import (HOLD_STEP_S, FlightRecord, SitlError, is_fault_event,
                            rotor_loss_params, truth_to_log, write_schedule)
-from sim_vehicle.__main__ import load_events
+from sim_vehicle.schedule import load_events
 from sim_vehicle.sensors import ekf2_params
 from sim_vehicle.server import ServerOptions, SimServer
 

@@ -49,8 +49,9 @@ class Flight:
 
     @property
     def label(self) -> str:
+        sensing = "" if self.scenario.sensors == "ideal" else f" {self.scenario.sensors}"
         return (LABEL.get(self.controller, self.controller)
-                + ("" if self.mode == "offline" else " SITL")
+                + ("" if self.mode == "offline" else " SITL" + sensing)
                 + (", rigid body" if self.scenario.plant == "rigid" else ""))
 
 
@@ -76,9 +77,10 @@ def fly_one(sc: Scenario, controller: str, mode: str, shapes: str = "tuned") -> 
 def fly_all(names: Iterable[str], modes: Iterable[str] = ("offline", "SITL"),
             controllers: Iterable[str] = CONTROLLERS, duration_s: float | None = None,
             progress: Callable[[Flight], None] | None = None,
-            plants: Iterable[str] = ("paper",)) -> list[Flight]:
+            plants: Iterable[str] = ("paper",), sensors: str | None = None) -> list[Flight]:
     """Every (scenario, plant, mode, controller); the paper's own plant (Eq. 29) unless
-    plants says otherwise."""
+    plants says otherwise. sensors: what the SITL flights' simulator sends (None: each
+    mission's own); the offline engine flies on truth."""
     out = []
     for name in names:
         base = load_scenario(MISSIONS / f"{name}.yaml")
@@ -87,8 +89,9 @@ def fly_all(names: Iterable[str], modes: Iterable[str] = ("offline", "SITL"),
         for plant in plants:
             sc = replace(base, plant=plant)
             for mode in modes:
+                flown = sc if mode == "offline" or sensors is None else replace(sc, sensors=sensors)
                 for c in controllers:
-                    f = fly_one(sc, c, mode)
+                    f = fly_one(flown, c, mode)
                     out.append(f)
                     if progress:
                         progress(f)
@@ -264,6 +267,17 @@ def _commit() -> str:
         return "unknown"
 
 
+def _sensing(flights: list[Flight]) -> list[str]:
+    """The report's paragraph on what the SITL flights sensed, when it is not the truth."""
+    noisy = sorted({f.scenario.sensors for f in flights if f.mode == "SITL"} - {"ideal"})
+    if not noisy:
+        return []
+    return [f"The SITL flights here fly on `{', '.join(noisy)}` sensing: the simulator sends "
+            "noisy, delayed readings (SPEC 8) and the autopilot flies on its estimator's "
+            "state; the offline flights fly on truth. The claims' SITL figures are the "
+            "real-sensing ones.", ""]
+
+
 def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: float) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     paper = [f for f in flights if f.scenario.plant == "paper"]
@@ -289,6 +303,7 @@ def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: flo
         "column gives the helix time, the mission column the simulator's own message (its "
         "`t=` is the simulator's clock, which in SITL also counts the take-off).",
         "",
+        *_sensing(flights),
         "The paper's claims and the figures are on its own plant, Eq. 29 (`plant: paper`). "
         "Rows marked *rigid body* fly the same scenario on the simulator's default plant, the "
         "full rigid body (SPEC 2b: quaternion attitude, omega x I omega, the rotors' "
@@ -319,8 +334,9 @@ def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: flo
 def reproduce(out_dir: Path, names: Iterable[str] = SCENARIOS, sitl: bool = True,
               duration_s: float | None = None, command: str = "ftc-sitl reproduce",
               progress: Callable[[Flight], None] | None = None,
-              plants: Iterable[str] = ("paper", "rigid")) -> Path:
+              plants: Iterable[str] = ("paper", "rigid"), sensors: str | None = None) -> Path:
     t0 = time.perf_counter()
     modes = ("offline", "SITL") if sitl else ("offline",)
-    flights = fly_all(names, modes, duration_s=duration_s, progress=progress, plants=plants)
+    flights = fly_all(names, modes, duration_s=duration_s, progress=progress, plants=plants,
+                      sensors=sensors)
     return write_report(flights, out_dir, command, time.perf_counter() - t0)

@@ -25,7 +25,7 @@ from ftc_sitl.campaign import draws
 from ftc_sitl.scenario import Scenario, scenario_from_dict
 from sim_vehicle.simulator import InitialState
 from ftc_tune.mpso import PLAIN_PSO, MpsoOptions, MpsoResult, gradient_descent, minimise
-from ftc_tune.training import flown_costs
+from ftc_tune.training import CRASH_COST, flown_costs
 
 DIM = 2 * len(CHANNELS)
 BOUND = 1.5  # log2 scales: a quarter to about three times the grid's spans
@@ -174,7 +174,7 @@ def shipped_choice(res: dict[str, Any], profile: str = "quad_tw5") -> tuple[Tune
     mp = [(i, r) for i, r in enumerate(res["runs"]) if r.method == "mpso"]
     i, best = min(mp, key=lambda ir: ir[1].train_cost)
     held, grid = res["runs_held"][i], res["grid_held"]
-    crashes, grid_crashes = int(np.sum(held >= 100.0)), int(np.sum(grid >= 100.0))
+    crashes, grid_crashes = int(np.sum(held >= CRASH_COST)), int(np.sum(grid >= CRASH_COST))
     lost = mission_gate(shapes_of(best.best_x), profile)
     if lost:
         return None, (f"not shipped: MPSO seed {best.seed} (best on training) fails missions "
@@ -192,8 +192,8 @@ def _row(name: str, held: np.ndarray, train: list[float] | None, evals: str) -> 
     """held: (seeds, draws) flown costs. The median and IQR over seeds of the mean cost, of
     the crash count, and of the mean cost over the draws flown without a crash."""
     mean = held.mean(axis=1)
-    crashes = (held >= 100.0).sum(axis=1)
-    clean = np.array([h[h < 100.0].mean() if (h < 100.0).any() else np.nan for h in held])
+    crashes = (held >= CRASH_COST).sum(axis=1)
+    clean = np.array([h[h < CRASH_COST].mean() if (h < CRASH_COST).any() else np.nan for h in held])
     q1, med, q3 = np.percentile(mean, [25, 50, 75])
     tr = "" if train is None else f"{np.median(train):.6f}"
     return (f"| {name} | {med:.4f} | {q1:.4f} - {q3:.4f} | {np.median(crashes):.0f} "

@@ -7,40 +7,14 @@ import math
 import sys
 from pathlib import Path
 
-import yaml
-
 from ftc_core import lifetime
-from ftc_core.faults import (SENSOR_TYPE_BY_NAME, SENSOR_UNIT_BY_NAME, Event, FaultError,
-                             inject_refusal, parse_event)
 from ftc_core.defaults import CONTROL_HZ, HOME_ARG, PHYSICS_HZ
 from ftc_core.mavlink.codec import prepare_process
 from ftc_core.vehicle import ProfileError, load_profile
-from sim_vehicle.sensors import PRESETS, check_instances, instance_counts
+from sim_vehicle.schedule import load_events
+from sim_vehicle.sensors import PRESETS, check_instances
 from sim_vehicle.server import ServerOptions, SimServer, listen
 from sim_vehicle.simulator import InitialState
-
-
-def load_events(path: Path, imus: int, gpss: int) -> tuple[Event, ...]:
-    """The `events:` of a mission YAML, checked as the mission loader checks them (a sensor
-    instance this simulator does not fly is refused here, not at its onset)."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"--events {path}: not YAML ({exc.__class__.__name__})") from None
-    items = raw.get("events") if isinstance(raw, dict) else None
-    if not isinstance(items, list):
-        raise ValueError(f"--events {path}: no `events:` list in it")
-    try:
-        events = sorted((parse_event(e) for e in items), key=lambda e: e.t_s)
-        counts = instance_counts(imus, gpss)
-        for ev in (e for e in events if e.kind == "sensor"):
-            unit = SENSOR_UNIT_BY_NAME[ev.unit]
-            refused = inject_refusal(unit, SENSOR_TYPE_BY_NAME[ev.state], ev.instance, counts)
-            if refused is not None:
-                raise FaultError(refused[1])
-    except (FaultError, AttributeError, TypeError) as exc:
-        raise ValueError(f"--events {path}: {exc}") from None
-    return tuple(events)
 
 
 def main(argv: list[str] | None = None) -> int:

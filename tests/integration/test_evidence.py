@@ -53,6 +53,20 @@ def test_reproduce_report_has_claims_crash_rows_and_figures(tmp_path):
     assert "figures/helix_3d.png" in text and "figures/nominal_xyzpsi.png" in text
 
 
+def test_reproduce_on_sensors_flies_sitl_on_them_and_says_so(tmp_path):
+    """`ftc-sitl reproduce --sensors P`: the SITL flights' simulator sends P's readings (the
+    autopilot flies on its estimator), the offline ones stay on truth; labels and the
+    report say which."""
+    kw = dict(modes=("SITL",), controllers=("mpso_rbf",), duration_s=6.0)
+    (mocap,) = fly_all(["nominal"], sensors="mocap", **kw)
+    (ideal,) = fly_all(["nominal"], **kw)
+    assert mocap.scenario.sensors == "mocap" and mocap.label == "MPSO-RBF SITL mocap"
+    assert ideal.label == "MPSO-RBF SITL"
+    assert mocap.metrics.rmse_pos != ideal.metrics.rmse_pos  # another flight: on the estimate
+    text = write_report([mocap, ideal], tmp_path, "test", 1.0).read_text()
+    assert "fly on `mocap` sensing" in text and "| MPSO-RBF SITL mocap |" in text
+
+
 def test_reproduce_rejects_an_unknown_scenario_before_flying(tmp_path, capsys):
     assert sitl_main(["reproduce", "--out", str(tmp_path), "--scenarios", "nominal,bogus"]) == 2
     assert "bogus" in capsys.readouterr().err
@@ -140,6 +154,48 @@ def test_campaign_on_a_dask_local_cluster_matches_the_local_pool(tmp_path):
     b = campaign.read_results(tmp_path / "local" / "results.jsonl")
     assert {k: _key(v) for k, v in a.items()} == {k: _key(v) for k, v in b.items()}
     assert s["controllers"] == local["controllers"]
+
+
+def test_a_campaign_on_sensors_flies_each_draw_as_sitl_does(tmp_path, monkeypatch):
+    """Issue 23: `--sensors` flies each draw as SITL does (ftc_sitl.lockstep: the take-off,
+    the autopilot's estimator on the preset's readings, the landing). Its record is the one
+    run_one_process's flight of the same mission scores, to the last digit; its results
+    never mix with the offline campaign's; a flight SITL cannot finish is a failure, named."""
+    from dataclasses import replace
+
+    from ftc_sitl.lockstep import run_one_process
+    from ftc_sitl.metrics import score
+    from ftc_sitl.scenario import scenario_from_dict
+
+    spec = dict(small_spec(1), controllers=["mpso_rbf"], duration_s=6.0, onset_s=[3.0, 3.5],
+                gust={"probability": 0.0})
+    s = campaign.run_campaign(spec, tmp_path / "mocap", executor="serial", progress=False,
+                              sensors="mocap")
+    assert s["flights_this_run"] == 1
+    (rec,) = campaign.read_results(tmp_path / "mocap" / "results.jsonl").values()
+    mission = campaign.draws(spec)[0].mission
+    sc = scenario_from_dict(mission, mission["name"])
+    log = run_one_process(replace(sc, sensors="mocap"), "mpso_rbf")
+    m = score(log, sc.onset_s, planned_duration_s=sc.duration_s).to_dict()
+    assert {k: rec[k] for k in m} == m
+    assert rec["rmse_pos_after"] > 0.0 and "mocap" in (tmp_path / "mocap" / "report.md").read_text()
+    offline = campaign.run_campaign(spec, tmp_path / "ideal", executor="serial", progress=False)
+    assert offline["controllers"]["mpso_rbf"]["n"] == 1
+    (off,) = campaign.read_results(tmp_path / "ideal" / "results.jsonl").values()
+    assert off["rmse_pos_after"] != rec["rmse_pos_after"]  # another flight (the engine's)
+    with pytest.raises(campaign.CampaignError, match="another campaign spec"):
+        campaign.run_campaign(spec, tmp_path / "mocap", executor="serial", progress=False)
+
+    def no_landing(*a, **kw):  # noqa: ANN002, ANN003, ANN202
+        raise campaign_sitl.SitlError("the vehicle did not land")
+
+    from ftc_sitl import lockstep
+    from ftc_sitl import sitl as campaign_sitl
+    monkeypatch.setattr(lockstep, "run_one_process", no_landing)
+    (bad,) = campaign.fly_draws([(mission, "smc")], "mocap")
+    assert not bad["success"] and bad["failures"] == ["SITL: the vehicle did not land"]
+    summary = campaign.summarise([{"draw": 0, "fault": "motor", **bad}], ["smc"])
+    assert summary["controllers"]["smc"]["success"] == 0
 
 
 def test_campaign_cli_refuses_a_bad_spec(tmp_path, capsys):

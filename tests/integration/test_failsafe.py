@@ -304,12 +304,12 @@ def test_a_sensors_only_simulator_refuses_a_truth_state_source_and_says_why(tmp_
     """The same simulator with `--state-source odometry` (fly on ODOMETRY as truth): there
     is none; SYS_STATUS shows the sensors present and the state source enabled but not
     healthy, and ARM is DENIED with the reason, not a bare "no simulator state"."""
-    import time
-
     seen, gcs, end = start_plain_px4(("HIL_SENSOR", "HIL_GPS"), ("--state-source", "odometry"))
     try:
         gcs.wait_heartbeat(30)
-        time.sleep(2.5)  # past the wait for SIM_* parameters
+        # (no wait for the SIM_* parameters' deadline: with no state message the reason is
+        # the missing state whatever the link's other checks say; the autopilot has seen the
+        # sensors once SYS_STATUS shows the GPS present)
         st = gcs.recv("SYS_STATUS", 5, lambda m: m.onboard_control_sensors_present
                       & M.MAV_SYS_STATUS_SENSOR_GPS)
         assert st is not None, "SYS_STATUS never showed the GPS present"
