@@ -441,8 +441,10 @@ def write_report(spec: dict, summary: dict, results: list[dict], by_index: dict[
     worst_dir.mkdir(exist_ok=True)
     how = ("offline (the compiled engine: the cascade on the reference, from the drawn "
            "initial offset in the air)" if spec.get("sensors") is None else
-           f"each as SITL flies it (in one process: take-off from the ground, the mission, "
-           f"the landing; the autopilot on `{spec['sensors']}` sensing and its estimator)")
+           f"each as SITL flies it (in one process: take-off from the ground at home, the "
+           f"helix as a waypoint mission, the landing; the autopilot on `{spec['sensors']}` "
+           "sensing, flying its estimator's state unless that is `ideal`; the drawn initial "
+           "offset is the offline engine's and unused here)")
     lines = [f"# Campaign `{spec['name']}`", "",
              f"{summary['flights']} flights: {spec['draws']} randomised missions x "
              f"{len(summary['controllers'])} controllers, {how}, vehicle "

@@ -146,6 +146,16 @@ def _outputs_written(args: argparse.Namespace, sc: Scenario, mode: str, out: Pat
         print("   ".join(shown))
 
 
+def _presets(text: str) -> tuple[str, ...]:
+    """--sensors of reproduce: a comma list of sensor presets."""
+    got = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in got if t not in SENSOR_PRESETS]
+    if bad or not got:
+        raise argparse.ArgumentTypeError(f"{', '.join(bad) or text!r}: not a sensor preset "
+                                         f"({', '.join(SENSOR_PRESETS)})")
+    return got
+
+
 def _reproduce(args: argparse.Namespace, argv: list[str] | None) -> int:
     from ftc_sitl.reproduce import SCENARIOS, reproduce
 
@@ -293,8 +303,9 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--scenarios", default=None, help="comma list (default: all eight)")
     rp.add_argument("--no-sitl", dest="sitl", action="store_false", help="offline flights only")
     rp.add_argument("--duration", type=float, default=None, help="override every duration_s")
-    rp.add_argument("--sensors", choices=SENSOR_PRESETS, default=None,
-                    help="what the SITL flights' simulator sends (default: each mission's, "
+    rp.add_argument("--sensors", type=_presets, default=None,
+                    help="the SITL flights flown on each of these presets in turn, side by "
+                         "side (comma list: ideal,px4_gazebo; default: each mission's, "
                          "ideal); the offline flights fly on truth")
     rp.add_argument("--plant", choices=("paper", "rigid", "both"), default="both",
                     help="the paper's Eq. 29 (its claims are scored on it), the rigid body, or "

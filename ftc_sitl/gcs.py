@@ -201,6 +201,13 @@ class Gcs:
                            f"({mavutil.mavlink.enums['MAV_RESULT'][res].name})"
                            + (f": {why}" if why else ""))
 
+    def takeoff(self, alt_m: float, settle_s: float = 0.0) -> None:
+        """MAV_CMD_NAV_TAKEOFF to alt_m above home (yaw NaN: kept), ACCEPTED or raise; then
+        settle_s of simulated time."""
+        self.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, alt_m)
+        if settle_s > 0.0:
+            self.wait_sim_time(self.t_sim + settle_s)
+
     def set_mode(self, mode: Mode) -> None:
         self.expect(M.MAV_CMD_DO_SET_MODE, float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
                     float(PX4_MAIN_AUTO), float(mode.value))

@@ -14,7 +14,7 @@ import platform
 import subprocess
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -48,10 +48,16 @@ class Flight:
     wall_s: float
 
     @property
+    def path(self) -> str:
+        """How it was flown: offline, SITL, or SITL on a sensor preset (SITL px4_gazebo)."""
+        if self.mode == "offline":
+            return "offline"
+        return "SITL" + ("" if self.scenario.sensors == "ideal" else f" {self.scenario.sensors}")
+
+    @property
     def label(self) -> str:
-        sensing = "" if self.scenario.sensors == "ideal" else f" {self.scenario.sensors}"
         return (LABEL.get(self.controller, self.controller)
-                + ("" if self.mode == "offline" else " SITL" + sensing)
+                + ("" if self.mode == "offline" else " " + self.path)
                 + (", rigid body" if self.scenario.plant == "rigid" else ""))
 
 
@@ -77,11 +83,13 @@ def fly_one(sc: Scenario, controller: str, mode: str, shapes: str = "tuned") -> 
 def fly_all(names: Iterable[str], modes: Iterable[str] = ("offline", "SITL"),
             controllers: Iterable[str] = CONTROLLERS, duration_s: float | None = None,
             progress: Callable[[Flight], None] | None = None,
-            plants: Iterable[str] = ("paper",), sensors: str | None = None) -> list[Flight]:
+            plants: Iterable[str] = ("paper",), sensors: Sequence[str] | None = None
+            ) -> list[Flight]:
     """Every (scenario, plant, mode, controller); the paper's own plant (Eq. 29) unless
-    plants says otherwise. sensors: what the SITL flights' simulator sends (None: each
-    mission's own); the offline engine flies on truth."""
+    plants says otherwise. sensors: the presets the SITL flights are flown on, each in turn
+    (None: each mission's own); the offline engine flies on truth."""
     out = []
+    sensors = (sensors,) if isinstance(sensors, str) else sensors
     for name in names:
         base = load_scenario(MISSIONS / f"{name}.yaml")
         if duration_s is not None:
@@ -89,12 +97,13 @@ def fly_all(names: Iterable[str], modes: Iterable[str] = ("offline", "SITL"),
         for plant in plants:
             sc = replace(base, plant=plant)
             for mode in modes:
-                flown = sc if mode == "offline" or sensors is None else replace(sc, sensors=sensors)
-                for c in controllers:
-                    f = fly_one(flown, c, mode)
-                    out.append(f)
-                    if progress:
-                        progress(f)
+                for flown in ([sc] if mode == "offline" or sensors is None
+                              else [replace(sc, sensors=s) for s in sensors]):
+                    for c in controllers:
+                        f = fly_one(flown, c, mode)
+                        out.append(f)
+                        if progress:
+                            progress(f)
     return out
 
 
@@ -137,9 +146,9 @@ class Claim:
     met: bool | None  # None: not measurable from these flights
 
 
-def _find(flights: list[Flight], scenario: str, controller: str, mode: str) -> Flight | None:
+def _find(flights: list[Flight], scenario: str, controller: str, path: str) -> Flight | None:
     for f in flights:
-        if (f.scenario.name, f.controller, f.mode) == (scenario, controller, mode):
+        if (f.scenario.name, f.controller, f.path) == (scenario, controller, path):
             return f
     return None
 
@@ -153,17 +162,17 @@ def _cost(f: Flight) -> float:
 
 def claims(flights: list[Flight]) -> list[Claim]:
     out: list[Claim] = []
-    modes = sorted({f.mode for f in flights}, key=lambda m: m != "offline")
+    paths = sorted({f.path for f in flights}, key=lambda m: (m != "offline", m != "SITL", m))
 
     def each(scenario: str, text: str, test: Callable[[Metrics], tuple[bool, str]]) -> None:
         parts, met = [], []
-        for mode in modes:
-            f = _find(flights, scenario, "mpso_rbf", mode)
+        for path in paths:
+            f = _find(flights, scenario, "mpso_rbf", path)
             if f is None:
                 continue
             ok, fig = test(f.metrics) if not f.metrics.crashed else (
                 False, f"CRASH at {f.metrics.crash_t_s:.2f} s")
-            parts.append(f"{mode}: {fig}")
+            parts.append(f"{path}: {fig}")
             met.append(ok)
         if met:
             out.append(Claim(text, "; ".join(parts), all(met)))
@@ -180,10 +189,10 @@ def claims(flights: list[Flight]) -> list[Claim]:
          lambda m: (m.max_alt_err_after < 0.20 and m.recovery_alt_s <= 5.0,
                     f"max dz {m.max_alt_err_after * 100:.1f} cm, back in "
                     + ("never" if math.isnan(m.recovery_alt_s) else f"{m.recovery_alt_s:.2f} s")))
-    for mode in ("offline",):
+    for path in paths:  # (each way of flying on its own: the paper's claim is offline)
         parts, met = [], []
         for sc in FAULT_SCENARIOS:
-            fl = {c: _find(flights, sc, c, mode) for c in CONTROLLERS}
+            fl = {c: _find(flights, sc, c, path) for c in CONTROLLERS}
             if any(v is None for v in fl.values()):
                 continue
             costs = {c: _cost(v) for c, v in fl.items()}  # type: ignore[arg-type]
@@ -194,7 +203,7 @@ def claims(flights: list[Flight]) -> list[Claim]:
                 + ("" if best else " (not better)"))
         if met:
             out.append(Claim("MPSO-RBF better than SMC and ASMC in every fault scenario "
-                             "(offline; post-onset RMSE + 0.1 max yaw error, m)",
+                             f"({path}; post-onset RMSE + 0.1 max yaw error, m)",
                              "; ".join(parts), all(met)))
     f = _find(flights, "thrust_loss_tw2", "mpso_rbf", "offline")
     if f is not None:
@@ -269,13 +278,16 @@ def _commit() -> str:
 
 def _sensing(flights: list[Flight]) -> list[str]:
     """The report's paragraph on what the SITL flights sensed, when it is not the truth."""
-    noisy = sorted({f.scenario.sensors for f in flights if f.mode == "SITL"} - {"ideal"})
+    flown = {f.scenario.sensors for f in flights if f.mode == "SITL"}
+    noisy = sorted(flown - {"ideal"})
     if not noisy:
         return []
-    return [f"The SITL flights here fly on `{', '.join(noisy)}` sensing: the simulator sends "
-            "noisy, delayed readings (SPEC 8) and the autopilot flies on its estimator's "
-            "state; the offline flights fly on truth. The claims' SITL figures are the "
-            "real-sensing ones.", ""]
+    both = "ideal" in flown
+    return [("The SITL flights are flown twice, on truth (`SITL`) and on " if both else
+             "The SITL flights here fly on ") + ", ".join(f"`{n}`" for n in noisy)
+            + " sensing (`SITL <preset>`): there the simulator sends noisy, delayed readings "
+            "(SPEC 8) and the autopilot flies on its estimator's state; the offline flights "
+            "fly on truth. Each claim is scored on every way of flying it.", ""]
 
 
 def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: float) -> Path:
@@ -334,7 +346,8 @@ def write_report(flights: list[Flight], out_dir: Path, command: str, wall_s: flo
 def reproduce(out_dir: Path, names: Iterable[str] = SCENARIOS, sitl: bool = True,
               duration_s: float | None = None, command: str = "ftc-sitl reproduce",
               progress: Callable[[Flight], None] | None = None,
-              plants: Iterable[str] = ("paper", "rigid"), sensors: str | None = None) -> Path:
+              plants: Iterable[str] = ("paper", "rigid"), sensors: Sequence[str] | None = None
+              ) -> Path:
     t0 = time.perf_counter()
     modes = ("offline", "SITL") if sitl else ("offline",)
     flights = fly_all(names, modes, duration_s=duration_s, progress=progress, plants=plants,

@@ -58,13 +58,15 @@ def test_reproduce_on_sensors_flies_sitl_on_them_and_says_so(tmp_path):
     autopilot flies on its estimator), the offline ones stay on truth; labels and the
     report say which."""
     kw = dict(modes=("SITL",), controllers=("mpso_rbf",), duration_s=6.0)
-    (mocap,) = fly_all(["nominal"], sensors="mocap", **kw)
-    (ideal,) = fly_all(["nominal"], **kw)
+    ideal, mocap = fly_all(["nominal"], sensors=("ideal", "mocap"), **kw)
     assert mocap.scenario.sensors == "mocap" and mocap.label == "MPSO-RBF SITL mocap"
-    assert ideal.label == "MPSO-RBF SITL"
+    assert ideal.scenario.sensors == "ideal" and ideal.label == "MPSO-RBF SITL"
     assert mocap.metrics.rmse_pos != ideal.metrics.rmse_pos  # another flight: on the estimate
-    text = write_report([mocap, ideal], tmp_path, "test", 1.0).read_text()
-    assert "fly on `mocap` sensing" in text and "| MPSO-RBF SITL mocap |" in text
+    text = write_report([ideal, mocap], tmp_path, "test", 1.0).read_text()
+    assert "on truth (`SITL`) and on `mocap` sensing" in text
+    assert "| MPSO-RBF SITL mocap |" in text and "| MPSO-RBF SITL |" in text
+    (nominal,) = [c for c in claims([ideal, mocap]) if c.text.startswith("Sub-centimetre")]
+    assert "SITL: " in nominal.measured and "SITL mocap: " in nominal.measured
 
 
 def test_reproduce_rejects_an_unknown_scenario_before_flying(tmp_path, capsys):

@@ -63,8 +63,7 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
     try:
         gcs.wait_heartbeat(30)
         gcs.arm()
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-        gcs.wait_sim_time(gcs.t_sim + 5.0)
+        gcs.takeoff(2.0, settle_s=5.0)
         mark = len(gcs.texts)
         stop(sim)  # the simulator process dies mid-flight
         assert gcs.text_since(mark, "EMERGENCY", timeout=5) is not None
@@ -79,8 +78,7 @@ def test_simulator_loss_cuts_motors_and_a_restart_is_recovered(tmp_path):
                       and m.system_status == M.MAV_STATE_STANDBY)
         assert hb is not None and not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
         gcs.arm()  # a new flight is accepted
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
-        gcs.wait_sim_time(gcs.t_sim + 6.0)
+        gcs.takeoff(1.5, settle_s=6.0)
     finally:
         stop(ap)
         for p in (sim, sim2):
@@ -130,8 +128,7 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
     try:
         gcs.wait_heartbeat(30)
         gcs.arm()
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-        gcs.wait_sim_time(gcs.t_sim + 5.0)
+        gcs.takeoff(2.0, settle_s=5.0)
         ap.kill()  # no goodbye: SIGKILL
         ap.wait(10)
         ap2 = autopilot()
@@ -141,8 +138,7 @@ def test_autopilot_killed_in_flight_the_simulator_says_so_and_serves_a_new_one(t
         pos = gcs.recv("GLOBAL_POSITION_INT", 10)
         assert abs(pos.relative_alt) < 50  # mm: back on the ground, as the truth says
         gcs.arm()
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
-        gcs.wait_sim_time(gcs.t_sim + 6.0)
+        gcs.takeoff(1.5, settle_s=6.0)
     finally:
         for p in (ap, ap2):
             if p is not None:
@@ -258,7 +254,7 @@ def fly_plain_px4(kinds: tuple[str, ...], stall_at_m: float | None = None,
     try:
         gcs.wait_heartbeat(30)
         gcs.arm(retry_s=15.0)  # while "simulator parameters pending" (2 s), the estimator aligns
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
+        gcs.takeoff(1.5)
         gcs.wait_sim_time(gcs.t_sim + hold_s - 2.0)
         for _ in range(20):  # the last 2 s of the hold, 0.1 s apart
             gcs.wait_sim_time(gcs.t_sim + 0.1)

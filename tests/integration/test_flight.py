@@ -242,8 +242,7 @@ def test_gcs_loss_failsafe_is_off_by_default(tmp_path):
         assert g.param_get("FTC_GCS_ACT") == 0.0
         assert g.param_set("FTC_GCS_TO", 1.0) == 1.0
         g.arm()
-        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-        g.wait_sim_time(g.t_sim + 5.0)
+        g.takeoff(2.0, settle_s=5.0)
         mark = len(g.texts)
         g.send_heartbeats = False
         g.recv(None, 4.0)  # four times the timeout without a heartbeat
@@ -266,8 +265,7 @@ def test_gcs_loss_while_flying_holds_then_lands(tmp_path):
         assert g.param_set("FTC_GCS_TO", 1.0) == 1.0
         assert g.param_set("FTC_GCS_HOLD", 3.0) == 3.0
         g.arm()
-        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-        g.wait_sim_time(g.t_sim + 5.0)
+        g.takeoff(2.0, settle_s=5.0)
         g.recv(None, 1.5)  # at least one more wall-clock heartbeat
         mark = len(g.texts)
         g.send_heartbeats = False

@@ -35,8 +35,7 @@ def start(tmp_path) -> tuple[Processes, Gcs]:  # noqa: ANN001
     gcs.wait_heartbeat(30)
     tell_estimator(gcs, "px4_gazebo")
     gcs.arm(retry_s=20.0)
-    gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-    gcs.wait_sim_time(gcs.t_sim + 6.0)
+    gcs.takeoff(2.0, settle_s=6.0)
     return procs, gcs
 
 

@@ -40,8 +40,7 @@ def hover(tmp_path, imus: int = 1, gpss: int = 1) -> tuple[Processes, Gcs]:  # n
     tell_estimator(gcs, "px4_gazebo")
     set_params(gcs, {"FTC_IMU_VOTE": VOTE})
     gcs.arm(retry_s=20.0)
-    gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 2.0)
-    gcs.wait_sim_time(gcs.t_sim + 6.0)
+    gcs.takeoff(2.0, settle_s=6.0)
     return procs, gcs
 
 

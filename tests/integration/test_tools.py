@@ -79,8 +79,7 @@ def test_quantised_truth_state_source_flies(tmp_path, extra):
     g = v.gcs
     try:
         g.arm()
-        g.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.5)
-        g.wait_sim_time(g.t_sim + 10.0)
+        g.takeoff(1.5, settle_s=10.0)
     finally:
         stop_vehicle(v)
     with np.load(v.truth) as z:
@@ -99,7 +98,7 @@ def test_realtime_mode_paces_to_the_wall_clock(tmp_path):
         procs.start(gcs.local_port)
         gcs.wait_heartbeat(30)
         gcs.arm()
-        gcs.expect(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.0)
+        gcs.takeoff(1.0)
         gcs.wait_sim_time(gcs.t_sim + 3.0, timeout=20)
     finally:
         procs.stop()
