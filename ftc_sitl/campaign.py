@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 from ftc_autopilot.control.cascade import CONTROLLERS
-from ftc_sitl.scenario import scenario_from_dict
+from ftc_sitl.scenario import SENSOR_PRESETS, scenario_from_dict
 
 FAULT_KINDS = ("motor", "thrust", "yaw_bias", "mass", "rotor")
 DEFAULT_SUCCESS = {"recovery_pos_s": 10.0}
@@ -81,6 +81,9 @@ def validate_spec(spec: dict[str, Any]) -> None:
     bad = [c for c in ctl if c not in CONTROLLERS]
     if bad or not ctl:
         raise CampaignError(f"controllers: {bad or ctl} not in {CONTROLLERS}")
+    if spec.get("sensors") is not None and spec["sensors"] not in SENSOR_PRESETS:
+        raise CampaignError(f"sensors: {spec['sensors']!r} is not a preset {SENSOR_PRESETS} "
+                            "(or leave it out: the offline engine, on truth)")
     faults = spec.get("faults")
     if not isinstance(faults, dict) or not faults:
         raise CampaignError(f"faults: a mapping of {FAULT_KINDS} to their ranges and weights")
@@ -330,6 +333,7 @@ def run_campaign(spec: dict[str, Any], out: Path, executor: str = "process",
     The preset is part of the campaign's identity: its results never mix with another's."""
     if sensors is not None:
         spec = {**spec, "sensors": sensors}
+        validate_spec(spec)
     sensors = spec.get("sensors")
     size = BATCH if sensors is None else SITL_BATCH
     out.mkdir(parents=True, exist_ok=True)

@@ -80,6 +80,23 @@ def main(argv: list[str] | None = None) -> int:
             if keys:
                 lines.append(f"| {kind} | {c} | " + " | ".join(
                     cell([r[k] for k in keys]) for r in runs) + " |")
+    lines += ["", "Why the failed flights failed (a flight counts under each criterion it missed; "
+              "a crash under crash alone):", "",
+              "| controller | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+    for c in controllers:
+        cells = []
+        for r in runs:
+            why: dict[str, int] = {}
+            for d in draws:
+                v = r[(d, c)]
+                if v["success"]:
+                    continue
+                kinds = (["crash"] if v.get("crashed") else
+                         sorted({f.split(" ")[0].split(":")[0] for f in v["failures"]}))
+                for k in kinds:
+                    why[k] = why.get(k, 0) + 1
+            cells.append(", ".join(f"{k} {n}" for k, n in sorted(why.items())) or "-")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
     for i in range(1, len(runs)):
         lines += ["", f"Verdicts changed from *{labels[i - 1]}* to *{labels[i]}*:", "",
                   "| controller | passed, then failed | failed, then passed |", "|---|---|---|"]

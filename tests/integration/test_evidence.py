@@ -28,19 +28,32 @@ pytestmark = pytest.mark.slow
 
 def test_reproduce_report_has_claims_crash_rows_and_figures(tmp_path):
     flights = fly_all(["nominal", "thrust_loss_tw2"], modes=("offline",), duration_s=22.0)
-    flights += fly_all(["nominal"], modes=("SITL",), controllers=("mpso_rbf",), duration_s=8.0)
+    flights += fly_all(["nominal"], modes=("SITL",), controllers=("mpso_rbf",), duration_s=8.0,
+                       sensors=("ideal", "mocap"))
     path = write_report(flights, tmp_path, "test", 1.0)
     text = path.read_text()
+    # --sensors: the SITL flight flown on each preset in turn, said in labels and report
+    ideal, mocap = flights[-2:]
+    assert mocap.scenario.sensors == "mocap" and mocap.label == "MPSO-RBF SITL mocap"
+    assert ideal.scenario.sensors == "ideal" and ideal.label == "MPSO-RBF SITL"
+    assert mocap.metrics.rmse_pos != ideal.metrics.rmse_pos  # another flight: on the estimate
+    assert "on truth (`SITL`) and on `mocap` sensing" in text
+    assert "| nominal | MPSO-RBF SITL mocap |" in text and "| nominal | MPSO-RBF SITL |" in text
     # the claim rows, computed: sub-centimetre offline and SITL; the T/W-2 loss is a crash
     cl = {c.text.split(" (")[0]: c for c in claims(flights)}
     nominal = cl["Sub-centimetre tracking of the nominal helix"]
-    assert nominal.met is True and "offline:" in nominal.measured and "SITL:" in nominal.measured
+    assert "offline:" in nominal.measured and "SITL:" in nominal.measured
+    assert "SITL mocap:" in nominal.measured  # every claim scored on every way of flying it
+    offline = next(f for f in flights if (f.scenario.name, f.path, f.controller)
+                   == ("nominal", "offline", "mpso_rbf"))
+    assert offline.metrics.rmse_settled < 0.01 and ideal.metrics.rmse_settled < 0.01
+    assert nominal.met is (mocap.metrics.rmse_settled < 0.01)  # met only if met on every path
     assert cl["(ours) thrust_loss on the T/W-2 vehicle is physically unrecoverable and must "
               "be reported as a crash"].met is True
     # every flight has a row; the crashed ones say CRASH with a time and carry no metrics
     rows = [ln for ln in text.splitlines() if ln.startswith("| nominal |")
             or ln.startswith("| thrust_loss_tw2 |")]
-    assert len(rows) == 7
+    assert len(rows) == 8
     crash_rows = [r for r in rows if "thrust_loss_tw2" in r]
     assert all(re.search(r"\| CRASH 2\d\.\d\d s \|", r) for r in crash_rows)
     # the table is well formed: same column count in every row
@@ -51,22 +64,6 @@ def test_reproduce_report_has_claims_crash_rows_and_figures(tmp_path):
     for rel in re.findall(r"\]\((figures/[^)]+\.png)\)", text):
         assert (tmp_path / rel).stat().st_size > 5_000
     assert "figures/helix_3d.png" in text and "figures/nominal_xyzpsi.png" in text
-
-
-def test_reproduce_on_sensors_flies_sitl_on_them_and_says_so(tmp_path):
-    """`ftc-sitl reproduce --sensors P`: the SITL flights' simulator sends P's readings (the
-    autopilot flies on its estimator), the offline ones stay on truth; labels and the
-    report say which."""
-    kw = dict(modes=("SITL",), controllers=("mpso_rbf",), duration_s=6.0)
-    ideal, mocap = fly_all(["nominal"], sensors=("ideal", "mocap"), **kw)
-    assert mocap.scenario.sensors == "mocap" and mocap.label == "MPSO-RBF SITL mocap"
-    assert ideal.scenario.sensors == "ideal" and ideal.label == "MPSO-RBF SITL"
-    assert mocap.metrics.rmse_pos != ideal.metrics.rmse_pos  # another flight: on the estimate
-    text = write_report([ideal, mocap], tmp_path, "test", 1.0).read_text()
-    assert "on truth (`SITL`) and on `mocap` sensing" in text
-    assert "| MPSO-RBF SITL mocap |" in text and "| MPSO-RBF SITL |" in text
-    (nominal,) = [c for c in claims([ideal, mocap]) if c.text.startswith("Sub-centimetre")]
-    assert "SITL: " in nominal.measured and "SITL mocap: " in nominal.measured
 
 
 def test_reproduce_rejects_an_unknown_scenario_before_flying(tmp_path, capsys):
@@ -209,6 +206,10 @@ def test_campaign_cli_refuses_a_bad_spec(tmp_path, capsys):
                    "faults: {mass: {range: [1.1, 1.2]}}\n")
     assert sitl_main(["campaign", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "onset" in capsys.readouterr().err
+    bad.write_text("name: b\ndraws: 3\nsensors: gazebo\nfaults: {mass: {range: [1.1, 1.2]}}\n")
+    assert sitl_main(["campaign", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "sensors: 'gazebo' is not a preset" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "results.jsonl").exists()
 
 
 # ---- study -----------------------------------------------------------------------------------
