@@ -104,7 +104,7 @@ class Autopilot:
         if self.core.x is None and (self.ekf is None or self.ekf.t_s is None):
             return self.hil.no_state_reason(self.state_type)
         return (self.ekf.not_ready() if self.ekf is not None else "") or self.hil.not_ready(
-            self.clock(), self._compensate())
+            self.clock(), self._compensate(), self.o.home_from_sim and self.ekf is None, self.core.t_s)
 
     def _sensors(self) -> tuple[int, int, int]:
         fly = flown_ids(self.o.state_source)

@@ -28,6 +28,7 @@ from ftc_core.state import State12
 
 M = mavlink
 SIM_PARAMS_WAIT_S = 2.0  # a simulator that answers no PARAM_REQUEST_LIST by then has no SIM_*
+HOME_WAIT_S = 1.0  # simulated time a GPS fix for home is waited for before arming (10 Hz: 10 fixes)
 
 
 STATE_MSG = {"odometry": "ODOMETRY", "hil_state": "HIL_STATE_QUATERNION", "ekf": "HIL_SENSOR"}
@@ -167,10 +168,16 @@ class HilLink:
         return self.sock is not None
 
     # -- what the simulator said ----------------------------------------------------------------
-    def not_ready(self, now: float, compensate: bool) -> str:
-        """The pre-arm check of the link: what is missing, or ""."""
+    def not_ready(self, now: float, compensate: bool, home_pending: bool = False,
+                  t_s: float = 0.0) -> str:
+        """The pre-arm check of the link: what is missing, or "". home_pending: home is to come
+        from the simulator's first GPS fix and has not; a mission armed before it would be
+        placed on the default home. Waited for up to HOME_WAIT_S of simulated time (a
+        simulator with no GPS at all is then flown on the default home)."""
         if "SIM_LOCKSTEP" not in self.sim.confirmed and now - self.connected_wall < SIM_PARAMS_WAIT_S:
             return "retry: simulator parameters pending"
+        if home_pending and t_s < HOME_WAIT_S:
+            return "retry: no GPS fix yet for home"
         if compensate and self.sim.values.get("SIM_LOCKSTEP", 1.0) < 0.5:
             need = self.pred.needed_ticks()  # real time: fly only with the delay known
             if need is None:

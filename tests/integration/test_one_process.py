@@ -176,3 +176,26 @@ def test_the_simulator_link_closing_in_flight_cuts_the_motors_and_says_so(tmp_pa
     one._gcs_reads()
     texts = [t for _, t in one.rec.texts]
     assert any("simulator link closed" in t for t in texts), texts
+
+
+def test_arming_waits_for_the_gps_fix_that_gives_home(tmp_path):
+    """Home comes from the simulator's first GPS fix (no --home): an ARM before it is
+    TEMPORARILY_REJECTED with the reason (a mission armed then was placed on the default
+    home, and two vehicles of one seed flew apart when one armed before its fix); once the
+    fix is read, ARM is accepted."""
+    from ftc_core.mavlink.codec import mavlink as M
+
+    one = OneProcess(load_scenario(MISSIONS / "nominal.yaml"), "mpso_rbf", tmp_path)
+    one.srv.values["SIM_HOLD_T"] = -1.0  # the clock runs: this test plays the ground station
+    arm = (M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0)
+    while one.ap.core.tick_s is None:  # the tick measured: nothing else holds the arming
+        one._tick()
+    assert one.ap.o.home_from_sim, "the GPS fix came before the tick was measured"
+    mark = len(one.rec.texts)
+    assert one._command(*arm) == M.MAV_RESULT_TEMPORARILY_REJECTED
+    assert any("no GPS fix yet for home" in t for _, t in one.rec.texts[mark:])
+    while one.ap.o.home_from_sim:
+        one._tick()
+    assert one._command(*arm) == M.MAV_RESULT_ACCEPTED and one.ap.core.armed
+    one.sim_end.close()
+    one.ap.hil.close()
